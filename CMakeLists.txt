@@ -1,0 +1,34 @@
+cmake_minimum_required(VERSION 3.22)
+project(fringe VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(FRINGE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(FRINGE_WERROR "Treat compiler warnings as errors" OFF)
+option(FRINGE_BENCHMARKS "Build the Google Benchmark kernels in bench/" OFF)
+option(FRINGE_TESTS "Build the test suite" ON)
+
+include(cmake/Dependencies.cmake)
+include(cmake/CompilerOptions.cmake)
+
+# Layers, bottom up: imaging (+ imaging/synthetic) -> calibration -> tracking -> apps.
+# avalanche/ links no other Fringe library.
+add_subdirectory(imaging)
+add_subdirectory(calibration)
+add_subdirectory(tracking)
+add_subdirectory(avalanche)
+add_subdirectory(apps)
+
+if(FRINGE_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(FRINGE_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

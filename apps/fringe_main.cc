@@ -1,0 +1,94 @@
+// fringe: the one command. Dispatches to a subcommand's Run* function with the remaining
+// arguments, so each subcommand owns its CLI11 parser and its --help.
+#include <cstring>
+#include <functional>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "apps/command_util.h"
+#include "apps/commands.h"
+
+namespace {
+
+struct Subcommand {
+  std::vector<std::string> path;  // e.g. {"synth", "render"}
+  const char* summary;
+  std::function<int(int, char**)> run;
+};
+
+const std::vector<Subcommand>& Subcommands() {
+  static const std::vector<Subcommand> kCommands = {
+      {{"synth", "packing"},
+       "make a relaxed random bidisperse packing scene (scene.json)",
+       fringe::RunSynthPacking},
+      {{"synth", "render"},
+       "render a scene's white, polarized and UV images and truth.json",
+       fringe::RunSynthRender},
+  };
+  return kCommands;
+}
+
+void PrintHelp(std::ostream& out, const std::string& prefix) {
+  out << "fringe " << FRINGE_VERSION
+      << ": photoelastic granular images to grain measurements and avalanche statistics\n\n"
+      << "Usage: fringe " << (prefix.empty() ? "" : prefix + " ") << "<command> [options]\n\n"
+      << "Commands:\n";
+  for (const auto& c : Subcommands()) {
+    std::string name = c.path[0] + (c.path.size() > 1 ? " " + c.path[1] : "");
+    if (!prefix.empty() && c.path[0] != prefix) continue;
+    out << "  " << name << std::string(name.size() < 18 ? 18 - name.size() : 1, ' ') << c.summary
+        << "\n";
+  }
+  out << "\nRun 'fringe <command> --help' for a command's options.\n"
+      << "Exit codes: 0 success, 1 runtime failure, 2 usage error.\n";
+}
+
+bool IsHelp(const char* arg) {
+  return std::strcmp(arg, "--help") == 0 || std::strcmp(arg, "-h") == 0 ||
+         std::strcmp(arg, "help") == 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    PrintHelp(std::cerr, "");
+    return fringe::kExitUsage;
+  }
+  if (IsHelp(argv[1])) {
+    PrintHelp(std::cout, "");
+    return fringe::kExitOk;
+  }
+  if (std::strcmp(argv[1], "--version") == 0) {
+    std::cout << "fringe " << FRINGE_VERSION << "\n";
+    return fringe::kExitOk;
+  }
+  const std::string group = argv[1];
+  bool group_known = false;
+  for (const auto& c : Subcommands()) {
+    if (c.path[0] != group) continue;
+    group_known = true;
+    if (c.path.size() == 1) return c.run(argc - 1, argv + 1);
+    if (argc >= 3 && c.path[1] == argv[2]) {
+      // Give the subcommand a combined name, "fringe synth render", as its argv[0].
+      std::string name = "fringe " + group + " " + c.path[1];
+      std::vector<char*> args{name.data()};
+      for (int i = 3; i < argc; ++i) args.push_back(argv[i]);
+      return c.run(static_cast<int>(args.size()), args.data());
+    }
+  }
+  if (group_known) {
+    if (argc >= 3 && IsHelp(argv[2])) {
+      PrintHelp(std::cout, group);
+      return fringe::kExitOk;
+    }
+    std::cerr << "fringe " << group << ": usage error: "
+              << (argc >= 3 ? "unknown command '" + std::string(argv[2]) + "'"
+                            : std::string("a command is required"))
+              << " (see 'fringe " << group << " --help')\n";
+    return fringe::kExitUsage;
+  }
+  std::cerr << "fringe: usage error: unknown command '" << group << "' (see 'fringe --help')\n";
+  return fringe::kExitUsage;
+}

@@ -1,0 +1,1 @@
+# fringe::avalanche arrives with its issue; the folder holds its place in the layer order.

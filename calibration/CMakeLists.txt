@@ -1,0 +1,1 @@
+# fringe::calibration arrives with its issue; the folder holds its place in the layer order.

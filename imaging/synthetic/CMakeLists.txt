@@ -1,0 +1,13 @@
+# fringe::synthetic: scenes, the photoelastic renderer and the scene generators. Built on
+# imaging's I/O; no measurement code links it (tests and apps do).
+fringe_library(synthetic
+  SOURCES
+    scene.cc
+    circle_coverage.cc
+    disk_stress.cc
+    effects.cc
+    renderer.cc
+    truth.cc
+    packing.cc
+  LINKS
+    fringe::imaging Eigen3::Eigen)

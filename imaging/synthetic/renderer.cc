@@ -1,0 +1,441 @@
+#include "imaging/synthetic/renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <type_traits>
+
+#include "imaging/image_buffer.h"
+#include "imaging/synthetic/circle_coverage.h"
+#include "imaging/synthetic/disk_stress.h"
+#include "imaging/synthetic/effects.h"
+
+namespace fringe {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Half the diagonal of a pixel: a pixel whose centre is farther than this from an edge lies
+// wholly on one side of it.
+constexpr double kHalfDiagonalPx = 0.7072;
+constexpr int kRimTractionSamples = 360;
+constexpr double kRimTractionExclusionRad = 2.0 * kPi / 180.0;
+
+// sin^2(pi n) without a libm call: reduce n to x in [-1/2, 1/2] (sin^2 has period 1), then the
+// Taylor series of sin(pi x) to degree 15, whose error is below (pi/2)^17/17! = 6e-11.
+inline double SinSquaredPi(double n) {
+  const double x = kPi * (n - std::nearbyint(n));
+  const double x2 = x * x;
+  const double s =
+      x * (1.0 + x2 * (-1.0 / 6 +
+                       x2 * (1.0 / 120 + x2 * (-1.0 / 5040 +
+                                               x2 * (1.0 / 362880 +
+                                                     x2 * (-1.0 / 39916800 +
+                                                           x2 * (1.0 / 6227020800 +
+                                                                 x2 * (-1.0 / 1307674368000))))))));
+  return s * s;
+}
+
+// Intensity as a function of the fringe order N at the reference wavelength.
+struct PolarizedModel {
+  bool bright = false;
+  double i0 = 1.0;
+  double background = 0.0;
+  std::vector<double> scales{1.0};  // N(lambda) / N(lambda0) = lambda0 / lambda per sample
+  std::vector<double> weights{1.0};
+  double max_scale = 1.0;  // the fastest-varying spectral component
+
+  double Intensity(double n) const {
+    double dark = 0.0;
+    if (scales.size() == 1) {
+      dark = SinSquaredPi(n);
+    } else {
+      for (size_t k = 0; k < scales.size(); ++k) dark += weights[k] * SinSquaredPi(n * scales[k]);
+    }
+    return i0 * (bright ? 1.0 - dark : dark);
+  }
+  double Unloaded() const { return bright ? i0 : 0.0; }
+  // Area average of the intensity over many fringes: sin^2 and cos^2 both average 1/2.
+  double OscillationAverage() const { return 0.5 * i0; }
+};
+
+PolarizedModel MakePolarizedModel(const Scene& scene) {
+  const PolarizedImageSpec& spec = *scene.polarized;
+  PolarizedModel m;
+  m.bright = spec.field == Field::kBright;
+  m.i0 = spec.light_level;
+  m.background = spec.background_level >= 0 ? spec.background_level : m.Unloaded();
+  for (const Effect& e : scene.effects) {
+    if (e.type != EffectType::kWhiteLight) continue;
+    const Spectrum s = WhiteLightSpectrum(e, spec.wavelength_nm);
+    m.scales.clear();
+    m.weights = s.weights;
+    m.max_scale = 0.0;
+    for (double lambda : s.wavelengths_nm) {
+      m.scales.push_back(spec.wavelength_nm / lambda);
+      m.max_scale = std::max(m.max_scale, m.scales.back());
+    }
+  }
+  return m;
+}
+
+struct Box {
+  int c0 = 0, r0 = 0, c1 = -1, r1 = -1;  // inclusive pixel bounds
+  int width() const { return c1 - c0 + 1; }
+  int height() const { return r1 - r0 + 1; }
+  bool empty() const { return c1 < c0 || r1 < r0; }
+};
+
+Box GrainBox(const Grain& g, int image_width, int image_height) {
+  Box b;
+  b.c0 = std::max(0, static_cast<int>(std::floor(g.x_px - g.radius_px - 0.5)));
+  b.r0 = std::max(0, static_cast<int>(std::floor(g.y_px - g.radius_px - 0.5)));
+  b.c1 = std::min(image_width - 1, static_cast<int>(std::ceil(g.x_px + g.radius_px + 0.5)));
+  b.r1 = std::min(image_height - 1, static_cast<int>(std::ceil(g.y_px + g.radius_px + 0.5)));
+  return b;
+}
+
+// Renders one loaded grain's polarized contribution, pixel by pixel.
+class LoadedGrainShader {
+ public:
+  LoadedGrainShader(const Grain& g,
+                    const DiskStress& stress,
+                    const PolarizedModel& model,
+                    const PolarizedImageSpec& spec,
+                    double fringe_value,
+                    const Box& box,
+                    const std::vector<float>& coverage,
+                    std::vector<double>* order,
+                    RenderStats* stats)
+      : g_(g),
+        stress_(stress),
+        model_(model),
+        spec_(spec),
+        inv_fringe_(1.0 / fringe_value),
+        box_(box),
+        coverage_(coverage),
+        order_(*order),
+        stats_(stats) {
+    // Fringe order at every covered pixel centre (a contiguous span per row of a disk): the
+    // phase map the sampling decisions use.
+    const int w = box.width();
+    row_scratch_.resize(3 * static_cast<size_t>(w));
+    for (int j = 0; j < box.height(); ++j) {
+      const float* cov = &coverage_[static_cast<size_t>(j) * w];
+      int first = 0, last = w - 1;
+      while (first < w && cov[first] <= 0.0f) ++first;
+      while (last >= first && cov[last] <= 0.0f) --last;
+      if (first > last) continue;
+      const int count = last - first + 1;
+      stress_.PrincipalDifferenceRow(box.c0 + first, box.r0 + j, count,
+                                     &order_[static_cast<size_t>(j) * w + first],
+                                     row_scratch_.data());
+      for (int i = 0; i < count; ++i) order_[static_cast<size_t>(j) * w + first + i] *= inv_fringe_;
+      stats_->stress_evaluations += count;
+    }
+  }
+
+  // Area-averaged intensity of the grain's part of pixel (i, j) of the box.
+  double Shade(int i, int j, GrainRenderInfo* info) {
+    const int w = box_.width(), h = box_.height();
+    const size_t k = static_cast<size_t>(j) * w + i;
+    const double n_centre = order_[k];
+    double change = 0.0;
+    for (int dj = -1; dj <= 1; ++dj) {
+      for (int di = -1; di <= 1; ++di) {
+        const int ii = i + di, jj = j + dj;
+        if ((di == 0 && dj == 0) || ii < 0 || jj < 0 || ii >= w || jj >= h) continue;
+        const size_t kk = static_cast<size_t>(jj) * w + ii;
+        if (coverage_[kk] <= 0.0f) continue;
+        change = std::max(change, std::abs(order_[kk] - n_centre));
+      }
+    }
+    const double needed = change * spec_.samples_per_fringe * model_.max_scale;
+    if (needed <= 1.0) return model_.Intensity(n_centre);
+    const int n = static_cast<int>(std::ceil(needed));
+    if (n > spec_.max_supersampling) {
+      ++info->unresolved_pixels;
+      ++stats_->unresolved_pixels;
+      return model_.OscillationAverage();
+    }
+    ++info->supersampled_pixels;
+    ++stats_->supersampled_pixels;
+    const double x = box_.c0 + i, y = box_.r0 + j, r2 = g_.radius_px * g_.radius_px;
+    double sum = 0.0;
+    int inside = 0;
+    for (int b = 0; b < n; ++b) {
+      const double sy = y - 0.5 + (b + 0.5) / n;
+      for (int a = 0; a < n; ++a) {
+        const double sx = x - 0.5 + (a + 0.5) / n;
+        const double dx = sx - g_.x_px, dy = sy - g_.y_px;
+        if (dx * dx + dy * dy > r2) continue;
+        sum += model_.Intensity(stress_.PrincipalDifference(sx, sy) * inv_fringe_);
+        ++inside;
+      }
+    }
+    stats_->stress_evaluations += inside;
+    return inside > 0 ? sum / inside : model_.Intensity(n_centre);
+  }
+
+ private:
+  const Grain& g_;
+  const DiskStress& stress_;
+  const PolarizedModel& model_;
+  const PolarizedImageSpec& spec_;
+  double inv_fringe_;
+  Box box_;
+  const std::vector<float>& coverage_;
+  std::vector<double>& order_;
+  RenderStats* stats_;
+  std::vector<double> row_scratch_;
+};
+
+// UV: dark grain, bright bar of the given width through the centre along theta, clipped to the
+// disk. Interior pixels away from the bar edges take one value; the rest are sampled n x n.
+double ShadeUv(const Grain& g, const UvImageSpec& spec, int col, int row, float coverage) {
+  const double nx = -std::sin(g.theta_rad), ny = std::cos(g.theta_rad);
+  const double half = 0.5 * spec.bar_width_px;
+  const double d = std::abs((col - g.x_px) * nx + (row - g.y_px) * ny);
+  double fraction;
+  if (coverage >= 1.0f && d <= half - kHalfDiagonalPx) {
+    fraction = 1.0;
+  } else if (coverage >= 1.0f && d >= half + kHalfDiagonalPx) {
+    fraction = 0.0;
+  } else {
+    const int n = spec.supersampling;
+    const double r2 = g.radius_px * g.radius_px;
+    int inside = 0, in_bar = 0;
+    for (int b = 0; b < n; ++b) {
+      const double dy = row - 0.5 + (b + 0.5) / n - g.y_px;
+      for (int a = 0; a < n; ++a) {
+        const double dx = col - 0.5 + (a + 0.5) / n - g.x_px;
+        if (dx * dx + dy * dy > r2) continue;
+        ++inside;
+        if (std::abs(dx * nx + dy * ny) <= half) ++in_bar;
+      }
+    }
+    fraction = inside > 0 ? static_cast<double>(in_bar) / inside : (d <= half ? 1.0 : 0.0);
+  }
+  return spec.grain_level + (spec.bar_level - spec.grain_level) * fraction;
+}
+
+// The final value of a pixel from its accumulated coverage-weighted value and coverage: the
+// background fills what the grains leave; where soft grains overlap (coverage > 1) the grains
+// share the pixel in proportion to their coverage.
+inline float CompositeValue(float value, float coverage, float background) {
+  return coverage <= 1.0f ? value + (1.0f - coverage) * background : value / coverage;
+}
+
+template <typename T>
+inline T ToPixel(float v) {
+  if constexpr (std::is_same_v<T, float>) {
+    return std::clamp(v, 0.0f, 1.0f);
+  } else {
+    return cv::saturate_cast<T>(v * static_cast<float>(std::numeric_limits<T>::max()));
+  }
+}
+
+template <typename T>
+void CompositeGrayTo(const cv::Mat& coverage,
+                     const cv::Mat& accumulated,
+                     float background,
+                     cv::Mat* out) {
+  for (int y = 0; y < coverage.rows; ++y) {
+    const float* c = coverage.ptr<float>(y);
+    const float* v = accumulated.ptr<float>(y);
+    T* o = out->ptr<T>(y);
+    for (int x = 0; x < coverage.cols; ++x)
+      o[x] = ToPixel<T>(CompositeValue(v[x], c[x], background));
+  }
+}
+
+template <typename T>
+void CompositeWhiteTo(const cv::Mat& coverage, const WhiteImageSpec& spec, cv::Mat* out) {
+  const int channels = static_cast<int>(spec.background.size());
+  // Scene colours are RGB; images in memory are BGR (OpenCV convention).
+  float bg[3], fg[3];
+  for (int c = 0; c < channels; ++c) {
+    const int src = channels == 3 ? 2 - c : c;
+    bg[c] = static_cast<float>(spec.background[src]);
+    fg[c] = static_cast<float>(spec.grain[src]);
+  }
+  for (int y = 0; y < coverage.rows; ++y) {
+    const float* cov = coverage.ptr<float>(y);
+    T* o = out->ptr<T>(y);
+    for (int x = 0; x < coverage.cols; ++x) {
+      const float a = std::min(cov[x], 1.0f);
+      for (int c = 0; c < channels; ++c)
+        o[x * channels + c] = ToPixel<T>(bg[c] + a * (fg[c] - bg[c]));
+    }
+  }
+}
+
+int DepthOf(int bit_depth) { return bit_depth == 8 ? CV_8U : bit_depth == 16 ? CV_16U : CV_32F; }
+
+// Calls f.template operator()<T>() with the pixel type of `bit_depth`.
+template <typename F>
+void WithPixelType(int bit_depth, F&& f) {
+  switch (bit_depth) {
+    case 8:
+      f(uint8_t{});
+      break;
+    case 16:
+      f(uint16_t{});
+      break;
+    default:
+      f(float{});
+      break;
+  }
+}
+
+bool HasEffects(const Scene& scene, const RenderOptions& options, ImageKind kind) {
+  if (!options.apply_effects) return false;
+  for (const Effect& e : scene.effects) {
+    if (e.type != EffectType::kWhiteLight && e.AppliesTo(kind)) return true;
+  }
+  return false;
+}
+
+void ApplyEffects(const Scene& scene, ImageKind kind, cv::Mat* image) {
+  for (const Effect& e : scene.effects) {
+    if (e.AppliesTo(kind)) ApplyEffect(e, kind, image);
+  }
+}
+
+// Composites a gray image (polarized, uv) into its final bit depth. Without effects this is one
+// pass straight into the output; with effects the float accumulator is composited in place,
+// processed, then quantised.
+cv::Mat FinishGray(const Scene& scene,
+                   const RenderOptions& options,
+                   ImageKind kind,
+                   const cv::Mat& coverage,
+                   cv::Mat accumulated,
+                   double background,
+                   int bit_depth) {
+  const float bg = static_cast<float>(background);
+  if (!HasEffects(scene, options, kind)) {
+    cv::Mat out = AllocateImage(coverage.rows, coverage.cols, DepthOf(bit_depth));
+    WithPixelType(bit_depth,
+                  [&](auto t) { CompositeGrayTo<decltype(t)>(coverage, accumulated, bg, &out); });
+    return out;
+  }
+  CompositeGrayTo<float>(coverage, accumulated, bg, &accumulated);
+  ApplyEffects(scene, kind, &accumulated);
+  return QuantizeImage(accumulated, bit_depth);
+}
+
+cv::Mat FinishWhite(const Scene& scene, const RenderOptions& options, const cv::Mat& coverage) {
+  const WhiteImageSpec& spec = *scene.white;
+  const int channels = static_cast<int>(spec.background.size());
+  const bool effects = HasEffects(scene, options, ImageKind::kWhite);
+  const int bit_depth = effects ? 32 : spec.bit_depth;
+  cv::Mat out =
+      AllocateImage(coverage.rows, coverage.cols, CV_MAKETYPE(DepthOf(bit_depth), channels));
+  WithPixelType(bit_depth, [&](auto t) { CompositeWhiteTo<decltype(t)>(coverage, spec, &out); });
+  if (!effects) return out;
+  ApplyEffects(scene, ImageKind::kWhite, &out);
+  return QuantizeImage(out, spec.bit_depth);
+}
+
+}  // namespace
+
+RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
+  RenderedScene out;
+  const bool want_white = options.white && scene.white.has_value();
+  const bool want_polarized = options.polarized && scene.polarized.has_value();
+  const bool want_uv = options.uv && scene.uv.has_value();
+  const double px_per_mm = scene.image.px_per_mm;
+  for (const Grain& g : scene.grains) {
+    GrainRenderInfo info;
+    info.id = g.id;
+    info.loaded = g.Loaded();
+    info.pressure_N_per_m = GrainPressureNPerM(g, px_per_mm);
+    out.grains.push_back(info);
+  }
+  if (!want_white && !want_polarized && !want_uv) return out;
+
+  const int width = scene.image.width, height = scene.image.height;
+  cv::Mat coverage = AllocateZeroImage(height, width, CV_32F);
+  cv::Mat polarized, uv;
+  PolarizedModel model;
+  if (want_polarized) {
+    polarized = AllocateZeroImage(height, width, CV_32F);
+    model = MakePolarizedModel(scene);
+  }
+  if (want_uv) uv = AllocateZeroImage(height, width, CV_32F);
+
+  std::vector<float> grain_coverage;
+  std::vector<double> order;
+  for (size_t gi = 0; gi < scene.grains.size(); ++gi) {
+    const Grain& g = scene.grains[gi];
+    GrainRenderInfo& info = out.grains[gi];
+    const Box box = GrainBox(g, width, height);
+    if (!box.empty()) {
+      const int bw = box.width(), bh = box.height();
+      grain_coverage.assign(static_cast<size_t>(bw) * bh, 0.0f);
+      for (int j = 0; j < bh; ++j) {
+        float* cov_row = coverage.ptr<float>(box.r0 + j);
+        for (int i = 0; i < bw; ++i) {
+          const float c = static_cast<float>(
+              PixelCoverage(g.x_px, g.y_px, g.radius_px, box.c0 + i, box.r0 + j));
+          grain_coverage[static_cast<size_t>(j) * bw + i] = c;
+          cov_row[box.c0 + i] += c;
+          if (c > 0.0f) ++out.stats.covered_pixels;
+        }
+      }
+      if (want_polarized && info.loaded) {
+        const DiskStress stress(g, px_per_mm);
+        const double fringe_value = scene.material.fringe_value_N_per_m;
+        info.center_fringe_order = stress.PrincipalDifference(g.x_px, g.y_px) / fringe_value;
+        info.rim_traction_residual_N_per_m =
+            stress.MaxRimTraction(kRimTractionSamples, kRimTractionExclusionRad);
+        info.rim_traction_relative =
+            info.rim_traction_residual_N_per_m / std::max(stress.isotropic_N_per_m(), 1e-300);
+        order.assign(grain_coverage.size(), 0.0);
+        LoadedGrainShader shader(g, stress, model, *scene.polarized, fringe_value, box,
+                                 grain_coverage, &order, &out.stats);
+        for (int j = 0; j < bh; ++j) {
+          float* row = polarized.ptr<float>(box.r0 + j);
+          for (int i = 0; i < bw; ++i) {
+            const float c = grain_coverage[static_cast<size_t>(j) * bw + i];
+            if (c > 0.0f) row[box.c0 + i] += static_cast<float>(c * shader.Shade(i, j, &info));
+          }
+        }
+      } else if (want_polarized) {
+        const double value = model.Unloaded();
+        for (int j = 0; j < bh; ++j) {
+          float* row = polarized.ptr<float>(box.r0 + j);
+          for (int i = 0; i < bw; ++i) {
+            row[box.c0 + i] +=
+                static_cast<float>(grain_coverage[static_cast<size_t>(j) * bw + i] * value);
+          }
+        }
+      }
+      if (want_uv) {
+        for (int j = 0; j < bh; ++j) {
+          float* row = uv.ptr<float>(box.r0 + j);
+          for (int i = 0; i < bw; ++i) {
+            const float c = grain_coverage[static_cast<size_t>(j) * bw + i];
+            if (c > 0.0f) {
+              row[box.c0 + i] +=
+                  static_cast<float>(c * ShadeUv(g, *scene.uv, box.c0 + i, box.r0 + j, c));
+            }
+          }
+        }
+      }
+    }
+    if (options.progress) options.progress(gi + 1, scene.grains.size());
+  }
+
+  if (want_white) out.white = FinishWhite(scene, options, coverage);
+  if (want_polarized) {
+    out.polarized = FinishGray(scene, options, ImageKind::kPolarized, coverage, polarized,
+                               model.background, scene.polarized->bit_depth);
+  }
+  if (want_uv) {
+    out.uv = FinishGray(scene, options, ImageKind::kUv, coverage, uv, scene.uv->background_level,
+                        scene.uv->bit_depth);
+  }
+  return out;
+}
+
+}  // namespace fringe

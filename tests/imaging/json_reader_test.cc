@@ -1,0 +1,51 @@
+#include "imaging/json_reader.h"
+
+#include <gtest/gtest.h>
+
+namespace fringe {
+namespace {
+
+TEST(Bounds, DescribesAndContains) {
+  EXPECT_EQ(Bounds::Positive().Describe(), "> 0");
+  EXPECT_EQ(Bounds::Closed(0, 1).Describe(), "in [0, 1]");
+  EXPECT_EQ(Bounds::LeftOpen(0, 1).Describe(), "in (0, 1]");
+  EXPECT_EQ(Bounds::AtLeast(3).Describe(), ">= 3");
+  EXPECT_FALSE(Bounds::Positive().Contains(0.0));
+  EXPECT_TRUE(Bounds::Closed(0, 1).Contains(1.0));
+  EXPECT_FALSE(Bounds::Any().Contains(std::numeric_limits<double>::infinity()));
+  EXPECT_FALSE(Bounds::Any().Contains(std::nan("")));
+}
+
+TEST(JsonObjectReader, ReadsDefaultsAndFlagsUnreadKeys) {
+  const nlohmann::json j = {{"a", 2.5}, {"n", 3}, {"s", "x"}, {"extra", true}};
+  JsonObjectReader r(j, "/opts", "o.json");
+  EXPECT_DOUBLE_EQ(r.Number("a", 0, Bounds::Positive()), 2.5);
+  EXPECT_DOUBLE_EQ(r.Number("missing", 7, Bounds::Positive()), 7);
+  EXPECT_EQ(r.Integer("n", 0, 0, 10), 3);
+  EXPECT_EQ(r.Choice("s", "y", {"x", "y"}), "x");
+  try {
+    r.Finish();
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "o.json: /opts/extra: unknown key");
+  }
+}
+
+TEST(JsonObjectReader, TypeAndRangeErrors) {
+  const nlohmann::json j = {{"n", 2.5}, {"v", {1, 2, "x"}}, {"o", 3}};
+  JsonObjectReader r(j, "", "o.json");
+  EXPECT_THROW(r.Integer("n", 0, 0, 10), std::runtime_error);
+  try {
+    r.Numbers("v", {}, Bounds::Any(), 1, 5);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "o.json: /v/2: expected a number, got string");
+  }
+  EXPECT_THROW(r.Object("o"), std::runtime_error);
+  EXPECT_THROW(JsonObjectReader(nlohmann::json::array(), "/x", "o.json"), std::runtime_error);
+}
+
+TEST(JsonObjectReader, EscapesPointerTokens) { EXPECT_EQ(JsonPointerEscape("a/b~c"), "a~1b~0c"); }
+
+}  // namespace
+}  // namespace fringe

@@ -1,0 +1,46 @@
+// Shared helpers for Fringe's tests: temporary folders, scenes with closed-form answers, and
+// small image statistics.
+#ifndef FRINGE_TESTS_TESTING_TEST_UTIL_H_
+#define FRINGE_TESTS_TESTING_TEST_UTIL_H_
+
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "imaging/synthetic/scene.h"
+
+namespace fringe {
+namespace testing {
+
+// A fresh folder under the system temp dir, removed with its contents on destruction.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+
+  const std::string& path() const { return path_; }
+  std::string File(const std::string& name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+// Path of a file under ../shared/data beside the repository.
+std::string SharedDataPath(const std::string& relative);
+
+// A square image with one grain at its centre under two opposite normal loads `force_N` along
+// the y axis (the Brazilian test), rendered as a 32-bit float dark-field polarized image only.
+Scene BrazilianDiskScene(double force_N,
+                         double radius_px,
+                         int size_px,
+                         double px_per_mm = 9.4,
+                         double fringe_value_N_per_m = 700.0);
+
+// Mean of a CV_32FC1 image over the pixels whose centres are within `radius` of (cx, cy).
+double MeanInDisk(const cv::Mat& image, double cx, double cy, double radius);
+
+}  // namespace testing
+}  // namespace fringe
+
+#endif  // FRINGE_TESTS_TESTING_TEST_UTIL_H_
