@@ -10,6 +10,8 @@
 #include <utility>
 #include <vector>
 
+#include "imaging/json_reader.h"
+
 namespace fringe {
 namespace {
 
@@ -542,63 +544,31 @@ nlohmann::json PackingOptionsToJson(const PackingOptions& o) {
 }
 
 PackingOptions PackingOptionsFromJson(const nlohmann::json& json, const std::string& source) {
-  if (!json.is_object()) {
-    throw std::invalid_argument(source + ": packing options must be a JSON object");
-  }
+  // Types and unknown keys here; ranges are Check()'s.
+  JsonObjectReader r(json, "", source);
+  const PackingOptions d;
+  constexpr int kIntMax = std::numeric_limits<int>::max();
   PackingOptions o;
-  for (auto it = json.begin(); it != json.end(); ++it) {
-    // Not a structured binding: C++17 lambdas cannot capture those.
-    const std::string& key = it.key();
-    const nlohmann::json& value = it.value();
-    auto bad_type = [&](const char* type) {
-      throw std::invalid_argument(source + ": packing options key '" + key + "' must be " + type);
-    };
-    auto number = [&]() {
-      if (!value.is_number()) bad_type("a number");
-      return value.get<double>();
-    };
-    auto integer = [&]() {
-      if (!value.is_number_integer()) bad_type("an integer");
-      return value.get<long long>();
-    };
-    if (key == "grains") {
-      o.grains = static_cast<int>(std::clamp<long long>(integer(), -1, 1LL << 30));
-    } else if (key == "phi") {
-      o.phi = number();
-    } else if (key == "seed") {
-      if (!value.is_number_unsigned()) bad_type("a non-negative integer");
-      o.seed = value.get<std::uint64_t>();
-    } else if (key == "width_px") {
-      o.width_px = static_cast<int>(std::clamp<long long>(integer(), -1, 1LL << 30));
-    } else if (key == "height_px") {
-      o.height_px = static_cast<int>(std::clamp<long long>(integer(), -1, 1LL << 30));
-    } else if (key == "px_per_mm") {
-      o.px_per_mm = number();
-    } else if (key == "small_diameter_mm") {
-      o.small_diameter_mm = number();
-    } else if (key == "diameter_ratio") {
-      o.diameter_ratio = number();
-    } else if (key == "small_per_large") {
-      o.small_per_large = number();
-    } else if (key == "pressure_N_per_m") {
-      o.pressure_N_per_m = number();
-    } else if (key == "pressure_tolerance") {
-      o.pressure_tolerance = number();
-    } else if (key == "stiffness_N_per_m") {
-      o.stiffness_N_per_m = number();
-    } else if (key == "protocol") {
-      if (!value.is_string()) bad_type("a string");
-      o.protocol = PackingProtocolFromString(value.get<std::string>());
-    } else if (key == "force_tolerance") {
-      o.force_tolerance = number();
-    } else if (key == "max_iterations") {
-      o.max_iterations = integer();
-    } else if (key == "max_compression_stages") {
-      o.max_compression_stages = static_cast<int>(std::clamp<long long>(integer(), -1, 1LL << 30));
-    } else {
-      throw std::invalid_argument(source + ": unknown packing options key '" + key + "'");
-    }
-  }
+  o.grains = r.Integer("grains", d.grains, -kIntMax, kIntMax);
+  o.phi = r.Number("phi", d.phi, Bounds::Any());
+  o.seed = r.Unsigned("seed", d.seed);
+  o.width_px = r.Integer("width_px", d.width_px, -kIntMax, kIntMax);
+  o.height_px = r.Integer("height_px", d.height_px, -kIntMax, kIntMax);
+  o.px_per_mm = r.Number("px_per_mm", d.px_per_mm, Bounds::Any());
+  o.small_diameter_mm = r.Number("small_diameter_mm", d.small_diameter_mm, Bounds::Any());
+  o.diameter_ratio = r.Number("diameter_ratio", d.diameter_ratio, Bounds::Any());
+  o.small_per_large = r.Number("small_per_large", d.small_per_large, Bounds::Any());
+  o.pressure_N_per_m = r.Number("pressure_N_per_m", d.pressure_N_per_m, Bounds::Any());
+  o.pressure_tolerance = r.Number("pressure_tolerance", d.pressure_tolerance, Bounds::Any());
+  o.stiffness_N_per_m = r.Number("stiffness_N_per_m", d.stiffness_N_per_m, Bounds::Any());
+  o.protocol =
+      PackingProtocolFromString(r.Choice("protocol", ToString(d.protocol), {"compress", "fixed"}));
+  o.force_tolerance = r.Number("force_tolerance", d.force_tolerance, Bounds::Any());
+  o.max_iterations =
+      r.Integer("max_iterations", static_cast<int>(d.max_iterations), -kIntMax, kIntMax);
+  o.max_compression_stages =
+      r.Integer("max_compression_stages", d.max_compression_stages, -kIntMax, kIntMax);
+  r.Finish();
   return o;
 }
 

@@ -189,34 +189,68 @@ class LoadedGrainShader {
   std::vector<double> row_scratch_;
 };
 
+// Area of the unit pixel square (centred at 0) where q . n <= t, for a unit normal n with
+// components of magnitude a >= b: the CDF of the sum of two uniform variables of widths a and b.
+double HalfPlaneSquareArea(double t, double a, double b) {
+  const double lo = 0.5 * (a - b), hi = 0.5 * (a + b);
+  if (t <= -hi) return 0.0;
+  if (t >= hi) return 1.0;
+  if (b < 1e-12) return std::clamp(0.5 + t / a, 0.0, 1.0);
+  if (t < -lo) return (t + hi) * (t + hi) / (2.0 * a * b);
+  if (t <= lo) return 0.5 + t / a;
+  return 1.0 - (hi - t) * (hi - t) / (2.0 * a * b);
+}
+
 // UV: dark grain, bright bar of the given width through the centre along theta, clipped to the
-// disk. Interior pixels away from the bar edges take one value; the rest are sampled n x n.
-double ShadeUv(const Grain& g, const UvImageSpec& spec, int col, int row, float coverage) {
-  const double nx = -std::sin(g.theta_rad), ny = std::cos(g.theta_rad);
-  const double half = 0.5 * spec.bar_width_px;
-  const double d = std::abs((col - g.x_px) * nx + (row - g.y_px) * ny);
-  double fraction;
-  if (coverage >= 1.0f && d <= half - kHalfDiagonalPx) {
-    fraction = 1.0;
-  } else if (coverage >= 1.0f && d >= half + kHalfDiagonalPx) {
-    fraction = 0.0;
-  } else {
-    const int n = spec.supersampling;
-    const double r2 = g.radius_px * g.radius_px;
+// disk. The bar's share of a pixel wholly inside the disk is exact (strip through a square);
+// rim pixels that the bar reaches are sampled n x n.
+class UvShader {
+ public:
+  UvShader(const Grain& g, const UvImageSpec& spec)
+      : g_(g),
+        spec_(spec),
+        nx_(-std::sin(g.theta_rad)),
+        ny_(std::cos(g.theta_rad)),
+        a_(std::max(std::abs(nx_), std::abs(ny_))),
+        b_(std::min(std::abs(nx_), std::abs(ny_))),
+        half_(0.5 * spec.bar_width_px) {}
+
+  double Shade(int col, int row, float coverage) const {
+    const double d = (col - g_.x_px) * nx_ + (row - g_.y_px) * ny_;
+    double fraction;
+    if (std::abs(d) >= half_ + kHalfDiagonalPx) {
+      fraction = 0.0;
+    } else if (coverage >= 1.0f) {
+      fraction = HalfPlaneSquareArea(half_ - d, a_, b_) - HalfPlaneSquareArea(-half_ - d, a_, b_);
+    } else {
+      fraction = SampledFraction(col, row, d);
+    }
+    return spec_.grain_level + (spec_.bar_level - spec_.grain_level) * fraction;
+  }
+
+ private:
+  double SampledFraction(int col, int row, double d) const {
+    const int n = spec_.supersampling;
+    const double r2 = g_.radius_px * g_.radius_px;
     int inside = 0, in_bar = 0;
     for (int b = 0; b < n; ++b) {
-      const double dy = row - 0.5 + (b + 0.5) / n - g.y_px;
+      const double dy = row - 0.5 + (b + 0.5) / n - g_.y_px;
       for (int a = 0; a < n; ++a) {
-        const double dx = col - 0.5 + (a + 0.5) / n - g.x_px;
+        const double dx = col - 0.5 + (a + 0.5) / n - g_.x_px;
         if (dx * dx + dy * dy > r2) continue;
         ++inside;
-        if (std::abs(dx * nx + dy * ny) <= half) ++in_bar;
+        if (std::abs(dx * nx_ + dy * ny_) <= half_) ++in_bar;
       }
     }
-    fraction = inside > 0 ? static_cast<double>(in_bar) / inside : (d <= half ? 1.0 : 0.0);
+    return inside > 0 ? static_cast<double>(in_bar) / inside : (std::abs(d) <= half_ ? 1.0 : 0.0);
   }
-  return spec.grain_level + (spec.bar_level - spec.grain_level) * fraction;
-}
+
+  const Grain& g_;
+  const UvImageSpec& spec_;
+  double nx_, ny_;  // unit normal of the bar
+  double a_, b_;    // |n| components, larger first
+  double half_;
+};
 
 // The final value of a pixel from its accumulated coverage-weighted value and coverage: the
 // background fills what the grains leave; where soft grains overlap (coverage > 1) the grains
@@ -411,13 +445,13 @@ RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
         }
       }
       if (want_uv) {
+        const UvShader shader(g, *scene.uv);
         for (int j = 0; j < bh; ++j) {
           float* row = uv.ptr<float>(box.r0 + j);
           for (int i = 0; i < bw; ++i) {
             const float c = grain_coverage[static_cast<size_t>(j) * bw + i];
             if (c > 0.0f) {
-              row[box.c0 + i] +=
-                  static_cast<float>(c * ShadeUv(g, *scene.uv, box.c0 + i, box.r0 + j, c));
+              row[box.c0 + i] += static_cast<float>(c * shader.Shade(box.c0 + i, box.r0 + j, c));
             }
           }
         }

@@ -15,16 +15,13 @@
 namespace fringe {
 namespace {
 
+using testing::Slurp;
+
 struct Result {
   int exit_code = -1;
   std::string out;
   std::string err;
 };
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
 
 Result Fringe(const std::string& args) {
   testing::TempDir tmp;

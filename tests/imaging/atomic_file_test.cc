@@ -18,19 +18,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
+using testing::Slurp;
+using testing::Spit;
 using testing::TempDir;
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void Spit(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out << bytes;
-}
 
 // Every entry of `dir`, by file name.
 std::vector<std::string> Entries(const fs::path& dir) {

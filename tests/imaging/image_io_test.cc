@@ -30,19 +30,9 @@ namespace fs = std::filesystem;
 // ---------------------------------------------------------------------------------------------
 // Helpers.
 
+using testing::Slurp;
+using testing::Spit;
 using testing::TempDir;
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void Spit(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out << bytes;
-}
 
 // Cuts the file at `path` to `fraction` of its length.
 void Truncate(const std::string& path, double fraction) {

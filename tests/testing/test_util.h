@@ -26,6 +26,11 @@ class TempDir {
   std::string path_;
 };
 
+// A whole file's bytes ("" if it cannot be read: tests compare, they do not diagnose).
+std::string Slurp(const std::string& path);
+// Writes `bytes` to `path`, replacing it.
+void Spit(const std::string& path, const std::string& bytes);
+
 // Path of a file under ../shared/data beside the repository.
 std::string SharedDataPath(const std::string& relative);
 

@@ -248,13 +248,12 @@ TEST(PackingOptions, JsonRoundTrips) {
   try {
     PackingOptionsFromJson(unknown, "opts.json");
     FAIL() << "unknown key accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("'grain'"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("opts.json"), std::string::npos) << e.what();
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "opts.json: /grain: unknown key");
   }
   nlohmann::json wrong_type = json;
   wrong_type["phi"] = "dense";
-  EXPECT_THROW(PackingOptionsFromJson(wrong_type, "test"), std::invalid_argument);
+  EXPECT_THROW(PackingOptionsFromJson(wrong_type, "test"), std::runtime_error);
 }
 
 class PackingCounts : public ::testing::TestWithParam<int> {};

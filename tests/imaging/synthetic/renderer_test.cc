@@ -8,6 +8,7 @@
 #include <cstdio>
 
 #include "imaging/gradient_squared.h"
+#include "imaging/synthetic/circle_coverage.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {
@@ -193,7 +194,9 @@ TEST(Renderer, UvBarHasTheExactAreaAndOrientation) {
     double area = 0, sxx = 0, syy = 0, sxy = 0;
     for (int y = 0; y < uv.rows; ++y) {
       for (int x = 0; x < uv.cols; ++x) {
-        const double w = std::max(0.0, (uv.at<float>(y, x) - 0.1) / 0.8);
+        // value = cov (0.1 + 0.8 f) with background 0: cov f is the bar's area in the pixel.
+        const double cov = PixelCoverage(80.2, 79.7, 60, x, y);
+        const double w = (uv.at<float>(y, x) - 0.1 * cov) / 0.8;
         area += w;
         const double dx = x - 80.2, dy = y - 79.7;
         sxx += w * dx * dx;
@@ -202,12 +205,11 @@ TEST(Renderer, UvBarHasTheExactAreaAndOrientation) {
       }
     }
     // Disk of radius R cut by a strip of half-width h through the centre:
-    // 2 [h sqrt(R^2 - h^2) + R^2 asin(h / R)]. The rim pixels mix grain and background, which
-    // (grain 0.1, background 0) pull the sum down by about 0.1/0.8 of the rim band: exclude by
-    // a tolerance of 1 % of the area.
+    // 2 [h sqrt(R^2 - h^2) + R^2 asin(h / R)]. Interior pixels are exact; the few rim pixels the
+    // bar reaches are sampled 8 x 8 (error ~1/64 px^2 each); float storage adds ~1e-7 a pixel.
     const double r = 60, h = 5;
     const double expected = 2 * (h * std::sqrt(r * r - h * h) + r * r * std::asin(h / r));
-    EXPECT_NEAR(area, expected, 0.01 * expected) << theta;
+    EXPECT_NEAR(area, expected, 0.1) << theta;
     const double measured = std::fmod(0.5 * std::atan2(2 * sxy, sxx - syy) + kPi, kPi);
     double error = std::abs(measured - theta);
     error = std::min(error, kPi - error);
