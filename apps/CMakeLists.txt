@@ -2,6 +2,8 @@
 add_executable(fringe
   fringe_main.cc
   command_util.cc
+  detect_command.cc
+  overlay.cc
   synth_packing_command.cc
   synth_render_command.cc)
 target_link_libraries(fringe PRIVATE fringe::synthetic fringe::imaging CLI11::CLI11 fringe_options)

@@ -4,6 +4,7 @@
 
 namespace fringe {
 
+int RunDetect(int argc, char** argv);        // fringe detect
 int RunSynthPacking(int argc, char** argv);  // fringe synth packing
 int RunSynthRender(int argc, char** argv);   // fringe synth render
 

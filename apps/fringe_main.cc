@@ -19,6 +19,7 @@ struct Subcommand {
 
 const std::vector<Subcommand>& Subcommands() {
   static const std::vector<Subcommand> kCommands = {
+      {{"detect"}, "one step's images to grains.json: centres, G2, orientation", fringe::RunDetect},
       {{"synth", "packing"},
        "make a relaxed random bidisperse packing scene (scene.json)",
        fringe::RunSynthPacking},

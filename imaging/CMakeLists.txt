@@ -2,10 +2,15 @@
 fringe_library(imaging
   SOURCES
     atomic_file.cc
+    circle_coverage.cc
+    disk_finder.cc
     image_buffer.cc
     image_io.cc
     json_reader.cc
+    step_detector.cc
     gradient_squared.cc
+    grain_g2.cc
+    orientation.cc
   LINKS
     opencv_core opencv_imgproc opencv_imgcodecs TIFF::TIFF nlohmann_json::nlohmann_json)
 

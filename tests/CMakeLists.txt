@@ -18,13 +18,17 @@ endfunction()
 
 fringe_test(imaging_test
   imaging/atomic_file_test.cc
+  imaging/circle_coverage_test.cc
+  imaging/disk_finder_test.cc
   imaging/image_io_test.cc
   imaging/json_reader_test.cc
-  imaging/gradient_squared_test.cc)
+  imaging/step_detector_test.cc
+  imaging/gradient_squared_test.cc
+  imaging/grain_g2_test.cc
+  imaging/orientation_test.cc)
 
 fringe_test(synthetic_test
   imaging/synthetic/scene_test.cc
-  imaging/synthetic/circle_coverage_test.cc
   imaging/synthetic/disk_stress_test.cc
   imaging/synthetic/effects_test.cc
   imaging/synthetic/renderer_test.cc

@@ -3,7 +3,6 @@
 fringe_library(synthetic
   SOURCES
     scene.cc
-    circle_coverage.cc
     disk_stress.cc
     effects.cc
     renderer.cc

@@ -5,8 +5,8 @@
 #include <limits>
 #include <type_traits>
 
+#include "imaging/circle_coverage.h"
 #include "imaging/image_buffer.h"
-#include "imaging/synthetic/circle_coverage.h"
 #include "imaging/synthetic/disk_stress.h"
 #include "imaging/synthetic/effects.h"
 

@@ -144,3 +144,76 @@ TEST(Cli, PackingThenRender) {
 
 }  // namespace
 }  // namespace fringe
+
+namespace fringe {
+namespace {
+
+TEST(CliDetect, MeasuresTheRenderedSample) {
+  testing::TempDir tmp;
+  const std::string sample = std::string(FRINGE_SAMPLES_DIR) + "/scene_small.json";
+  ASSERT_EQ(Fringe("synth render " + sample + " --out " + tmp.path()).exit_code, 0);
+  const std::string images = " --white " + tmp.File("white.tiff") + " --polarized " +
+                             tmp.File("polarized.tiff") + " --uv " + tmp.File("uv.tiff");
+  Result r = Fringe("detect" + images + " --out " + tmp.File("grains.json") + " --csv " +
+                    tmp.File("grains.csv") + " --overlay " + tmp.File("overlay.png"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json grains = nlohmann::json::parse(Slurp(tmp.File("grains.json")));
+  const nlohmann::json truth = nlohmann::json::parse(Slurp(tmp.File("truth.json")));
+  EXPECT_EQ(grains["schema"], "fringe.grains/1");
+  EXPECT_EQ(grains["grains"].size(), truth["grains"].size());
+  EXPECT_TRUE(grains["grains"][0].contains("g2"));
+  EXPECT_TRUE(grains["grains"][0].contains("theta"));
+  EXPECT_TRUE(grains.contains("options"));  // every run writes the options it used
+  const cv::Mat overlay = ReadImage(tmp.File("overlay.png"));
+  EXPECT_EQ(overlay.cols, 800);
+  EXPECT_EQ(overlay.channels(), 3);
+
+  // Positions from an earlier table: G2 and theta measured at the same circles.
+  r = Fringe("detect --positions " + tmp.File("grains.json") + " --uv " + tmp.File("uv.tiff") +
+             " --out " + tmp.File("again.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json again = nlohmann::json::parse(Slurp(tmp.File("again.json")));
+  EXPECT_EQ(again["grains"][5]["theta"], grains["grains"][5]["theta"]);
+  EXPECT_FALSE(again["grains"][5].contains("g2"));
+
+  // The one-frame protocol: channels of one RGB frame.
+  r = Fringe("detect --white " + tmp.File("white.tiff") + ":red --out " + tmp.File("red.json"));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+}
+
+TEST(CliDetect, BadInputsFailCleanly) {
+  testing::TempDir tmp;
+  cv::Mat a(60, 80, CV_8UC1, cv::Scalar(10)), b(61, 80, CV_8UC1, cv::Scalar(10));
+  WriteImage(tmp.File("a.png"), a);
+  WriteImage(tmp.File("b.png"), b);
+  Result r = Fringe("detect --white " + tmp.File("a.png") + " --polarized " + tmp.File("b.png") +
+                    " --out " + tmp.File("g.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("a.png is 80 x 60 px"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("b.png is 80 x 61 px"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp.File("g.json")));
+
+  r = Fringe("detect --polarized " + tmp.File("a.png") + " --out " + tmp.File("g.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--white or --positions"), std::string::npos) << r.err;
+
+  r = Fringe("detect --white " + tmp.File("a.png") + " --radii 60,x --out " + tmp.File("g.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("'x' is not a number"), std::string::npos) << r.err;
+
+  std::ofstream(tmp.File("c.json")) << R"({"radii_px": [75, 60]})";
+  r = Fringe("detect --white " + tmp.File("a.png") + " --config " + tmp.File("c.json") + " --out " +
+             tmp.File("g.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("c.json: DetectOptions.radii_px = [75, 60]: must be ascending"),
+            std::string::npos)
+      << r.err;
+
+  r = Fringe("detect --white " + tmp.File("missing.tiff") + " --out " + tmp.File("g.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("missing.tiff"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp.File("g.json")));
+}
+
+}  // namespace
+}  // namespace fringe

@@ -7,8 +7,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "imaging/circle_coverage.h"
 #include "imaging/gradient_squared.h"
-#include "imaging/synthetic/circle_coverage.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {

@@ -1,5 +1,5 @@
 // Exact disk/pixel overlap areas: sums to pi r^2, agrees with brute-force integration.
-#include "imaging/synthetic/circle_coverage.h"
+#include "imaging/circle_coverage.h"
 
 #include <gtest/gtest.h>
 

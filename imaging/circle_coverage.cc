@@ -1,4 +1,4 @@
-#include "imaging/synthetic/circle_coverage.h"
+#include "imaging/circle_coverage.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,7 +1,7 @@
 // Exact area of a disk inside an axis-aligned rectangle: the coverage of a pixel by a grain, so
 // that rendered edges are exact area averages rather than sampled.
-#ifndef FRINGE_IMAGING_SYNTHETIC_CIRCLE_COVERAGE_H_
-#define FRINGE_IMAGING_SYNTHETIC_CIRCLE_COVERAGE_H_
+#ifndef FRINGE_IMAGING_CIRCLE_COVERAGE_H_
+#define FRINGE_IMAGING_CIRCLE_COVERAGE_H_
 
 namespace fringe {
 
@@ -16,4 +16,4 @@ double PixelCoverage(double cx, double cy, double r, int col, int row);
 
 }  // namespace fringe
 
-#endif  // FRINGE_IMAGING_SYNTHETIC_CIRCLE_COVERAGE_H_
+#endif  // FRINGE_IMAGING_CIRCLE_COVERAGE_H_

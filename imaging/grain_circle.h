@@ -1,0 +1,17 @@
+// The circle of one detected grain, the common input of the per-grain measurements (G2,
+// orientation). Image coordinates of physics.md §1: x the column, y the row, pixel centres on
+// integers.
+#ifndef FRINGE_IMAGING_GRAIN_CIRCLE_H_
+#define FRINGE_IMAGING_GRAIN_CIRCLE_H_
+
+namespace fringe {
+
+struct GrainCircle {
+  double x_px = 0.0;
+  double y_px = 0.0;
+  double radius_px = 0.0;
+};
+
+}  // namespace fringe
+
+#endif  // FRINGE_IMAGING_GRAIN_CIRCLE_H_

@@ -1,0 +1,221 @@
+#include "imaging/step_detector.h"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "imaging/json_reader.h"
+
+namespace fringe {
+namespace {
+
+constexpr char kSchema[] = "fringe.grains/1";
+
+template <typename T>
+void SetOptional(nlohmann::json* j, const char* key, const std::optional<T>& v) {
+  if (v) (*j)[key] = *v;
+}
+
+std::string CsvNumber(double v) {
+  std::ostringstream ss;
+  ss.precision(10);
+  ss << v;
+  return ss.str();
+}
+
+}  // namespace
+
+std::vector<std::string> GrainRecord::Flags() const {
+  std::vector<std::string> f;
+  if (edge) f.push_back("edge");
+  if (saturated) f.push_back("saturated");
+  if (no_bar) f.push_back("no_bar");
+  if (ambiguous_bar) f.push_back("ambiguous_bar");
+  if (bar_clipped) f.push_back("bar_clipped");
+  return f;
+}
+
+void StepOptions::Check() const {
+  centres.Check();
+  g2.Check();
+  orientation.Check();
+}
+
+nlohmann::json StepOptionsToJson(const StepOptions& options) {
+  nlohmann::json j = DetectOptionsToJson(options.centres);
+  j["g2"] = G2OptionsToJson(options.g2);
+  j["orientation"] = OrientationOptionsToJson(options.orientation);
+  return j;
+}
+
+StepOptions StepOptionsFromJson(const nlohmann::json& json, const std::string& source) {
+  if (!json.is_object()) ThrowJsonError(source, "", "expected an object of options");
+  StepOptions o;
+  nlohmann::json centres = json;
+  if (json.contains("g2")) {
+    o.g2 = G2OptionsFromJson(json["g2"], source);
+    centres.erase("g2");
+  }
+  if (json.contains("orientation")) {
+    o.orientation = OrientationOptionsFromJson(json["orientation"], source);
+    centres.erase("orientation");
+  }
+  o.centres = DetectOptionsFromJson(centres, source);
+  try {
+    o.Check();
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(source + ": " + e.what());
+  }
+  return o;
+}
+
+StepResult DetectStep(const StepImages& images,
+                      const StepOptions& options,
+                      const std::vector<GrainRecord>* positions) {
+  options.Check();
+  const cv::Mat* first = nullptr;
+  for (const cv::Mat* m : {&images.white, &images.polarized, &images.uv}) {
+    if (m->empty()) continue;
+    if (first != nullptr && m->size() != first->size()) {
+      throw std::invalid_argument(
+          "the step's images differ in size: " + std::to_string(first->cols) + " x " +
+          std::to_string(first->rows) + " px and " + std::to_string(m->cols) + " x " +
+          std::to_string(m->rows) + " px");
+    }
+    first = m;
+  }
+  StepResult result;
+  if (positions != nullptr) {
+    result.grains = *positions;
+  } else if (!images.white.empty()) {
+    DetectionResult d = FindGrains(images.white, options.centres);
+    for (size_t i = 0; i < d.grains.size(); ++i) {
+      const DetectedGrain& g = d.grains[i];
+      GrainRecord r;
+      r.id = static_cast<int>(i);
+      r.x_px = g.x_px;
+      r.y_px = g.y_px;
+      r.radius_px = g.radius_px;
+      r.size_class = g.size_class;
+      r.edge = g.edge;
+      result.grains.push_back(r);
+    }
+    result.class_radii_px = d.class_radii_px;
+    result.radii_estimated = d.radii_estimated;
+    result.warnings = d.warnings;
+    result.detection = std::move(d);
+  } else {
+    throw std::invalid_argument("no centres: give a white image or existing positions");
+  }
+  std::vector<GrainCircle> circles;
+  for (const GrainRecord& g : result.grains) circles.push_back({g.x_px, g.y_px, g.radius_px});
+  if (!images.polarized.empty()) {
+    G2Summary summary;
+    const std::vector<GrainG2> g2 = MeasureG2(images.polarized, circles, options.g2, &summary);
+    for (size_t i = 0; i < g2.size(); ++i) {
+      GrainRecord& r = result.grains[i];
+      r.g2 = g2[i].mean;
+      r.g2_sum = g2[i].sum;
+      if (g2[i].pixels > 0) r.g2_pixels = g2[i].pixels;
+      r.saturated = g2[i].saturated;
+    }
+    result.g2_summary = summary;
+  }
+  if (!images.uv.empty()) {
+    const std::vector<GrainOrientation> th =
+        MeasureOrientations(images.uv, circles, options.orientation);
+    for (size_t i = 0; i < th.size(); ++i) {
+      GrainRecord& r = result.grains[i];
+      r.theta_rad = th[i].theta_rad;
+      if (th[i].theta_rad) r.theta_confidence = th[i].confidence;
+      r.no_bar = th[i].no_bar;
+      r.ambiguous_bar = th[i].ambiguous_bar;
+      r.bar_clipped = th[i].bar_clipped;
+    }
+  }
+  return result;
+}
+
+nlohmann::json GrainsToJson(const StepResult& result,
+                            const StepOptions& options,
+                            const nlohmann::json& inputs) {
+  nlohmann::json j;
+  j["schema"] = kSchema;
+  j["images"] = inputs;
+  j["options"] = StepOptionsToJson(options);
+  if (!result.class_radii_px.empty()) j["class_radii_px"] = result.class_radii_px;
+  j["radii_estimated"] = result.radii_estimated;
+  if (result.detection) {
+    j["centres"] = {{"background", result.detection->background},
+                    {"threshold", result.detection->threshold},
+                    {"coarse_scale", result.detection->coarse_scale}};
+  }
+  if (result.g2_summary) {
+    j["g2_noise"] = {{"sigma", result.g2_summary->noise_sigma},
+                     {"estimated", result.g2_summary->noise_sigma_estimated},
+                     {"bias_per_pixel", result.g2_summary->bias_per_pixel}};
+  }
+  j["warnings"] = result.warnings;
+  j["grains"] = nlohmann::json::array();
+  for (const GrainRecord& g : result.grains) {
+    nlohmann::json gj{{"id", g.id},
+                      {"x", g.x_px},
+                      {"y", g.y_px},
+                      {"radius", g.radius_px},
+                      {"size_class", g.size_class}};
+    SetOptional(&gj, "g2", g.g2);
+    SetOptional(&gj, "g2_sum", g.g2_sum);
+    SetOptional(&gj, "g2_pixels", g.g2_pixels);
+    SetOptional(&gj, "theta", g.theta_rad);
+    SetOptional(&gj, "theta_confidence", g.theta_confidence);
+    gj["flags"] = g.Flags();
+    j["grains"].push_back(gj);
+  }
+  return j;
+}
+
+std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::string& source) {
+  if (!json.is_object() || !json.contains("grains") || !json["grains"].is_array()) {
+    ThrowJsonError(source, "/grains", "expected a grains table (schema fringe.grains/1)");
+  }
+  if (json.value("schema", "") != kSchema) {
+    ThrowJsonError(source, "/schema", "expected \"" + std::string(kSchema) + "\"");
+  }
+  std::vector<GrainRecord> out;
+  const auto& grains = json["grains"];
+  for (size_t i = 0; i < grains.size(); ++i) {
+    JsonObjectReader r(grains[i], "/grains/" + std::to_string(i), source);
+    GrainRecord g;
+    g.id = r.RequiredInteger("id", 0, std::numeric_limits<int>::max());
+    g.x_px = r.RequiredNumber("x", Bounds::Any());
+    g.y_px = r.RequiredNumber("y", Bounds::Any());
+    g.radius_px = r.RequiredNumber("radius", Bounds::Positive());
+    g.size_class = r.Integer("size_class", 0, 0, 1000);
+    if (const auto* flags = r.Get("flags")) {
+      for (const auto& f : *flags) {
+        if (f == "edge") g.edge = true;
+      }
+    }
+    // Measurements of an earlier run are not positions: read and dropped.
+    for (const char* key : {"g2", "g2_sum", "g2_pixels", "theta", "theta_confidence"}) r.Get(key);
+    r.Finish();
+    out.push_back(g);
+  }
+  return out;
+}
+
+std::string GrainsToCsv(const std::vector<GrainRecord>& grains) {
+  std::string s = "id,x,y,radius,size_class,g2,g2_sum,g2_pixels,theta,theta_confidence,flags\n";
+  auto opt = [](const auto& v) { return v ? CsvNumber(static_cast<double>(*v)) : std::string(); };
+  for (const GrainRecord& g : grains) {
+    std::string flags;
+    for (const std::string& f : g.Flags()) flags += (flags.empty() ? "" : "|") + f;
+    s += std::to_string(g.id) + "," + CsvNumber(g.x_px) + "," + CsvNumber(g.y_px) + "," +
+         CsvNumber(g.radius_px) + "," + std::to_string(g.size_class) + "," + opt(g.g2) + "," +
+         opt(g.g2_sum) + "," + opt(g.g2_pixels) + "," + opt(g.theta_rad) + "," +
+         opt(g.theta_confidence) + "," + flags + "\n";
+  }
+  return s;
+}
+
+}  // namespace fringe

@@ -1,0 +1,192 @@
+// A whole step against the renderer's truth (issue 3, §5 and §7): a rendered packing with blur
+// 1 px and Gaussian noise 0.02 on every image.
+#include "imaging/step_detector.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "imaging/synthetic/packing.h"
+#include "imaging/synthetic/renderer.h"
+#include "tests/testing/test_util.h"
+
+namespace fringe {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Issue 3 §5 bounds.
+constexpr double kCentreRmsTolPx = 0.1;
+constexpr double kThetaRmsTolDeg = 0.5;
+constexpr double kG2RelTol = 0.02;
+constexpr double kG2AbsTol = 2e-5;
+
+Effect Blur() {
+  Effect e;
+  e.type = EffectType::kBlur;
+  e.sigma_px = 1.0;
+  return e;
+}
+Effect Noise(uint64_t seed) {
+  Effect e;
+  e.type = EffectType::kGaussianNoise;
+  e.sigma = 0.02;
+  e.seed = seed;
+  return e;
+}
+
+struct Rendered {
+  Scene scene;
+  StepImages noisy;
+  cv::Mat clean_polarized;  // blur only: the reference for G2
+};
+
+Rendered RenderPacking(int grains, int width, int height, uint64_t seed) {
+  PackingOptions p;
+  p.grains = grains;
+  p.width_px = width;
+  p.height_px = height;
+  p.seed = seed;
+  Rendered r;
+  r.scene = MakePacking(p).scene;
+  r.scene.effects = {Blur()};
+  r.clean_polarized = RenderScene(r.scene).polarized;
+  r.scene.effects = {Blur(), Noise(seed)};
+  const RenderedScene noisy = RenderScene(r.scene);
+  r.noisy = {noisy.white, noisy.polarized, noisy.uv};
+  return r;
+}
+
+double AngleErrorDeg(double a, double b) {
+  double d = std::fmod(std::abs(a - b), kPi);
+  return std::min(d, kPi - d) * 180.0 / kPi;
+}
+
+TEST(DetectStep, MeetsTheAccuracyBoundsOnARenderedPacking) {
+  const Rendered r = RenderPacking(80, 1500, 1000, 11);
+  const StepResult step = DetectStep(r.noisy, StepOptions{});
+  ASSERT_EQ(step.class_radii_px.size(), 2u);
+  // The noiseless G2 with the same circles and mask, without noise correction.
+  StepOptions clean_options;
+  clean_options.g2.noise_correction = false;
+  const StepResult clean =
+      DetectStep({cv::Mat(), r.clean_polarized, cv::Mat()}, clean_options, &step.grains);
+
+  int missed = 0, wrong_class = 0, g2_bad = 0, theta_n = 0;
+  double centre_ss = 0, theta_ss = 0, worst_g2 = 0;
+  std::vector<bool> used(step.grains.size(), false);
+  const double split = 0.5 * (step.class_radii_px[0] + step.class_radii_px[1]);
+  for (const Grain& g : r.scene.grains) {
+    int best = -1;
+    double best_d = 0.5 * g.radius_px;
+    for (size_t i = 0; i < step.grains.size(); ++i) {
+      const double d = std::hypot(step.grains[i].x_px - g.x_px, step.grains[i].y_px - g.y_px);
+      if (d < best_d) {
+        best_d = d;
+        best = static_cast<int>(i);
+      }
+    }
+    if (best < 0) {
+      ++missed;
+      continue;
+    }
+    used[best] = true;
+    const GrainRecord& f = step.grains[best];
+    wrong_class += f.size_class != (g.radius_px > split ? 1 : 0);
+    centre_ss += best_d * best_d;
+    if (f.theta_rad && !f.bar_clipped) {
+      theta_ss += std::pow(AngleErrorDeg(*f.theta_rad, g.theta_rad), 2);
+      ++theta_n;
+    }
+    ASSERT_TRUE(f.g2 && clean.grains[best].g2);
+    const double ref = *clean.grains[best].g2, err = std::abs(*f.g2 - ref);
+    worst_g2 = std::max(worst_g2, err / std::max(ref, kG2AbsTol / kG2RelTol));
+    g2_bad += err > std::max(kG2RelTol * ref, kG2AbsTol);
+  }
+  int invented = 0;
+  for (bool u : used) invented += !u;
+  const double centre_rms = std::sqrt(centre_ss / r.scene.grains.size());
+  const double theta_rms = std::sqrt(theta_ss / std::max(1, theta_n));
+  std::printf(
+      "%zu grains: missed %d, invented %d, wrong class %d, centre rms %.4f px, theta rms "
+      "%.3f deg over %d, G2 worst %.4f of max(ref, 1e-3), %d out of bounds; noise sigma "
+      "%.4f\n",
+      r.scene.grains.size(), missed, invented, wrong_class, centre_rms, theta_rms, theta_n,
+      worst_g2, g2_bad, step.g2_summary ? step.g2_summary->noise_sigma : -1.0);
+  EXPECT_EQ(missed, 0);
+  EXPECT_EQ(invented, 0);
+  EXPECT_EQ(wrong_class, 0);
+  EXPECT_LE(centre_rms, kCentreRmsTolPx);
+  EXPECT_GE(theta_n, static_cast<int>(r.scene.grains.size()) - 5);
+  EXPECT_LE(theta_rms, kThetaRmsTolDeg);
+  EXPECT_EQ(g2_bad, 0);
+}
+
+TEST(DetectStep, ZeroContrastImageWarnsAndFindsNothing) {
+  const cv::Mat flat(300, 400, CV_8UC3, cv::Scalar(120, 130, 140));
+  const StepResult r = DetectStep({flat, cv::Mat(), cv::Mat()}, StepOptions{});
+  EXPECT_TRUE(r.grains.empty());
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings[0].find("no contrast"), std::string::npos) << r.warnings[0];
+}
+
+TEST(DetectStep, TinyAndEmptyImages) {
+  const cv::Mat one(1, 1, CV_8UC1, cv::Scalar(7));
+  EXPECT_TRUE(DetectStep({one, cv::Mat(), cv::Mat()}, StepOptions{}).grains.empty());
+  EXPECT_THROW(DetectStep({cv::Mat(), cv::Mat(), cv::Mat()}, StepOptions{}), std::invalid_argument);
+  EXPECT_THROW(FindGrains(cv::Mat(), DetectOptions{}), std::invalid_argument);
+}
+
+TEST(DetectStep, ImagesOfDifferentSizesAreAnError) {
+  const cv::Mat a(100, 120, CV_8UC1, cv::Scalar(0)), b(100, 121, CV_8UC1, cv::Scalar(0));
+  try {
+    DetectStep({a, b, cv::Mat()}, StepOptions{});
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("120 x 100 px and 121 x 100 px"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(DetectStep, GrainTableRoundTripsThroughJsonAndCsv) {
+  const Rendered r = RenderPacking(20, 800, 600, 3);
+  const StepResult step = DetectStep(r.noisy, StepOptions{});
+  const nlohmann::json j = GrainsToJson(step, StepOptions{}, {{"white", "w.tiff"}});
+  EXPECT_EQ(j["schema"], "fringe.grains/1");
+  const std::vector<GrainRecord> back = GrainsFromJson(j, "grains.json");
+  ASSERT_EQ(back.size(), step.grains.size());
+  EXPECT_DOUBLE_EQ(back[3].x_px, step.grains[3].x_px);
+  const std::string csv = GrainsToCsv(step.grains);
+  EXPECT_EQ(csv.substr(0, csv.find('\n')),
+            "id,x,y,radius,size_class,g2,g2_sum,g2_pixels,theta,theta_confidence,flags");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), static_cast<long>(step.grains.size()) + 1);
+  // Unmeasured fields are absent, never 0.
+  const StepResult only_centres = DetectStep({r.noisy.white, cv::Mat(), cv::Mat()}, StepOptions{});
+  const nlohmann::json g = GrainsToJson(only_centres, StepOptions{}, {})["grains"][0];
+  EXPECT_FALSE(g.contains("g2"));
+  EXPECT_FALSE(g.contains("theta"));
+}
+
+TEST(DetectStep, OptionsRoundTripAndRejectUnknownKeys) {
+  StepOptions o;
+  o.centres.radii_px = {40, 50};
+  o.g2.rim_pad_px = 3;
+  const nlohmann::json j = StepOptionsToJson(o);
+  EXPECT_EQ(StepOptionsToJson(StepOptionsFromJson(j, "c.json")), j);
+  nlohmann::json bad = j;
+  bad["radius_px"] = 3;
+  EXPECT_THROW(StepOptionsFromJson(bad, "c.json"), std::runtime_error);
+  bad = j;
+  bad["radii_px"] = {50, 40};
+  try {
+    StepOptionsFromJson(bad, "c.json");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("DetectOptions.radii_px = [50, 40]: must be ascending"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace fringe
