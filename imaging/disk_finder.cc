@@ -249,6 +249,18 @@ OtsuSplit Otsu(const cv::Mat& f) {
   return out;
 }
 
+float Bilinear(const cv::Mat& f, double x, double y, bool* inside);
+
+template <typename RegionMap>
+float Bilinear(const RegionMap& m, double x, double y, bool* inside) {
+  if (x < m.region.x || y < m.region.y || x > m.region.x + m.region.width ||
+      y > m.region.y + m.region.height) {
+    *inside = false;
+    return 0.0f;
+  }
+  return Bilinear(m.map, x, y, inside);
+}
+
 float Bilinear(const cv::Mat& f, double x, double y, bool* inside) {
   if (x < 0.0 || y < 0.0 || x > f.cols - 1.0 || y > f.rows - 1.0) {
     *inside = false;
@@ -357,6 +369,7 @@ class SpectralConvolver {
 // the image size and the kernels, so a batch over many steps of one camera computes them once.
 std::pair<cv::Mat, cv::Mat> ValidityWeights(const cv::Mat& valid,
                                             cv::Size image,
+                                            const std::string& walls,
                                             int s,
                                             double rho,
                                             double rho_out,
@@ -365,7 +378,7 @@ std::pair<cv::Mat, cv::Mat> ValidityWeights(const cv::Mat& valid,
   static std::mutex mutex;
   static std::map<std::string, std::pair<cv::Mat, cv::Mat>> cache;
   const std::string key = std::to_string(image.width) + "x" + std::to_string(image.height) + "/" +
-                          std::to_string(s) + "/" + Num(rho) + "/" + Num(rho_out);
+                          walls + "/" + std::to_string(s) + "/" + Num(rho) + "/" + Num(rho_out);
   {
     std::lock_guard<std::mutex> lock(mutex);
     auto it = cache.find(key);
@@ -380,7 +393,9 @@ std::pair<cv::Mat, cv::Mat> ValidityWeights(const cv::Mat& valid,
   return w;
 }
 
-std::vector<double> EstimateRadii(const cv::Mat& full_binary, double max_radius) {
+std::vector<double> EstimateRadii(const cv::Mat& full_binary,
+                                  const cv::Rect2d& region,
+                                  double max_radius) {
   // On a copy of about 2 MP at most: grains of a few tens of px stay well resolved, and the edge
   // fit refines the radii at full resolution afterwards.
   const int f = std::max(1, static_cast<int>(std::sqrt(full_binary.total() / 2e6)));
@@ -407,7 +422,14 @@ std::vector<double> EstimateRadii(const cv::Mat& full_binary, double max_radius)
     const float* d = dist.ptr<float>(y);
     const float* m = dilated.ptr<float>(y);
     for (int x = 0; x < dist.cols; ++x) {
-      if (d[x] >= kMinRadius && d[x] >= m[x] && d[x] <= max_radius) peaks.push_back({d[x], x, y});
+      // A peak whose inscribed circle reaches the image border or a wall belongs to a cut
+      // grain: its value is not a radius.
+      const double cx = (x + 0.5) * f - 0.5, cy = (y + 0.5) * f - 0.5, r = f * (d[x] + 1.5);
+      const bool whole = cx - r >= region.x && cy - r >= region.y &&
+                         cx + r <= region.x + region.width && cy + r <= region.y + region.height;
+      if (whole && d[x] >= kMinRadius && d[x] >= m[x] && d[x] <= max_radius) {
+        peaks.push_back({d[x], x, y});
+      }
     }
   }
   std::sort(peaks.begin(), peaks.end(),
@@ -542,7 +564,8 @@ CircleFit FitCircle(std::vector<cv::Point2d> pts) {
 // Sub-pixel edge crossings along rays from (cx, cy) between radii r_lo and r_hi of the
 // normalised foreground map (grain ~1, background ~0), crossing the level half-way between the
 // grain's inside and the background.
-CircleFit EdgeFit(const cv::Mat& fn,
+CircleFit EdgeFit(const cv::Mat& image_map,
+                  const cv::Rect2d& region,
                   double cx,
                   double cy,
                   double r_lo,
@@ -552,6 +575,11 @@ CircleFit EdgeFit(const cv::Mat& fn,
                   int rays,
                   bool* touches_border,
                   double level_radius = 0.0) {
+  // Samples of the map inside `region` (the image, or the cell inside the walls) only.
+  struct RegionMap {
+    const cv::Mat& map;
+    const cv::Rect2d& region;
+  } fn{image_map, region};
   const double global_level = 0.5 * (inside_level + background_level);
   std::vector<cv::Point2d> points;
   constexpr double kCoarseStep = 1.0, kFineStep = 0.25, kTangential = 0.75;
@@ -708,6 +736,11 @@ void DetectOptions::Check() const {
     Fail("max_overlap", Num(max_overlap), "in [0, 1)");
   if (edge_rays < 16 || edge_rays > 1024) Fail("edge_rays", Num(edge_rays), "in [16, 1024]");
   if (!(max_radius_px >= 0.0)) Fail("max_radius_px", Num(max_radius_px), ">= 0");
+  if (!walls.empty() && (walls.size() != 4 || !(walls[1] > walls[0]) || !(walls[3] > walls[2]))) {
+    Fail("walls", List(walls),
+         "[x_left, x_right, y_top, y_bottom] with x_left < x_right and "
+         "y_top < y_bottom, or empty");
+  }
 }
 
 nlohmann::json DetectOptionsToJson(const DetectOptions& o) {
@@ -740,6 +773,7 @@ DetectOptions DetectOptionsFromJson(const nlohmann::json& json, const std::strin
   o.edge_rays = r.Integer("edge_rays", o.edge_rays, -100000, 100000);
   o.drop_edge = r.Bool("drop_edge", o.drop_edge);
   o.max_radius_px = r.Number("max_radius_px", o.max_radius_px, Bounds::Any());
+  o.walls = r.Numbers("walls", o.walls, Bounds::Any(), 0, 4);
   r.Finish();
   try {
     o.Check();
@@ -828,11 +862,33 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
     binary = fn > level;
   }
 
+  // The region grains may occupy: the image, or the cell inside the walls (pixel centres).
+  cv::Rect2d region(0.0, 0.0, white.cols - 1.0, white.rows - 1.0);
+  cv::Mat inside_region(white.rows, white.cols, CV_8U, cv::Scalar(255));
+  if (!options.walls.empty()) {
+    const double x0 = std::max(0.0, options.walls[0]),
+                 x1 = std::min(white.cols - 1.0, options.walls[1]);
+    const double y0 = std::max(0.0, options.walls[2]),
+                 y1 = std::min(white.rows - 1.0, options.walls[3]);
+    if (!(x1 > x0 && y1 > y0)) {
+      throw std::invalid_argument("DetectOptions.walls = " + List(options.walls) +
+                                  ": the cell lies outside the " + std::to_string(white.cols) +
+                                  " x " + std::to_string(white.rows) + " image");
+    }
+    region = cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
+    inside_region.setTo(0);
+    inside_region(cv::Rect(static_cast<int>(std::ceil(x0)), static_cast<int>(std::ceil(y0)),
+                           static_cast<int>(std::floor(x1)) - static_cast<int>(std::ceil(x0)) + 1,
+                           static_cast<int>(std::floor(y1)) - static_cast<int>(std::ceil(y0)) + 1))
+        .setTo(255);
+    binary &= inside_region;
+  }
+
   // 3. Radii: given, or estimated from the distance transform of the particles.
   if (radii.empty()) {
     const double max_radius =
         options.max_radius_px > 0 ? options.max_radius_px : 0.25 * std::min(white.cols, white.rows);
-    radii = EstimateRadii(binary, max_radius);
+    radii = EstimateRadii(binary, region, max_radius);
     result.radii_estimated = true;
     if (radii.empty()) {
       result.warnings.push_back("no grains found: no particle region is 4 px or more across");
@@ -862,6 +918,7 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
       const double c = flat.high_mean - flat.low_mean;
       fn.convertTo(fn, CV_32F, 1.0 / c, -flat.low_mean / c);
       binary = fn > (flat.threshold - flat.low_mean) / c;
+      if (!options.walls.empty()) binary &= inside_region;
       result.warnings.push_back("uneven illumination: the background level varied by " +
                                 Num(std::round(100 * (hi - lo)) / 100) +
                                 " of the contrast and was flattened");
@@ -869,7 +926,7 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
         const double max_radius = options.max_radius_px > 0
                                       ? options.max_radius_px
                                       : 0.25 * std::min(white.cols, white.rows);
-        const std::vector<double> again = EstimateRadii(binary, max_radius);
+        const std::vector<double> again = EstimateRadii(binary, region, max_radius);
         if (!again.empty()) radii = again;
       }
     }
@@ -883,8 +940,9 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
     while (s < 8 && r_min / (2 * s) >= 8.0) s *= 2;
   }
   result.coarse_scale = s;
-  cv::Mat coarse, valid;
-  BlockFractions(binary, s, &coarse, &valid);
+  cv::Mat coarse, valid, unused;
+  BlockFractions(binary, s, &coarse, &unused);
+  BlockFractions(inside_region, s, &valid, &unused);
   std::vector<Candidate> candidates;
   const int max_half =
       static_cast<int>(std::ceil(radii.back() / s * (1.0 + options.ring_width) + 0.5)) + 1;
@@ -898,7 +956,7 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
     const cv::Mat disk_fill = convolver.Convolve(disk, "disk/" + key);
     const cv::Mat ring_fill = convolver.Convolve(ring, "ring/" + key);
     const auto [disk_norm, ring_norm] =
-        ValidityWeights(valid, binary.size(), s, rho, rho_out, disk, ring);
+        ValidityWeights(valid, binary.size(), List(options.walls), s, rho, rho_out, disk, ring);
     const double disk_area = cv::sum(disk)[0], ring_area = cv::sum(ring)[0];
     cv::Mat score(coarse.size(), CV_32F);
     for (int y = 0; y < score.rows; ++y) {
@@ -1007,8 +1065,8 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
         }
       }
       const double inside_level = inside.empty() ? 1.0 : Median(inside);
-      CircleFit fit = EdgeFit(edge_map, c.x, c.y, 0.7 * r_min, 1.3 * r_max + s, inside_level,
-                              background_level, options.edge_rays, &touches_border);
+      CircleFit fit = EdgeFit(edge_map, region, c.x, c.y, 0.7 * r_min, 1.3 * r_max + s,
+                              inside_level, background_level, options.edge_rays, &touches_border);
       // Second pass with the background level measured just outside this grain (on pixels the
       // threshold calls background): unbiased under illumination gradients and vignetting.
       if (fit.ok) {
@@ -1018,15 +1076,18 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
           for (double dr : {3.0, 4.5, 6.0}) {
             const int x = static_cast<int>(std::lround(fit.x + (fit.r + dr) * std::cos(phi)));
             const int y = static_cast<int>(std::lround(fit.y + (fit.r + dr) * std::sin(phi)));
-            if (x < 0 || y < 0 || x >= fn.cols || y >= fn.rows || binary.at<uchar>(y, x)) continue;
+            if (x < region.x || y < region.y || x > region.x + region.width ||
+                y > region.y + region.height || binary.at<uchar>(y, x)) {
+              continue;
+            }
             outside.push_back(edge_map.at<float>(y, x));
           }
         }
         if (outside.size() >= 32) {
           bool border2 = false;
           const CircleFit second =
-              EdgeFit(edge_map, fit.x, fit.y, 0.85 * fit.r, 1.15 * fit.r + 2.0, inside_level,
-                      Median(outside), options.edge_rays, &border2, fit.r);
+              EdgeFit(edge_map, region, fit.x, fit.y, 0.85 * fit.r, 1.15 * fit.r + 2.0,
+                      inside_level, Median(outside), options.edge_rays, &border2, fit.r);
           if (second.ok && second.points >= fit.points / 2) {
             fit = second;
             touches_border = border2;
@@ -1068,8 +1129,10 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
         }
       }
     }
-    g.edge = touches_border || g.x_px - g.radius_px < -0.5 || g.y_px - g.radius_px < -0.5 ||
-             g.x_px + g.radius_px > white.cols - 0.5 || g.y_px + g.radius_px > white.rows - 0.5;
+    g.edge = touches_border || g.x_px - g.radius_px < region.x - 0.5 ||
+             g.y_px - g.radius_px < region.y - 0.5 ||
+             g.x_px + g.radius_px > region.x + region.width + 0.5 ||
+             g.y_px + g.radius_px > region.y + region.height + 0.5;
     if (g.edge && options.drop_edge) continue;
     result.grains.push_back(g);
   }

@@ -50,8 +50,11 @@ struct DetectOptions {
   double min_score = 0.3;     // disk fill minus ring fill a candidate needs, (0, 1]
   double max_overlap = 0.15;  // overlap depth two accepted grains may share / smaller radius
   SubpixelMethod subpixel = SubpixelMethod::kEdgeFit;
-  int edge_rays = 128;         // rays of the edge fit, 16..1024
-  bool drop_edge = false;      // drop grains cut by the image edge
+  int edge_rays = 128;     // rays of the edge fit, 16..1024
+  bool drop_edge = false;  // drop grains cut by the image edge or a wall
+  // Cell walls, px: [x_left, x_right, y_top, y_bottom]; empty: none. Outside them nothing is a
+  // grain; grains the walls cut are found, flagged `edge`, their centres estimated.
+  std::vector<double> walls;
   double max_radius_px = 0.0;  // radius estimation: largest radius considered; 0 = image/4
 
   void Check() const;
@@ -65,7 +68,7 @@ struct DetectedGrain {
   double radius_px = 0.0;   // fitted (edge fit) or the class radius
   int size_class = 0;       // index into DetectionResult::class_radii_px
   double score = 0.0;       // disk fill minus ring fill at the coarse level, [−1, 1]
-  bool edge = false;        // the circle is cut by the image border
+  bool edge = false;        // the circle is cut by the image border or a wall
   int edge_points = 0;      // rays that found the edge (edge fit)
   double fit_rms_px = 0.0;  // RMS distance of those edge points from the circle
 };

@@ -298,6 +298,44 @@ TEST(DiskFinder, OptionsAreCheckedWithTheirBounds) {
             DetectOptionsToJson(o));
 }
 
+TEST(DiskFinder, WallsBoundTheCellAndFlagTheGrainsTheyCut) {
+  const Scene scene = NoisyPacking(40, 1100, 800, 12);
+  const cv::Mat white = RenderScene(scene).white;
+  // Walls 30 px inside the cell on the left and top: the grains there are cut by them.
+  const Cell& cell = *scene.cell;
+  DetectOptions o;
+  o.walls = {cell.x_left + 30, cell.x_right + 50, cell.y_top + 30, cell.y_bottom + 50};
+  const DetectionResult r = FindGrains(white, o);
+  int expected = 0, expected_cut = 0, found_cut = 0;
+  for (const Grain& g : scene.grains) {
+    if (g.x_px < o.walls[0] || g.y_px < o.walls[2]) continue;  // centre beyond a wall
+    ++expected;
+    expected_cut += g.x_px - g.radius_px < o.walls[0] || g.y_px - g.radius_px < o.walls[2];
+  }
+  double ss = 0;
+  int n = 0;
+  for (const DetectedGrain& d : r.grains) {
+    EXPECT_GE(d.x_px, o.walls[0]);
+    EXPECT_GE(d.y_px, o.walls[2]);
+    found_cut += d.edge;
+    double best = 1e9;
+    for (const Grain& g : scene.grains)
+      best = std::min(best, std::hypot(d.x_px - g.x_px, d.y_px - g.y_px));
+    EXPECT_LT(best, 2.0);  // a real grain, not a fragment
+    if (!d.edge) {
+      ss += best * best;
+      ++n;
+    }
+  }
+  std::printf("walls: %zu found of %d inside, %d cut by a wall (expected %d), rms %.4f px\n",
+              r.grains.size(), expected, found_cut, expected_cut, std::sqrt(ss / n));
+  EXPECT_EQ(static_cast<int>(r.grains.size()), expected);
+  EXPECT_EQ(found_cut, expected_cut);
+  EXPECT_LE(std::sqrt(ss / n), kCentreRmsTolPx);
+  o.walls = {500, 400, 0, 10};
+  EXPECT_THROW(FindGrains(white, o), std::invalid_argument);
+}
+
 TEST(DiskFinder, SubpixelMethodsAllFindTheGrains) {
   const Scene scene = NoisyPacking(30, 900, 700, 9);
   const cv::Mat white = RenderScene(scene).white;
