@@ -7,6 +7,7 @@ fringe_library(imaging
     image_buffer.cc
     image_io.cc
     json_reader.cc
+    option_util.cc
     step_detector.cc
     gradient_squared.cc
     grain_g2.cc

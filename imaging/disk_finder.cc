@@ -6,45 +6,28 @@
 #include <mutex>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 #include <stdexcept>
 
 #include "imaging/circle_coverage.h"
 #include "imaging/image_buffer.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
+#include "imaging/option_util.h"
 
 namespace fringe {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-template <typename Enum>
-Enum Parse(const std::string& name, std::initializer_list<Enum> values, const char* what) {
-  std::string list;
-  for (Enum v : values) {
-    if (ToString(v) == name) return v;
-    list += (list.empty() ? "" : ", ") + ToString(v);
-  }
-  throw std::invalid_argument(std::string("unknown ") + what + " '" + name + "' (known: " + list +
-                              ")");
-}
-
 [[noreturn]] void Fail(const std::string& field,
                        const std::string& value,
-                       const std::string& rule) {
-  throw std::invalid_argument("DetectOptions." + field + " = " + value + ": must be " + rule);
-}
-
-std::string Num(double v) {
-  std::ostringstream ss;
-  ss << v;
-  return ss.str();
+                       const std::string& bound) {
+  ThrowOptionError("DetectOptions", field, value, bound);
 }
 
 std::string List(const std::vector<double>& v) {
   std::string s = "[";
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + Num(v[i]);
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + FormatValue(v[i]);
   return s + "]";
 }
 
@@ -378,7 +361,8 @@ std::pair<cv::Mat, cv::Mat> ValidityWeights(const cv::Mat& valid,
   static std::mutex mutex;
   static std::map<std::string, std::pair<cv::Mat, cv::Mat>> cache;
   const std::string key = std::to_string(image.width) + "x" + std::to_string(image.height) + "/" +
-                          walls + "/" + std::to_string(s) + "/" + Num(rho) + "/" + Num(rho_out);
+                          walls + "/" + std::to_string(s) + "/" + FormatValue(rho) + "/" +
+                          FormatValue(rho_out);
   {
     std::lock_guard<std::mutex> lock(mutex);
     auto it = cache.find(key);
@@ -677,14 +661,16 @@ std::string ToString(ForegroundMode mode) {
   return "distance";
 }
 ForegroundMode ForegroundModeFromString(const std::string& name) {
-  return Parse(name, {ForegroundMode::kDistance, ForegroundMode::kBright, ForegroundMode::kDark},
-               "foreground mode");
+  return EnumFromName(name,
+                      {ForegroundMode::kDistance, ForegroundMode::kBright, ForegroundMode::kDark},
+                      "foreground mode");
 }
 std::string ToString(ThresholdMethod method) {
   return method == ThresholdMethod::kOtsu ? "otsu" : "adaptive";
 }
 ThresholdMethod ThresholdMethodFromString(const std::string& name) {
-  return Parse(name, {ThresholdMethod::kOtsu, ThresholdMethod::kAdaptive}, "threshold method");
+  return EnumFromName(name, {ThresholdMethod::kOtsu, ThresholdMethod::kAdaptive},
+                      "threshold method");
 }
 std::string ToString(SubpixelMethod method) {
   switch (method) {
@@ -700,10 +686,10 @@ std::string ToString(SubpixelMethod method) {
   return "edge_fit";
 }
 SubpixelMethod SubpixelMethodFromString(const std::string& name) {
-  return Parse(name,
-               {SubpixelMethod::kNone, SubpixelMethod::kParabolic, SubpixelMethod::kCentroid,
-                SubpixelMethod::kEdgeFit},
-               "sub-pixel method");
+  return EnumFromName(name,
+                      {SubpixelMethod::kNone, SubpixelMethod::kParabolic, SubpixelMethod::kCentroid,
+                       SubpixelMethod::kEdgeFit},
+                      "sub-pixel method");
 }
 
 void DetectOptions::Check() const {
@@ -713,7 +699,8 @@ void DetectOptions::Check() const {
     if (i > 0 && !(radii_px[i] > radii_px[i - 1])) Fail("radii_px", List(radii_px), "ascending");
   }
   if (!diameters_mm.empty()) {
-    if (!(px_per_mm > 0.0)) Fail("px_per_mm", Num(px_per_mm), "> 0 when diameters_mm is given");
+    if (!(px_per_mm > 0.0))
+      Fail("px_per_mm", FormatValue(px_per_mm), "> 0 when diameters_mm is given");
     for (size_t i = 0; i < diameters_mm.size(); ++i) {
       if (!(diameters_mm[i] > 0.0)) Fail("diameters_mm", List(diameters_mm), "each > 0");
       if (i > 0 && !(diameters_mm[i] > diameters_mm[i - 1])) {
@@ -729,13 +716,17 @@ void DetectOptions::Check() const {
   for (double b : background) {
     if (!(b >= 0.0 && b <= 1.0)) Fail("background", List(background), "each in [0, 1]");
   }
-  if (coarse_scale < 0 || coarse_scale > 16) Fail("coarse_scale", Num(coarse_scale), "in [0, 16]");
-  if (!(ring_width > 0.0 && ring_width <= 1.0)) Fail("ring_width", Num(ring_width), "in (0, 1]");
-  if (!(min_score > 0.0 && min_score <= 1.0)) Fail("min_score", Num(min_score), "in (0, 1]");
+  if (coarse_scale < 0 || coarse_scale > 16)
+    Fail("coarse_scale", FormatValue(coarse_scale), "in [0, 16]");
+  if (!(ring_width > 0.0 && ring_width <= 1.0))
+    Fail("ring_width", FormatValue(ring_width), "in (0, 1]");
+  if (!(min_score > 0.0 && min_score <= 1.0))
+    Fail("min_score", FormatValue(min_score), "in (0, 1]");
   if (!(max_overlap >= 0.0 && max_overlap < 1.0))
-    Fail("max_overlap", Num(max_overlap), "in [0, 1)");
-  if (edge_rays < 16 || edge_rays > 1024) Fail("edge_rays", Num(edge_rays), "in [16, 1024]");
-  if (!(max_radius_px >= 0.0)) Fail("max_radius_px", Num(max_radius_px), ">= 0");
+    Fail("max_overlap", FormatValue(max_overlap), "in [0, 1)");
+  if (edge_rays < 16 || edge_rays > 1024)
+    Fail("edge_rays", FormatValue(edge_rays), "in [16, 1024]");
+  if (!(max_radius_px >= 0.0)) Fail("max_radius_px", FormatValue(max_radius_px), ">= 0");
   if (!walls.empty() && (walls.size() != 4 || !(walls[1] > walls[0]) || !(walls[3] > walls[2]))) {
     Fail("walls", List(walls),
          "[x_left, x_right, y_top, y_bottom] with x_left < x_right and "
@@ -823,8 +814,8 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
   double contrast = split.high_mean - split.low_mean;
   constexpr double kMinContrast = 0.02;  // of full scale: below it there is nothing to find
   if (!(contrast > kMinContrast)) {
-    result.warnings.push_back("no grains found: the white image has no contrast (" + Num(contrast) +
-                              " of full scale)");
+    result.warnings.push_back("no grains found: the white image has no contrast (" +
+                              FormatValue(contrast) + " of full scale)");
     result.class_radii_px = GivenRadii(options);
     return result;
   }
@@ -920,7 +911,7 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
       binary = fn > (flat.threshold - flat.low_mean) / c;
       if (!options.walls.empty()) binary &= inside_region;
       result.warnings.push_back("uneven illumination: the background level varied by " +
-                                Num(std::round(100 * (hi - lo)) / 100) +
+                                FormatValue(std::round(100 * (hi - lo)) / 100) +
                                 " of the contrast and was flattened");
       if (result.radii_estimated) {
         const double max_radius = options.max_radius_px > 0
@@ -952,7 +943,7 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
     const int half = static_cast<int>(std::ceil(rho_out)) + 1;
     const cv::Mat disk = DiskKernel(rho, half);
     cv::Mat ring = DiskKernel(rho_out, half) - disk;
-    const std::string key = Num(rho) + "/" + Num(rho_out);
+    const std::string key = FormatValue(rho) + "/" + FormatValue(rho_out);
     const cv::Mat disk_fill = convolver.Convolve(disk, "disk/" + key);
     const cv::Mat ring_fill = convolver.Convolve(ring, "ring/" + key);
     const auto [disk_norm, ring_norm] =

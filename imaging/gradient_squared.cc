@@ -3,6 +3,7 @@
 #include <stdexcept>
 
 #include "imaging/image_buffer.h"
+#include "imaging/option_util.h"
 
 namespace fringe {
 
@@ -21,12 +22,10 @@ std::string ToString(GradientOperator op) {
 }
 
 GradientOperator GradientOperatorFromString(const std::string& name) {
-  for (GradientOperator op : {GradientOperator::kFourDirection, GradientOperator::kCentral,
-                              GradientOperator::kSobel, GradientOperator::kScharr}) {
-    if (ToString(op) == name) return op;
-  }
-  throw std::invalid_argument("gradient operator \"" + name +
-                              "\": must be one of four_direction, central, sobel, scharr");
+  return EnumFromName(name,
+                      {GradientOperator::kFourDirection, GradientOperator::kCentral,
+                       GradientOperator::kSobel, GradientOperator::kScharr},
+                      "gradient operator");
 }
 
 double NoiseBiasFactor(GradientOperator op) {

@@ -10,6 +10,7 @@
 #include "imaging/image_buffer.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
+#include "imaging/option_util.h"
 
 namespace fringe {
 namespace {
@@ -31,16 +32,10 @@ constexpr int kMaxNoiseIterations = 10;
 constexpr double kNoiseConvergence = 1e-3;  // relative change of sigma that ends the iteration
 constexpr size_t kMinNoiseSamples = 100;    // a selection smaller than this keeps the last sigma
 
-std::string Num(double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.6g", value);
-  return buffer;
-}
-
 [[noreturn]] void Fail(const std::string& field,
                        const std::string& value,
                        const std::string& bound) {
-  throw std::invalid_argument("G2Options." + field + " = " + value + ": must be " + bound);
+  ThrowOptionError("G2Options", field, value, bound);
 }
 
 void CheckImage(const cv::Mat& image, const char* who) {
@@ -281,12 +276,13 @@ void G2Options::Check() const {
       Fail("gradient_operator", std::to_string(static_cast<int>(gradient_operator)),
            "one of four_direction, central, sobel, scharr");
   }
-  if (!(rim_pad_px >= 0.0 && rim_pad_px <= 1e5)) Fail("rim_pad_px", Num(rim_pad_px), "in [0, 1e5]");
+  if (!(rim_pad_px >= 0.0 && rim_pad_px <= 1e5))
+    Fail("rim_pad_px", FormatValue(rim_pad_px), "in [0, 1e5]");
   if (!(noise_sigma < 0.0 || noise_sigma <= 1.0)) {
-    Fail("noise_sigma", Num(noise_sigma), "< 0 (estimate from the image) or in [0, 1]");
+    Fail("noise_sigma", FormatValue(noise_sigma), "< 0 (estimate from the image) or in [0, 1]");
   }
   if (!(saturation_level > 0.0 && saturation_level <= 1.0)) {
-    Fail("saturation_level", Num(saturation_level), "in (0, 1]");
+    Fail("saturation_level", FormatValue(saturation_level), "in (0, 1]");
   }
   if (noise_max_samples < 10000 || noise_max_samples > 1000000000) {
     Fail("noise_max_samples", std::to_string(noise_max_samples), "in [10000, 1000000000]");
@@ -325,8 +321,8 @@ G2Options G2OptionsFromJson(const nlohmann::json& json, const std::string& sourc
 NoiseEstimate EstimateNoiseSigma(const cv::Mat& image, double saturation_level, int max_samples) {
   CheckImage(image, "EstimateNoiseSigma");
   if (!(saturation_level > 0.0 && saturation_level <= 1.0)) {
-    throw std::invalid_argument("EstimateNoiseSigma: saturation_level = " + Num(saturation_level) +
-                                ": must be in (0, 1]");
+    throw std::invalid_argument("EstimateNoiseSigma: saturation_level = " +
+                                FormatValue(saturation_level) + ": must be in (0, 1]");
   }
   NoiseEstimate estimate;
   const int w = image.cols, h = image.rows;
@@ -420,11 +416,11 @@ std::vector<GrainG2> MeasureG2(const cv::Mat& polarized,
     const GrainCircle& g = grains[i];
     const std::string name = "MeasureG2: grains[" + std::to_string(i) + "].";
     if (!std::isfinite(g.x_px) || !std::isfinite(g.y_px)) {
-      throw std::invalid_argument(name + "x_px, y_px = " + Num(g.x_px) + ", " + Num(g.y_px) +
-                                  ": must be finite");
+      throw std::invalid_argument(name + "x_px, y_px = " + FormatValue(g.x_px) + ", " +
+                                  FormatValue(g.y_px) + ": must be finite");
     }
     if (!(g.radius_px > 0.0 && std::isfinite(g.radius_px))) {
-      throw std::invalid_argument(name + "radius_px = " + Num(g.radius_px) +
+      throw std::invalid_argument(name + "radius_px = " + FormatValue(g.radius_px) +
                                   ": must be finite and > 0");
     }
   }

@@ -11,6 +11,7 @@
 
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
+#include "imaging/option_util.h"
 
 namespace fringe {
 namespace {
@@ -35,16 +36,10 @@ constexpr int kMinHoughVotes = 3;
 // Strongest Hough lines (by accumulator votes) whose support is recounted, per transform.
 constexpr int kMaxHoughLines = 16;
 
-std::string Num(double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.6g", value);
-  return buffer;
-}
-
 [[noreturn]] void Fail(const std::string& field,
                        const std::string& value,
                        const std::string& bound) {
-  throw std::invalid_argument("OrientationOptions." + field + " = " + value + ": must be " + bound);
+  ThrowOptionError("OrientationOptions", field, value, bound);
 }
 
 void CheckRange(
@@ -52,8 +47,8 @@ void CheckRange(
   const bool ok = std::isfinite(value) && (lo_open ? value > lo : value >= lo) &&
                   (hi_open ? value < hi : value <= hi);
   if (!ok) {
-    Fail(field, Num(value),
-         std::string("in ") + (lo_open ? "(" : "[") + Num(lo) + ", " + Num(hi) +
+    Fail(field, FormatValue(value),
+         std::string("in ") + (lo_open ? "(" : "[") + FormatValue(lo) + ", " + FormatValue(hi) +
              (hi_open ? ")" : "]"));
   }
 }
@@ -579,9 +574,7 @@ std::string ToString(Binarization binarization) {
 }
 
 Binarization BinarizationFromString(const std::string& name) {
-  if (name == "otsu") return Binarization::kOtsu;
-  if (name == "adaptive") return Binarization::kAdaptive;
-  throw std::invalid_argument("unknown binarization '" + name + "': must be 'otsu' or 'adaptive'");
+  return EnumFromName(name, {Binarization::kOtsu, Binarization::kAdaptive}, "binarization");
 }
 
 void OrientationOptions::Check() const {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "imaging/json_reader.h"
+#include "imaging/option_util.h"
 
 namespace fringe {
 namespace {
@@ -32,16 +33,10 @@ constexpr double kMaxPressurePerStiffness = 0.1;
 constexpr double kPhiStep = 0.01;
 constexpr double kMaxPhi = 0.95;
 
-std::string Num(double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.6g", value);
-  return buffer;
-}
-
 [[noreturn]] void Fail(const std::string& field,
                        const std::string& value,
                        const std::string& bound) {
-  throw std::invalid_argument("PackingOptions." + field + " = " + value + ": must be " + bound);
+  ThrowOptionError("PackingOptions", field, value, bound);
 }
 
 // Portable random numbers: std::uniform_*_distribution differ between standard libraries, so the
@@ -448,50 +443,51 @@ std::string ToString(PackingProtocol protocol) {
 }
 
 PackingProtocol PackingProtocolFromString(const std::string& name) {
-  if (name == "compress") return PackingProtocol::kCompress;
-  if (name == "fixed") return PackingProtocol::kFixed;
-  throw std::invalid_argument("unknown packing protocol '" + name +
-                              "': must be 'compress' or 'fixed'");
+  return EnumFromName(name, {PackingProtocol::kCompress, PackingProtocol::kFixed},
+                      "packing protocol");
 }
 
 void PackingOptions::Check() const {
   if (grains < 1 || grains > 1000000) Fail("grains", std::to_string(grains), "in 1..1000000");
-  if (!(phi > 0.0 && phi <= kMaxPhi)) Fail("phi", Num(phi), "in (0, " + Num(kMaxPhi) + "]");
+  if (!(phi > 0.0 && phi <= kMaxPhi))
+    Fail("phi", FormatValue(phi), "in (0, " + FormatValue(kMaxPhi) + "]");
   if (width_px < 1 || width_px > 65535) Fail("width_px", std::to_string(width_px), "in 1..65535");
   if (height_px < 1 || height_px > 65535) {
     Fail("height_px", std::to_string(height_px), "in 1..65535");
   }
-  if (!(px_per_mm > 0.0 && std::isfinite(px_per_mm))) Fail("px_per_mm", Num(px_per_mm), "> 0");
+  if (!(px_per_mm > 0.0 && std::isfinite(px_per_mm)))
+    Fail("px_per_mm", FormatValue(px_per_mm), "> 0");
   if (!(small_diameter_mm > 0.0 && std::isfinite(small_diameter_mm))) {
-    Fail("small_diameter_mm", Num(small_diameter_mm), "> 0");
+    Fail("small_diameter_mm", FormatValue(small_diameter_mm), "> 0");
   }
   if (small_diameter_mm * px_per_mm < 2.0) {
-    Fail("small_diameter_mm", Num(small_diameter_mm),
-         "at least 2 px, " + Num(2.0 / px_per_mm) + " mm at " + Num(px_per_mm) + " px/mm");
+    Fail("small_diameter_mm", FormatValue(small_diameter_mm),
+         "at least 2 px, " + FormatValue(2.0 / px_per_mm) + " mm at " + FormatValue(px_per_mm) +
+             " px/mm");
   }
   if (!(diameter_ratio >= 1.0 && diameter_ratio <= 10.0)) {
-    Fail("diameter_ratio", Num(diameter_ratio), "in [1, 10]");
+    Fail("diameter_ratio", FormatValue(diameter_ratio), "in [1, 10]");
   }
   if (!(small_per_large >= 0.0 && small_per_large <= 1000.0)) {
-    Fail("small_per_large", Num(small_per_large), "in [0, 1000]");
+    Fail("small_per_large", FormatValue(small_per_large), "in [0, 1000]");
   }
   if (!(stiffness_N_per_m > 0.0 && std::isfinite(stiffness_N_per_m))) {
-    Fail("stiffness_N_per_m", Num(stiffness_N_per_m), "> 0");
+    Fail("stiffness_N_per_m", FormatValue(stiffness_N_per_m), "> 0");
   }
   if (!(pressure_N_per_m == 0.0 ||
         (pressure_N_per_m >= kMinPressurePerStiffness * stiffness_N_per_m &&
          pressure_N_per_m <= kMaxPressurePerStiffness * stiffness_N_per_m))) {
-    Fail("pressure_N_per_m", Num(pressure_N_per_m),
-         "0 (no compression) or in [" + Num(kMinPressurePerStiffness) + ", " +
-             Num(kMaxPressurePerStiffness) + "] x stiffness_N_per_m = [" +
-             Num(kMinPressurePerStiffness * stiffness_N_per_m) + ", " +
-             Num(kMaxPressurePerStiffness * stiffness_N_per_m) + "] N/m");
+    Fail("pressure_N_per_m", FormatValue(pressure_N_per_m),
+         "0 (no compression) or in [" + FormatValue(kMinPressurePerStiffness) + ", " +
+             FormatValue(kMaxPressurePerStiffness) + "] x stiffness_N_per_m = [" +
+             FormatValue(kMinPressurePerStiffness * stiffness_N_per_m) + ", " +
+             FormatValue(kMaxPressurePerStiffness * stiffness_N_per_m) + "] N/m");
   }
   if (!(pressure_tolerance > 0.0 && pressure_tolerance <= 0.5)) {
-    Fail("pressure_tolerance", Num(pressure_tolerance), "in (0, 0.5]");
+    Fail("pressure_tolerance", FormatValue(pressure_tolerance), "in (0, 0.5]");
   }
   if (!(force_tolerance > 0.0 && force_tolerance <= 1e-2)) {
-    Fail("force_tolerance", Num(force_tolerance), "in (0, 0.01]");
+    Fail("force_tolerance", FormatValue(force_tolerance), "in (0, 0.01]");
   }
   if (max_iterations < 1) Fail("max_iterations", std::to_string(max_iterations), ">= 1");
   if (max_compression_stages < 1) {
@@ -509,16 +505,18 @@ void PackingOptions::Check() const {
     char fit[160];
     std::snprintf(fit, sizeof(fit), "%.0f x %.0f px", fit_w, fit_h);
     throw std::invalid_argument(
-        "PackingOptions.phi = " + Num(phi) + ": the cell for " + std::to_string(grains) +
-        " grains at " + Num(px_per_mm) + " px/mm would be " + cell + ", larger than the " + fit +
-        " that fit in the " + std::to_string(width_px) + " x " + std::to_string(height_px) +
-        " image with a 2% margin; must be at least " + Num(std::ceil(phi_min * 1000.0) / 1000.0) +
+        "PackingOptions.phi = " + FormatValue(phi) + ": the cell for " + std::to_string(grains) +
+        " grains at " + FormatValue(px_per_mm) + " px/mm would be " + cell + ", larger than the " +
+        fit + " that fit in the " + std::to_string(width_px) + " x " + std::to_string(height_px) +
+        " image with a 2% margin; must be at least " +
+        FormatValue(std::ceil(phi_min * 1000.0) / 1000.0) +
         " (or use fewer grains, a lower px_per_mm or a larger image)");
   }
   const double min_side = std::min(g.cell_width_px, g.cell_height_px);
   if (min_side < 2.0 * (g.n_large > 0 ? g.r_large_px : g.r_small_px)) {
-    Fail("phi", Num(phi),
-         "low enough that the cell (" + Num(g.cell_width_px) + " x " + Num(g.cell_height_px) +
+    Fail("phi", FormatValue(phi),
+         "low enough that the cell (" + FormatValue(g.cell_width_px) + " x " +
+             FormatValue(g.cell_height_px) +
              " px) is at least one grain diameter across (use more grains or a less elongated "
              "image)");
   }

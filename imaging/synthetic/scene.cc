@@ -8,6 +8,7 @@
 
 #include "imaging/atomic_file.h"
 #include "imaging/json_reader.h"
+#include "imaging/option_util.h"
 
 namespace fringe {
 namespace {
@@ -17,17 +18,6 @@ constexpr char kSchema[] = "fringe.scene/1";
 constexpr double kMaxForceN = 1e6;  // beyond any photoelastic rig
 constexpr double kMaxRadiusPx = 1e5;
 constexpr double kMaxCoordinatePx = 1e7;
-
-template <typename Enum>
-Enum EnumFromString(const std::string& name, const std::vector<Enum>& values, const char* what) {
-  std::string list;
-  for (Enum v : values) {
-    if (ToString(v) == name) return v;
-    list += (list.empty() ? "" : ", ") + ToString(v);
-  }
-  throw std::invalid_argument("unknown " + std::string(what) + " '" + name + "' (known: " + list +
-                              ")");
-}
 
 const std::vector<Wall> kWalls = {Wall::kNone, Wall::kLeft, Wall::kRight, Wall::kTop,
                                   Wall::kBottom};
@@ -247,10 +237,10 @@ std::string ToString(Wall wall) {
   }
   return "none";
 }
-Wall WallFromString(const std::string& name) { return EnumFromString(name, kWalls, "wall"); }
+Wall WallFromString(const std::string& name) { return EnumFromName(name, kWalls, "wall"); }
 
 std::string ToString(Field field) { return field == Field::kDark ? "dark" : "bright"; }
-Field FieldFromString(const std::string& name) { return EnumFromString(name, kFields, "field"); }
+Field FieldFromString(const std::string& name) { return EnumFromName(name, kFields, "field"); }
 
 std::string ToString(ImageKind kind) {
   switch (kind) {
@@ -264,7 +254,7 @@ std::string ToString(ImageKind kind) {
   return "white";
 }
 ImageKind ImageKindFromString(const std::string& name) {
-  return EnumFromString(name, kKinds, "image");
+  return EnumFromName(name, kKinds, "image");
 }
 
 std::string ToString(EffectType type) {
@@ -289,7 +279,7 @@ std::string ToString(EffectType type) {
   return "blur";
 }
 EffectType EffectTypeFromString(const std::string& name) {
-  return EnumFromString(name, kEffects, "effect type");
+  return EnumFromName(name, kEffects, "effect type");
 }
 
 bool Effect::AppliesTo(ImageKind kind) const {
