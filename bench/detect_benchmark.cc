@@ -3,8 +3,8 @@
 // in memory: decoding is not counted (issue 3, §6).
 #include <benchmark/benchmark.h>
 
+#include "bench/bench_scenes.h"
 #include "imaging/step_detector.h"
-#include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {
@@ -12,17 +12,7 @@ namespace {
 
 const StepImages& FullFrameStep() {
   static const StepImages images = [] {
-    PackingOptions options;
-    options.seed = 1;
-    Scene scene = MakePacking(options).scene;
-    Effect blur, noise;
-    blur.type = EffectType::kBlur;
-    blur.sigma_px = 1.0;
-    noise.type = EffectType::kGaussianNoise;
-    noise.sigma = 0.02;
-    noise.seed = 1;
-    scene.effects = {blur, noise};
-    const RenderedScene r = RenderScene(scene);
+    const RenderedScene r = RenderScene(FullFrameWithRigEffects(1));
     return StepImages{r.white, r.polarized, r.uv};
   }();
   return images;

@@ -5,10 +5,10 @@
 
 #include <vector>
 
+#include "bench/bench_scenes.h"
 #include "imaging/gradient_squared.h"
 #include "imaging/grain_g2.h"
 #include "imaging/image_io.h"
-#include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {
@@ -20,19 +20,7 @@ struct Frame {
 };
 
 Frame MakeFrame(bool noisy) {
-  PackingOptions options;  // defaults: 1000 grains, 5184 x 3456, 9.4 px/mm, 100 N/m
-  options.seed = 1;
-  Scene scene = MakePacking(options).scene;
-  if (noisy) {
-    Effect blur;
-    blur.type = EffectType::kBlur;
-    blur.sigma_px = 1.0;
-    Effect noise;
-    noise.type = EffectType::kGaussianNoise;
-    noise.sigma = 0.02;
-    noise.seed = 7;
-    scene.effects = {blur, noise};
-  }
+  const Scene scene = noisy ? FullFrameWithRigEffects(7) : FullFramePacking();
   RenderOptions render;
   render.white = false;
   render.uv = false;

@@ -7,8 +7,8 @@
 #include <cmath>
 #include <vector>
 
+#include "bench/bench_scenes.h"
 #include "imaging/orientation.h"
-#include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {
@@ -23,17 +23,7 @@ struct Frame {
 // With `effects`, the rig's blur (1 px) and noise (σ 0.02) are added to the scene.
 Frame MakeFrame(bool effects) {
   Frame f;
-  f.scene = MakePacking(PackingOptions()).scene;
-  if (effects) {
-    Effect blur;
-    blur.type = EffectType::kBlur;
-    blur.sigma_px = 1.0;
-    Effect noise;
-    noise.type = EffectType::kGaussianNoise;
-    noise.sigma = 0.02;
-    noise.seed = 3;
-    f.scene.effects = {blur, noise};
-  }
+  f.scene = effects ? FullFrameWithRigEffects(3) : FullFramePacking();
   RenderOptions only_uv;
   only_uv.white = only_uv.polarized = false;
   f.uv = RenderScene(f.scene, only_uv).uv;

@@ -3,20 +3,13 @@
 // is lazy: the same scene without loads renders its polarized image far faster.
 #include <benchmark/benchmark.h>
 
-#include "imaging/synthetic/packing.h"
+#include "bench/bench_scenes.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {
 namespace {
 
-const Scene& FullFrameScene() {
-  static const Scene scene = [] {
-    PackingOptions options;  // defaults: 1000 grains, 5184 x 3456, 9.4 px/mm, 100 N/m
-    options.seed = 1;
-    return MakePacking(options).scene;
-  }();
-  return scene;
-}
+const Scene& FullFrameScene() { return FullFramePacking(); }
 
 const Scene& UnloadedFullFrameScene() {
   static const Scene scene = [] {

@@ -138,6 +138,18 @@ Spectrum WhiteLightSpectrum(const Effect& effect, double reference_wavelength_nm
   return s;
 }
 
+std::vector<Effect> BlurThenNoise(double blur_sigma_px,
+                                  double noise_sigma,
+                                  unsigned long long seed) {
+  Effect blur, noise;
+  blur.type = EffectType::kBlur;
+  blur.sigma_px = blur_sigma_px;
+  noise.type = EffectType::kGaussianNoise;
+  noise.sigma = noise_sigma;
+  noise.seed = seed;
+  return {blur, noise};
+}
+
 cv::Mat QuantizeImage(const cv::Mat& unit_float, int bit_depth) {
   cv::Mat out;
   out.allocator = LargeImageAllocator();

@@ -24,6 +24,12 @@ struct Spectrum {
 };
 Spectrum WhiteLightSpectrum(const Effect& effect, double reference_wavelength_nm);
 
+// The camera's optics in the usual order: a Gaussian blur of sigma_px, then additive Gaussian
+// noise of sigma (fraction of full scale) with its seed.
+std::vector<Effect> BlurThenNoise(double blur_sigma_px,
+                                  double noise_sigma,
+                                  unsigned long long seed);
+
 // Quantises a float image in [0, 1] to `bit_depth` (8, 16: rounded; 32: float copy).
 cv::Mat QuantizeImage(const cv::Mat& unit_float, int bit_depth);
 

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "imaging/image_io.h"
+#include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/renderer.h"
 #include "tests/testing/test_util.h"
@@ -77,13 +78,7 @@ Scene NoisyPacking(int grains, int width, int height, uint64_t seed) {
   Scene s = MakePacking(p).scene;
   s.polarized.reset();
   s.uv.reset();
-  Effect blur, noise;
-  blur.type = EffectType::kBlur;
-  blur.sigma_px = 1.0;
-  noise.type = EffectType::kGaussianNoise;
-  noise.sigma = 0.02;
-  noise.seed = seed;
-  s.effects = {blur, noise};
+  s.effects = BlurThenNoise(1.0, 0.02, seed);
   return s;
 }
 

@@ -25,6 +25,7 @@
 #include "imaging/image_io.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
+#include "tests/testing/test_util.h"
 
 namespace fringe {
 namespace {
@@ -679,27 +680,14 @@ TEST(Orientation, RejectsBadOptions) {
 
 TEST(OrientationOptions, DefaultsPassCheck) { EXPECT_NO_THROW(OrientationOptions().Check()); }
 
-struct CheckCase {
-  std::string name;
-  std::function<void(OrientationOptions&)> mutate;
-  std::string field;
-};
-
-void PrintTo(const CheckCase& c, std::ostream* os) { *os << c.name; }
+using CheckCase = testing::OptionsCheckCase<OrientationOptions>;
 
 class OrientationOptionsCheck : public ::testing::TestWithParam<CheckCase> {};
 
 TEST_P(OrientationOptionsCheck, NamesTheField) {
   OrientationOptions o;
   GetParam().mutate(o);
-  try {
-    o.Check();
-    FAIL() << "Check() accepted " << GetParam().name;
-  } catch (const std::invalid_argument& e) {
-    const std::string message = e.what();
-    EXPECT_EQ(message.rfind("OrientationOptions." + GetParam().field + " = ", 0), 0u) << message;
-    EXPECT_NE(message.find(": must be "), std::string::npos) << message;
-  }
+  testing::ExpectCheckNamesField(o, "OrientationOptions", GetParam());
 }
 
 INSTANTIATE_TEST_SUITE_P(

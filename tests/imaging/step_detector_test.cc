@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/renderer.h"
 #include "tests/testing/test_util.h"
@@ -20,20 +21,6 @@ constexpr double kCentreRmsTolPx = 0.1;
 constexpr double kThetaRmsTolDeg = 0.5;
 constexpr double kG2RelTol = 0.02;
 constexpr double kG2AbsTol = 2e-5;
-
-Effect Blur() {
-  Effect e;
-  e.type = EffectType::kBlur;
-  e.sigma_px = 1.0;
-  return e;
-}
-Effect Noise(uint64_t seed) {
-  Effect e;
-  e.type = EffectType::kGaussianNoise;
-  e.sigma = 0.02;
-  e.seed = seed;
-  return e;
-}
 
 struct Rendered {
   Scene scene;
@@ -49,9 +36,9 @@ Rendered RenderPacking(int grains, int width, int height, uint64_t seed) {
   p.seed = seed;
   Rendered r;
   r.scene = MakePacking(p).scene;
-  r.scene.effects = {Blur()};
+  r.scene.effects = {BlurThenNoise(1.0, 0.02, seed)[0]};  // the blur alone
   r.clean_polarized = RenderScene(r.scene).polarized;
-  r.scene.effects = {Blur(), Noise(seed)};
+  r.scene.effects = BlurThenNoise(1.0, 0.02, seed);
   const RenderedScene noisy = RenderScene(r.scene);
   r.noisy = {noisy.white, noisy.polarized, noisy.uv};
   return r;

@@ -3,7 +3,12 @@
 #ifndef FRINGE_TESTS_TESTING_TEST_UTIL_H_
 #define FRINGE_TESTS_TESTING_TEST_UTIL_H_
 
+#include <gtest/gtest.h>
+
+#include <functional>
 #include <opencv2/core.hpp>
+#include <ostream>
+#include <stdexcept>
 #include <string>
 
 #include "imaging/synthetic/scene.h"
@@ -44,6 +49,34 @@ Scene BrazilianDiskScene(double force_N,
 
 // Mean of a CV_32FC1 image over the pixels whose centres are within `radius` of (cx, cy).
 double MeanInDisk(const cv::Mat& image, double cx, double cy, double radius);
+
+// A case of an options struct's Check(): what to break and the field its message must name.
+template <typename Options>
+struct OptionsCheckCase {
+  std::string name;
+  std::function<void(Options&)> mutate;
+  std::string field;
+};
+template <typename Options>
+void PrintTo(const OptionsCheckCase<Options>& c, std::ostream* os) {
+  *os << c.name;
+}
+
+// Expects options.Check() to throw std::invalid_argument reading
+// "<type>.<field> = <value>: ... must be <bound>".
+template <typename Options>
+void ExpectCheckNamesField(const Options& options,
+                           const std::string& type,
+                           const OptionsCheckCase<Options>& c) {
+  try {
+    options.Check();
+    ADD_FAILURE() << "Check() accepted " << c.name;
+  } catch (const std::invalid_argument& e) {
+    const std::string message = e.what();
+    EXPECT_EQ(message.rfind(type + "." + c.field + " = ", 0), 0u) << message;
+    EXPECT_NE(message.find("must be "), std::string::npos) << message;
+  }
+}
 
 }  // namespace testing
 }  // namespace fringe

@@ -132,27 +132,14 @@ TEST(PackingOptions, DefaultsPassCheck) {
   EXPECT_NO_THROW(SmallOptions().Check());
 }
 
-struct CheckCase {
-  std::string name;
-  std::function<void(PackingOptions&)> mutate;
-  std::string field;
-};
-
-void PrintTo(const CheckCase& c, std::ostream* os) { *os << c.name; }
+using CheckCase = testing::OptionsCheckCase<PackingOptions>;
 
 class PackingOptionsCheck : public ::testing::TestWithParam<CheckCase> {};
 
 TEST_P(PackingOptionsCheck, NamesTheField) {
   PackingOptions o = SmallOptions();
   GetParam().mutate(o);
-  try {
-    o.Check();
-    FAIL() << "Check() accepted " << GetParam().name;
-  } catch (const std::invalid_argument& e) {
-    const std::string message = e.what();
-    EXPECT_EQ(message.rfind("PackingOptions." + GetParam().field + " = ", 0), 0u) << message;
-    EXPECT_NE(message.find("must be"), std::string::npos) << message;
-  }
+  testing::ExpectCheckNamesField(o, "PackingOptions", GetParam());
   // MakePacking checks too.
   EXPECT_THROW(MakePacking(o), std::invalid_argument);
 }
