@@ -42,15 +42,9 @@ Match Compare(const DetectionResult& found,
     const bool cut = g.x_px - g.radius_px < 0 || g.y_px - g.radius_px < 0 ||
                      g.x_px + g.radius_px > scene.image.width - 1 ||
                      g.y_px + g.radius_px > scene.image.height - 1;
-    int best = -1;
-    double best_d = 0.5 * g.radius_px;
-    for (size_t i = 0; i < found.grains.size(); ++i) {
-      const double d = std::hypot(found.grains[i].x_px - g.x_px, found.grains[i].y_px - g.y_px);
-      if (d < best_d) {
-        best_d = d;
-        best = static_cast<int>(i);
-      }
-    }
+    double best_d = 0.0;
+    const int best =
+        testing::NearestIndex(found.grains, g.x_px, g.y_px, 0.5 * g.radius_px, &best_d);
     if (best < 0) {
       if (!(cut && skip_edge_truth)) ++m.missed;
       continue;
@@ -129,19 +123,13 @@ TEST(DiskFinder, FindsEveryCentreOfPepesNoisyImages) {
     int n = 0, missed = 0;
     for (const auto& t : truth) {
       const double tx = std::round(t.x), ty = std::round(t.y);
-      double best = 1e9;
-      const DetectedGrain* g = nullptr;
-      for (const auto& d : r.grains) {
-        const double dist = std::hypot(d.x_px - tx, d.y_px - ty);
-        if (dist < best) {
-          best = dist;
-          g = &d;
-        }
-      }
-      if (g == nullptr || best > 25) {
+      double best = 0.0;
+      const int i = testing::NearestIndex(r.grains, tx, ty, 25.0, &best);
+      if (i < 0) {
         ++missed;
         continue;
       }
+      const DetectedGrain* g = &r.grains[i];
       if (!g->edge) {
         ss += best * best;
         worst = std::max(worst, best);

@@ -64,15 +64,8 @@ TEST(DetectStep, MeetsTheAccuracyBoundsOnARenderedPacking) {
   std::vector<bool> used(step.grains.size(), false);
   const double split = 0.5 * (step.class_radii_px[0] + step.class_radii_px[1]);
   for (const Grain& g : r.scene.grains) {
-    int best = -1;
-    double best_d = 0.5 * g.radius_px;
-    for (size_t i = 0; i < step.grains.size(); ++i) {
-      const double d = std::hypot(step.grains[i].x_px - g.x_px, step.grains[i].y_px - g.y_px);
-      if (d < best_d) {
-        best_d = d;
-        best = static_cast<int>(i);
-      }
-    }
+    double best_d = 0.0;
+    const int best = testing::NearestIndex(step.grains, g.x_px, g.y_px, 0.5 * g.radius_px, &best_d);
     if (best < 0) {
       ++missed;
       continue;

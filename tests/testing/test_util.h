@@ -5,11 +5,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <functional>
 #include <opencv2/core.hpp>
 #include <ostream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "imaging/synthetic/scene.h"
 
@@ -49,6 +51,24 @@ Scene BrazilianDiskScene(double force_N,
 
 // Mean of a CV_32FC1 image over the pixels whose centres are within `radius` of (cx, cy).
 double MeanInDisk(const cv::Mat& image, double cx, double cy, double radius);
+
+// Index of the item (anything with x_px, y_px) nearest to (x, y) within `max_distance`, or -1;
+// its distance goes to *distance when found.
+template <typename Item>
+int NearestIndex(
+    const std::vector<Item>& items, double x, double y, double max_distance, double* distance) {
+  int best = -1;
+  double best_d = max_distance;
+  for (size_t i = 0; i < items.size(); ++i) {
+    const double d = std::hypot(items[i].x_px - x, items[i].y_px - y);
+    if (d < best_d) {
+      best_d = d;
+      best = static_cast<int>(i);
+    }
+  }
+  if (best >= 0) *distance = best_d;
+  return best;
+}
 
 // A case of an options struct's Check(): what to break and the field its message must name.
 template <typename Options>
