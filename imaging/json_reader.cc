@@ -136,6 +136,13 @@ double JsonObjectReader::Number(const std::string& key,
   return RequiredNumber(key, bounds);
 }
 
+std::optional<double> JsonObjectReader::OptionalNumber(const std::string& key,
+                                                       const Bounds& bounds) {
+  used_.insert(key);
+  if (!Has(key) || value_.at(key).is_null()) return std::nullopt;
+  return RequiredNumber(key, bounds);
+}
+
 int JsonObjectReader::RequiredInteger(const std::string& key, int lo, int hi) {
   const nlohmann::json& v = Required(key);
   if (!v.is_number_integer()) Fail(key, "expected an integer, got " + v.dump());

@@ -50,6 +50,8 @@ class JsonObjectReader {
 
   double Number(const std::string& key, double default_value, const Bounds& bounds);
   double RequiredNumber(const std::string& key, const Bounds& bounds);
+  // Absent or null: std::nullopt.
+  std::optional<double> OptionalNumber(const std::string& key, const Bounds& bounds);
   int Integer(const std::string& key, int default_value, int lo, int hi);
   int RequiredInteger(const std::string& key, int lo, int hi);
   unsigned long long Unsigned(const std::string& key, unsigned long long default_value);

@@ -32,6 +32,7 @@ std::vector<std::string> GrainRecord::Flags() const {
   if (no_bar) f.push_back("no_bar");
   if (ambiguous_bar) f.push_back("ambiguous_bar");
   if (bar_clipped) f.push_back("bar_clipped");
+  if (out_of_range) f.push_back("out_of_range");
   return f;
 }
 
@@ -86,7 +87,16 @@ StepResult DetectStep(const StepImages& images,
   }
   StepResult result;
   if (positions != nullptr) {
-    result.grains = *positions;
+    for (const GrainRecord& p : *positions) {
+      GrainRecord r;
+      r.id = p.id;
+      r.x_px = p.x_px;
+      r.y_px = p.y_px;
+      r.radius_px = p.radius_px;
+      r.size_class = p.size_class;
+      r.edge = p.edge;
+      result.grains.push_back(r);
+    }
   } else if (!images.white.empty()) {
     DetectionResult d = FindGrains(images.white, options.centres);
     for (size_t i = 0; i < d.grains.size(); ++i) {
@@ -168,6 +178,10 @@ nlohmann::json GrainsToJson(const StepResult& result,
     SetOptional(&gj, "g2_pixels", g.g2_pixels);
     SetOptional(&gj, "theta", g.theta_rad);
     SetOptional(&gj, "theta_confidence", g.theta_confidence);
+    if (g.g2) gj["g4"] = *g.g2 * *g.g2;
+    SetOptional(&gj, "pressure", g.pressure);
+    SetOptional(&gj, "pressure_sigma", g.pressure_sigma);
+    SetOptional(&gj, "energy", g.energy);
     gj["flags"] = g.Flags();
     j["grains"].push_back(gj);
   }
@@ -191,13 +205,44 @@ std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::s
     g.y_px = r.RequiredNumber("y", Bounds::Any());
     g.radius_px = r.RequiredNumber("radius", Bounds::Positive());
     g.size_class = r.Integer("size_class", 0, 0, 1000);
+    g.g2 = r.OptionalNumber("g2", Bounds::Any());
+    g.g2_sum = r.OptionalNumber("g2_sum", Bounds::Any());
+    if (auto px = r.OptionalNumber("g2_pixels", Bounds::AtLeast(0))) {
+      g.g2_pixels = static_cast<int64_t>(*px);
+    }
+    g.theta_rad = r.OptionalNumber("theta", Bounds::Any());
+    g.theta_confidence = r.OptionalNumber("theta_confidence", Bounds::Any());
+    g.pressure = r.OptionalNumber("pressure", Bounds::Any());
+    g.pressure_sigma = r.OptionalNumber("pressure_sigma", Bounds::AtLeast(0));
+    g.energy = r.OptionalNumber("energy", Bounds::AtLeast(0));
+    r.Get("g4");  // derived from g2
     if (const auto* flags = r.Get("flags")) {
+      if (!flags->is_array()) {
+        ThrowJsonError(source, "/grains/" + std::to_string(i) + "/flags", "must be an array");
+      }
       for (const auto& f : *flags) {
-        if (f == "edge") g.edge = true;
+        if (!f.is_string()) {
+          ThrowJsonError(source, "/grains/" + std::to_string(i) + "/flags",
+                         "must be an array of strings");
+        }
+        const std::string name = f.get<std::string>();
+        if (name == "edge")
+          g.edge = true;
+        else if (name == "saturated")
+          g.saturated = true;
+        else if (name == "no_bar")
+          g.no_bar = true;
+        else if (name == "ambiguous_bar")
+          g.ambiguous_bar = true;
+        else if (name == "bar_clipped")
+          g.bar_clipped = true;
+        else if (name == "out_of_range")
+          g.out_of_range = true;
+        else
+          ThrowJsonError(source, "/grains/" + std::to_string(i) + "/flags",
+                         "unknown flag \"" + name + "\"");
       }
     }
-    // Measurements of an earlier run are not positions: read and dropped.
-    for (const char* key : {"g2", "g2_sum", "g2_pixels", "theta", "theta_confidence"}) r.Get(key);
     r.Finish();
     out.push_back(g);
   }
@@ -205,15 +250,19 @@ std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::s
 }
 
 std::string GrainsToCsv(const std::vector<GrainRecord>& grains) {
-  std::string s = "id,x,y,radius,size_class,g2,g2_sum,g2_pixels,theta,theta_confidence,flags\n";
+  std::string s =
+      "id,x,y,radius,size_class,g2,g2_sum,g2_pixels,g4,theta,theta_confidence,pressure,"
+      "pressure_sigma,energy,flags\n";
   auto opt = [](const auto& v) { return v ? CsvNumber(static_cast<double>(*v)) : std::string(); };
   for (const GrainRecord& g : grains) {
     std::string flags;
     for (const std::string& f : g.Flags()) flags += (flags.empty() ? "" : "|") + f;
     s += std::to_string(g.id) + "," + CsvNumber(g.x_px) + "," + CsvNumber(g.y_px) + "," +
          CsvNumber(g.radius_px) + "," + std::to_string(g.size_class) + "," + opt(g.g2) + "," +
-         opt(g.g2_sum) + "," + opt(g.g2_pixels) + "," + opt(g.theta_rad) + "," +
-         opt(g.theta_confidence) + "," + flags + "\n";
+         opt(g.g2_sum) + "," + opt(g.g2_pixels) + "," +
+         (g.g2 ? CsvNumber(*g.g2 * *g.g2) : std::string()) + "," + opt(g.theta_rad) + "," +
+         opt(g.theta_confidence) + "," + opt(g.pressure) + "," + opt(g.pressure_sigma) + "," +
+         opt(g.energy) + "," + flags + "\n";
   }
   return s;
 }

@@ -45,6 +45,11 @@ struct GrainRecord {
   bool no_bar = false;
   bool ambiguous_bar = false;
   bool bar_clipped = false;
+  // From a calibration (calibration/), when one was applied; pressure in the calibration's unit.
+  std::optional<double> pressure;        // P(G^2)
+  std::optional<double> pressure_sigma;  // 1-sigma prediction uncertainty of P
+  std::optional<double> energy;          // e = P^2
+  bool out_of_range = false;             // G^2 outside the calibration's valid range: no P
 
   std::vector<std::string> Flags() const;  // "edge", "saturated", "no_bar", ...
 };
@@ -65,7 +70,8 @@ struct StepResult {
 };
 
 // Measures one step. Centres come from images.white, or, when `positions` is given, from it
-// (G^2 and theta are then measured at those circles). Throws std::invalid_argument when neither
+// (only their geometry: id, centre, radius, size class, edge; G^2 and theta are measured afresh
+// at those circles). Throws std::invalid_argument when neither
 // is available or when the given images differ in size.
 StepResult DetectStep(const StepImages& images,
                       const StepOptions& options,
@@ -76,6 +82,7 @@ StepResult DetectStep(const StepImages& images,
 nlohmann::json GrainsToJson(const StepResult& result,
                             const StepOptions& options,
                             const nlohmann::json& inputs);
+// Reads every field back, measurements and flags included (g4 is derived from g2, not stored).
 std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::string& source);
 // The CSV of grains.csv: one header line, one grain a row; unmeasured fields empty.
 std::string GrainsToCsv(const std::vector<GrainRecord>& grains);

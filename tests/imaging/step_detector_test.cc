@@ -130,15 +130,38 @@ TEST(DetectStep, ImagesOfDifferentSizesAreAnError) {
 
 TEST(DetectStep, GrainTableRoundTripsThroughJsonAndCsv) {
   const Rendered r = RenderPacking(20, 800, 600, 3);
-  const StepResult step = DetectStep(r.noisy, StepOptions{});
+  StepResult step = DetectStep(r.noisy, StepOptions{});
+  ASSERT_GT(step.grains.size(), 3u);
+  step.grains[3].pressure = 12.5;  // as a calibration would add
+  step.grains[3].pressure_sigma = 0.5;
+  step.grains[3].energy = 156.25;
+  step.grains[2].out_of_range = true;
   const nlohmann::json j = GrainsToJson(step, StepOptions{}, {{"white", "w.tiff"}});
   EXPECT_EQ(j["schema"], "fringe.grains/1");
   const std::vector<GrainRecord> back = GrainsFromJson(j, "grains.json");
   ASSERT_EQ(back.size(), step.grains.size());
-  EXPECT_DOUBLE_EQ(back[3].x_px, step.grains[3].x_px);
+  for (size_t i = 0; i < back.size(); ++i) {
+    EXPECT_DOUBLE_EQ(back[i].x_px, step.grains[i].x_px);
+    EXPECT_EQ(back[i].g2, step.grains[i].g2);
+    EXPECT_EQ(back[i].theta_rad, step.grains[i].theta_rad);
+    EXPECT_EQ(back[i].Flags(), step.grains[i].Flags());
+  }
+  EXPECT_EQ(back[3].pressure, 12.5);
+  EXPECT_EQ(back[3].energy, 156.25);
+  EXPECT_TRUE(back[2].out_of_range);
+  EXPECT_DOUBLE_EQ(j["grains"][3]["g4"].get<double>(), *step.grains[3].g2 * *step.grains[3].g2);
+  // Given positions keep their geometry only: measurements are made afresh.
+  const StepResult again = DetectStep({cv::Mat(), cv::Mat(), cv::Mat()}, StepOptions{}, &back);
+  EXPECT_FALSE(again.grains[3].g2.has_value());
+  EXPECT_FALSE(again.grains[3].pressure.has_value());
+  EXPECT_FALSE(again.grains[2].out_of_range);
+  nlohmann::json bad_flag = j;
+  bad_flag["grains"][1]["flags"] = {"edge", "sparkly"};
+  EXPECT_THROW(GrainsFromJson(bad_flag, "grains.json"), std::runtime_error);
   const std::string csv = GrainsToCsv(step.grains);
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
-            "id,x,y,radius,size_class,g2,g2_sum,g2_pixels,theta,theta_confidence,flags");
+            "id,x,y,radius,size_class,g2,g2_sum,g2_pixels,g4,theta,theta_confidence,pressure,"
+            "pressure_sigma,energy,flags");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), static_cast<long>(step.grains.size()) + 1);
   // Unmeasured fields are absent, never 0.
   const StepResult only_centres = DetectStep({r.noisy.white, cv::Mat(), cv::Mat()}, StepOptions{});
