@@ -1,10 +1,39 @@
 # The one `fringe` binary. Each subcommand lives in its own file as Run<Name>(argc, argv).
 add_executable(fringe
   fringe_main.cc
+  avalanches_command.cc
+  calibrate_command.cc
+  calibration_report.cc
+  calibration_study_command.cc
   command_util.cc
   detect_command.cc
-  overlay.cc
+  process_command.cc
+  synthetic_calibration.cc
   synth_packing_command.cc
-  synth_render_command.cc)
-target_link_libraries(fringe PRIVATE fringe::synthetic fringe::imaging CLI11::CLI11 fringe_options)
+  synth_render_command.cc
+  synth_render_sequence_command.cc
+  synth_sequence_command.cc
+  track_command.cc)
+# The detection stage of fringe process and what it shares with other commands (benchmarks link
+# it too).
+add_library(fringe_pipeline step_runner.cc overlay.cc progress.cc html_report.cc)
+target_include_directories(fringe_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fringe_pipeline PUBLIC fringe::tracking fringe::calibration fringe::imaging
+                      opencv_imgproc PRIVATE fringe_options)
+target_compile_definitions(fringe_pipeline PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")
+target_link_libraries(fringe PRIVATE fringe_pipeline)
+target_link_libraries(fringe PRIVATE fringe::tracking fringe::calibration fringe::synthetic fringe::imaging
+                      CLI11::CLI11 fringe_options)
+
+# fringe bench accuracy: the sweep, its baselines and the Pareto front (tests and bench link it).
+add_library(fringe_accuracy accuracy_sweep.cc accuracy_baselines.cc pareto.cc
+            ${PROJECT_SOURCE_DIR}/bench/bench_scenes.cc)
+target_include_directories(fringe_accuracy PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fringe_accuracy PUBLIC fringe::synthetic fringe::imaging opencv_imgproc
+                      PRIVATE fringe_options)
+target_sources(fringe PRIVATE bench_command.cc)
+target_link_libraries(fringe PRIVATE fringe_accuracy)
+# fringe avalanches: the avalanche library and the figures module (plot.h, shared by every figure).
+target_sources(fringe PRIVATE plot.cc)
+target_link_libraries(fringe PRIVATE fringe::avalanche opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(fringe PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")

@@ -4,9 +4,18 @@
 
 namespace fringe {
 
-int RunDetect(int argc, char** argv);        // fringe detect
-int RunSynthPacking(int argc, char** argv);  // fringe synth packing
-int RunSynthRender(int argc, char** argv);   // fringe synth render
+int RunAvalanches(int argc, char** argv);             // fringe avalanches
+int RunAvalanchesGlobal(int argc, char** argv);       // fringe avalanches global
+int RunBenchAccuracy(int argc, char** argv);          // fringe bench accuracy
+int RunCalibrate(int argc, char** argv);              // fringe calibrate
+int RunDetect(int argc, char** argv);                 // fringe detect
+int RunProcess(int argc, char** argv);                // fringe process
+int RunSynthCalibrationStudy(int argc, char** argv);  // fringe synth calibration-study
+int RunSynthPacking(int argc, char** argv);           // fringe synth packing
+int RunSynthRender(int argc, char** argv);            // fringe synth render
+int RunSynthRenderSequence(int argc, char** argv);    // fringe synth render-sequence
+int RunSynthSequence(int argc, char** argv);          // fringe synth sequence
+int RunTrack(int argc, char** argv);                  // fringe track
 
 }  // namespace fringe
 

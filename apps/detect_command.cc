@@ -7,6 +7,7 @@
 #include "apps/command_util.h"
 #include "apps/commands.h"
 #include "apps/overlay.h"
+#include "calibration/calibration.h"
 #include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
@@ -40,13 +41,16 @@ int RunDetect(int argc, char** argv) {
       "Find grain centres (white image), G2 (polarized) and orientation (UV) of one step. "
       "Images accept file:channel (red, green, blue, gray).",
       argv[0]);
-  std::string white, polarized, uv, positions, config, out, csv, overlay, radii;
+  std::string white, polarized, uv, positions, config, out, csv, overlay, radii, calibration;
   int overlay_px = 2048;
   app.add_option("--white", white, "white-light image (centres)");
   app.add_option("--polarized", polarized, "image between crossed polarizers (G2)");
   app.add_option("--uv", uv, "UV image (orientation)");
   app.add_option("--positions", positions, "existing grains.json to take the centres from");
-  app.add_option("--config", config, "detection options JSON (see docs/detect.md)");
+  app.add_option("--config", config,
+                 "preset name (default, fast) or detection options JSON (docs/detect.md)");
+  app.add_option("--calibration", calibration,
+                 "calibration.json (fringe calibrate): adds pressure, pressure_sigma, energy");
   app.add_option("--radii", radii, "grain radii in px, e.g. 60,75 (overrides the config)");
   app.add_option("--out", out, "grains.json to write")->required();
   app.add_option("--csv", csv, "also write the table as CSV");
@@ -59,7 +63,11 @@ int RunDetect(int argc, char** argv) {
       throw std::runtime_error("centres need --white or --positions");
     }
     StepOptions options;
-    if (!config.empty()) options = StepOptionsFromJson(LoadJsonFile(config), config);
+    if (IsStepOptionsPreset(config)) {
+      options = StepOptionsPreset(config);
+    } else if (!config.empty()) {
+      options = StepOptionsFromJson(LoadJsonFile(config), config);
+    }
     if (!radii.empty()) {
       options.centres.radii_px = ParseRadii(radii);
       options.centres.diameters_mm.clear();
@@ -99,7 +107,17 @@ int RunDetect(int argc, char** argv) {
     }
     const double read_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const StepResult result = DetectStep(images, options, positions.empty() ? nullptr : &given);
+    std::optional<Calibration> cal;
+    if (!calibration.empty()) {
+      cal = CalibrationFromJson(LoadJsonFile(calibration), calibration);
+      if (images.polarized.empty()) {
+        throw std::runtime_error("--calibration needs --polarized (pressure comes from G2)");
+      }
+      inputs["calibration"] = calibration;
+    }
+    StepResult result = DetectStep(images, options, positions.empty() ? nullptr : &given);
+    int out_of_range = 0;
+    if (cal) out_of_range = ApplyCalibration(*cal, &result.grains);
     const double total_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -123,6 +141,10 @@ int RunDetect(int argc, char** argv) {
     for (double r : result.class_radii_px) std::printf(" %.2f", r);
     std::printf(" px%s\n", result.radii_estimated ? " (estimated)" : "");
     std::printf("measured   G2 for %d, theta for %d grains\n", with_g2, with_theta);
+    if (cal) {
+      std::printf("pressure   for %d grains (%s model), %d out of the calibrated G2 range\n",
+                  with_g2 - out_of_range, ToString(cal->model).c_str(), out_of_range);
+    }
     for (const std::string& w : result.warnings) std::printf("warning    %s\n", w.c_str());
     std::printf("wrote      %s%s%s%s%s\n", out.c_str(), csv.empty() ? "" : ", ", csv.c_str(),
                 overlay.empty() ? "" : ", ", overlay.c_str());

@@ -19,13 +19,41 @@ struct Subcommand {
 
 const std::vector<Subcommand>& Subcommands() {
   static const std::vector<Subcommand> kCommands = {
+      // "avalanches global" before "avalanches": the two-word entry is tried first.
+      {{"avalanches", "global"},
+       "an energy signal (strain, energy) to global avalanches and their statistics",
+       fringe::RunAvalanchesGlobal},
+      {{"avalanches"},
+       "global and local avalanches of a run (tracks, contacts, steps) and statistics",
+       fringe::RunAvalanches},
+      {{"bench", "accuracy"},
+       "time every accuracy knob against truth; Pareto tables per stage",
+       fringe::RunBenchAccuracy},
+      {{"calibrate"},
+       "fit G2 against pressure: pairs, loaded-grain images or rendered disks",
+       fringe::RunCalibrate},
       {{"detect"}, "one step's images to grains.json: centres, G2, orientation", fringe::RunDetect},
+      {{"synth", "calibration-study"},
+       "render disks at several camera scales and blurs: where each G2 model holds",
+       fringe::RunSynthCalibrationStudy},
+      {{"process"},
+       "an experiment to tracks, avalanches and report.html: parallel, resumable",
+       fringe::RunProcess},
       {{"synth", "packing"},
        "make a relaxed random bidisperse packing scene (scene.json)",
        fringe::RunSynthPacking},
       {{"synth", "render"},
        "render a scene's white, polarized and UV images and truth.json",
        fringe::RunSynthRender},
+      {{"synth", "render-sequence"},
+       "render every step of a synth sequence into images and an image manifest",
+       fringe::RunSynthRenderSequence},
+      {{"synth", "sequence"},
+       "quasi-static pure shear of a packing: step scenes, truths and experiment.json",
+       fringe::RunSynthSequence},
+      {{"track"},
+       "link grains across an experiment's steps: tracks, contacts, Z (tracks.csv, ...)",
+       fringe::RunTrack},
   };
   return kCommands;
 }
@@ -38,7 +66,7 @@ void PrintHelp(std::ostream& out, const std::string& prefix) {
   for (const auto& c : Subcommands()) {
     std::string name = c.path[0] + (c.path.size() > 1 ? " " + c.path[1] : "");
     if (!prefix.empty() && c.path[0] != prefix) continue;
-    out << "  " << name << std::string(name.size() < 18 ? 18 - name.size() : 1, ' ') << c.summary
+    out << "  " << name << std::string(name.size() < 25 ? 25 - name.size() : 1, ' ') << c.summary
         << "\n";
   }
   out << "\nRun 'fringe <command> --help' for a command's options.\n"
@@ -70,7 +98,13 @@ int main(int argc, char** argv) {
   for (const auto& c : Subcommands()) {
     if (c.path[0] != group) continue;
     group_known = true;
-    if (c.path.size() == 1) return c.run(argc - 1, argv + 1);
+    if (c.path.size() == 1) {
+      // "fringe detect" as its argv[0], so messages name the whole command.
+      std::string name = "fringe " + group;
+      std::vector<char*> args{name.data()};
+      for (int i = 2; i < argc; ++i) args.push_back(argv[i]);
+      return c.run(static_cast<int>(args.size()), args.data());
+    }
     if (argc >= 3 && c.path[1] == argv[2]) {
       // Give the subcommand a combined name, "fringe synth render", as its argv[0].
       std::string name = "fringe " + group + " " + c.path[1];

@@ -3,6 +3,7 @@ fringe_library(imaging
   SOURCES
     atomic_file.cc
     circle_coverage.cc
+    csv_table.cc
     disk_finder.cc
     image_buffer.cc
     image_io.cc

@@ -1,5 +1,6 @@
 #include "imaging/step_detector.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -68,6 +69,34 @@ StepOptions StepOptionsFromJson(const nlohmann::json& json, const std::string& s
     throw std::runtime_error(source + ": " + e.what());
   }
   return o;
+}
+
+const std::vector<std::string>& StepOptionsPresetNames() {
+  static const std::vector<std::string> kNames = {"default", "fast"};
+  return kNames;
+}
+
+bool IsStepOptionsPreset(const std::string& name) {
+  const auto& names = StepOptionsPresetNames();
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+StepOptions StepOptionsPreset(const std::string& name) {
+  StepOptions o;
+  if (name == "default") return o;
+  if (name == "fast") {
+    // Measured by `fringe bench accuracy` (README "Accuracy and speed"): a quarter of the edge
+    // rays (coarse_scale 8 is faster still but lost 12 of 1000 grains on the rig's frame); the
+    // noise estimate from 1e5 pixels; a 4 degree Hough step with one refinement pass.
+    o.centres.edge_rays = 32;
+    o.g2.noise_max_samples = 100000;
+    o.orientation.hough_angle_resolution_deg = 4.0;
+    o.orientation.refine_iterations = 1;
+    return o;
+  }
+  std::string known;
+  for (const std::string& n : StepOptionsPresetNames()) known += (known.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("unknown preset '" + name + "' (known: " + known + ")");
 }
 
 StepResult DetectStep(const StepImages& images,

@@ -29,6 +29,15 @@ struct StepOptions {
 nlohmann::json StepOptionsToJson(const StepOptions& options);
 StepOptions StepOptionsFromJson(const nlohmann::json& json, const std::string& source);
 
+// Named presets, for `--config NAME` (anything that is not a preset name is a file path):
+// "default" is StepOptions{} exactly; "fast" trades accuracy for time, knob by knob where
+// `fringe bench accuracy` measured the trade worthwhile (both lie on the Pareto front of each
+// stage's sweep: README "Accuracy and speed"). Names in the order listed here.
+const std::vector<std::string>& StepOptionsPresetNames();
+bool IsStepOptionsPreset(const std::string& name);
+// Throws std::invalid_argument "unknown preset '<name>' (known: default, fast)".
+StepOptions StepOptionsPreset(const std::string& name);
+
 struct GrainRecord {
   int id = 0;
   double x_px = 0.0;

@@ -23,6 +23,7 @@ fringe_test(imaging_test
   imaging/image_io_test.cc
   imaging/json_reader_test.cc
   imaging/step_detector_test.cc
+  imaging/step_presets_test.cc
   imaging/gradient_squared_test.cc
   imaging/grain_g2_test.cc
   imaging/orientation_test.cc)
@@ -32,8 +33,34 @@ fringe_test(synthetic_test
   imaging/synthetic/disk_stress_test.cc
   imaging/synthetic/effects_test.cc
   imaging/synthetic/renderer_test.cc
-  imaging/synthetic/packing_test.cc)
+  imaging/synthetic/packing_test.cc
+  imaging/synthetic/sequence_test.cc)
 
-fringe_test(apps_test apps/cli_test.cc)
+fringe_test(calibration_test calibration/calibration_test.cc)
+target_link_libraries(calibration_test PRIVATE fringe::calibration)
+
+fringe_test(avalanche_test
+  avalanche/analysis_test.cc
+  avalanche/global_avalanche_test.cc
+  avalanche/local_avalanche_test.cc
+  avalanche/power_law_test.cc
+  avalanche/shapes_test.cc
+  avalanche/table_test.cc)
+target_link_libraries(avalanche_test PRIVATE fringe::avalanche)
+
+fringe_test(tracking_test
+  tracking/experiment_test.cc
+  tracking/affine_test.cc
+  tracking/assignment_test.cc
+  tracking/contacts_test.cc
+  tracking/tables_test.cc
+  tracking/tracker_test.cc)
+target_link_libraries(tracking_test PRIVATE fringe::tracking)
+
+fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.cc
+  apps/calibrate_cli_test.cc apps/process_cli_test.cc
+  apps/track_cli_test.cc apps/avalanches_cli_test.cc)
+target_link_libraries(apps_test PRIVATE fringe::avalanche)
+target_link_libraries(apps_test PRIVATE fringe_accuracy)
 add_dependencies(apps_test fringe)
 target_compile_definitions(apps_test PRIVATE FRINGE_BINARY="$<TARGET_FILE:fringe>")

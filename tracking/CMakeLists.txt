@@ -1,1 +1,15 @@
-# fringe::tracking arrives with its issue; the folder holds its place in the layer order.
+# fringe::tracking: linking grains across shear steps, contacts and coordination (issue 5). Built
+# on imaging (grain tables, JSON, atomic files); no synthetic code.
+fringe_library(tracking
+  SOURCES
+    experiment.cc
+    affine.cc
+    point_grid.cc
+    assignment.cc
+    linker.cc
+    contacts.cc
+    coordination.cc
+    tracker.cc
+    tables.cc
+  LINKS
+    fringe::imaging)

@@ -8,5 +8,7 @@ fringe_library(synthetic
     renderer.cc
     truth.cc
     packing.cc
+    calibration_scenes.cc
+    sequence.cc
   LINKS
     fringe::imaging Eigen3::Eigen)

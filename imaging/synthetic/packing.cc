@@ -430,6 +430,110 @@ double WrapAngle(double angle) {
   return angle;
 }
 
+// Writes a relaxed state into the scene: positions (cell centre + internal coordinates), the
+// cell, and every grain's contacts (sorted by rim angle); fills the report's contact, balance,
+// coordination and pressure fields. Grains keep their id, radius and theta; grain i of the scene
+// is disk i.
+void StoreRelaxedState(const SoftDisks& disks,
+                       const ContactNetwork& net,
+                       double cx,
+                       double cy,
+                       double stiffness_N_per_m,
+                       Scene* scene,
+                       PackingReport* report) {
+  const int n = disks.size();
+  const double newton_per_px = stiffness_N_per_m / (scene->image.px_per_mm * 1000.0);
+  Cell cell;
+  cell.x_left = cx - disks.half_width();
+  cell.x_right = cx + disks.half_width();
+  cell.y_top = cy - disks.half_height();
+  cell.y_bottom = cy + disks.half_height();
+  scene->cell = cell;
+  for (int i = 0; i < n; ++i) {
+    Grain& grain = scene->grains[i];
+    grain.x_px = cx + disks.x()[i];
+    grain.y_px = cy + disks.y()[i];
+    grain.contacts.clear();
+  }
+  const auto& radius = disks.r();
+  report->max_overlap_fraction = 0.0;
+  report->max_imbalance_N = 0.0;
+  report->max_imbalance_relative = 0.0;
+  report->rattlers = 0;
+  double force_sum = 0.0;
+  for (const auto& p : net.pairs) {
+    const double angle =
+        WrapAngle(std::atan2(disks.y()[p.j] - disks.y()[p.i], disks.x()[p.j] - disks.x()[p.i]));
+    const double mirror = angle > 0.0 ? angle - kPi : angle + kPi;
+    Contact ci;
+    ci.angle_rad = angle;
+    ci.normal_N = newton_per_px * p.overlap;
+    ci.partner_id = scene->grains[p.j].id;
+    Contact cj = ci;
+    cj.angle_rad = mirror;
+    cj.partner_id = scene->grains[p.i].id;
+    scene->grains[p.i].contacts.push_back(ci);
+    scene->grains[p.j].contacts.push_back(cj);
+    force_sum += ci.normal_N;
+    report->max_overlap_fraction =
+        std::max(report->max_overlap_fraction, p.overlap / std::min(radius[p.i], radius[p.j]));
+  }
+  for (const auto& w : net.walls) {
+    Contact c;
+    c.wall = w.wall;
+    c.normal_N = newton_per_px * w.overlap;
+    switch (w.wall) {
+      case Wall::kLeft:
+        c.angle_rad = kPi;
+        break;
+      case Wall::kRight:
+        c.angle_rad = 0.0;
+        break;
+      case Wall::kTop:
+        c.angle_rad = -0.5 * kPi;
+        break;
+      default:
+        c.angle_rad = 0.5 * kPi;
+        break;
+    }
+    scene->grains[w.i].contacts.push_back(c);
+    force_sum += c.normal_N;
+  }
+  report->contacts = static_cast<int>(net.pairs.size() + net.walls.size());
+  report->mean_contact_force_N = report->contacts > 0 ? force_sum / report->contacts : 0.0;
+
+  int bearing = 0;
+  long long bearing_contacts = 0;
+  for (Grain& grain : scene->grains) {
+    std::sort(grain.contacts.begin(), grain.contacts.end(),
+              [](const Contact& a, const Contact& b) { return a.angle_rad < b.angle_rad; });
+    const int count = static_cast<int>(grain.contacts.size());
+    if (count < 2) {
+      ++report->rattlers;
+    } else {
+      ++bearing;
+      bearing_contacts += count;
+    }
+    if (count == 0) continue;
+    double fx = 0.0, fy = 0.0, magnitude = 0.0;
+    for (const Contact& c : grain.contacts) {
+      fx -= c.normal_N * std::cos(c.angle_rad);
+      fy -= c.normal_N * std::sin(c.angle_rad);
+      magnitude += std::abs(c.normal_N);
+    }
+    const double imbalance = std::hypot(fx, fy);
+    report->max_imbalance_N = std::max(report->max_imbalance_N, imbalance);
+    if (magnitude > 0.0) {
+      report->max_imbalance_relative =
+          std::max(report->max_imbalance_relative, imbalance / magnitude);
+    }
+  }
+  report->mean_coordination = bearing > 0 ? static_cast<double>(bearing_contacts) / bearing : 0.0;
+  report->mean_pressure_N_per_m = stiffness_N_per_m * net.mean_pressure;
+  report->max_pressure_N_per_m = stiffness_N_per_m * net.max_pressure;
+  report->cell = cell;
+}
+
 }  // namespace
 
 std::string ToString(PackingProtocol protocol) {
@@ -757,17 +861,10 @@ PackingResult MakePacking(const PackingOptions& options) {
   const ContactNetwork net = MeasureContacts(disks);
   const double cx = 0.5 * (options.width_px - 1);
   const double cy = 0.5 * (options.height_px - 1);
-  const double newton_per_px = k / (options.px_per_mm * 1000.0);
   Scene scene;
   scene.image.width = options.width_px;
   scene.image.height = options.height_px;
   scene.image.px_per_mm = options.px_per_mm;
-  Cell cell;
-  cell.x_left = cx - disks.half_width();
-  cell.x_right = cx + disks.half_width();
-  cell.y_top = cy - disks.half_height();
-  cell.y_bottom = cy + disks.half_height();
-  scene.cell = cell;
   scene.white = WhiteImageSpec{};
   scene.polarized = PolarizedImageSpec{};
   scene.uv = UvImageSpec{};
@@ -775,88 +872,83 @@ PackingResult MakePacking(const PackingOptions& options) {
   for (int i = 0; i < n; ++i) {
     Grain& grain = scene.grains[i];
     grain.id = i;
-    grain.x_px = cx + disks.x()[i];
-    grain.y_px = cy + disks.y()[i];
     grain.radius_px = radius[i];
     grain.theta_rad = theta[i];
   }
-  double force_sum = 0.0;
-  for (const auto& p : net.pairs) {
-    const double angle =
-        WrapAngle(std::atan2(disks.y()[p.j] - disks.y()[p.i], disks.x()[p.j] - disks.x()[p.i]));
-    const double mirror = angle > 0.0 ? angle - kPi : angle + kPi;
-    Contact ci;
-    ci.angle_rad = angle;
-    ci.normal_N = newton_per_px * p.overlap;
-    ci.partner_id = p.j;
-    Contact cj = ci;
-    cj.angle_rad = mirror;
-    cj.partner_id = p.i;
-    scene.grains[p.i].contacts.push_back(ci);
-    scene.grains[p.j].contacts.push_back(cj);
-    force_sum += ci.normal_N;
-    report.max_overlap_fraction =
-        std::max(report.max_overlap_fraction, p.overlap / std::min(radius[p.i], radius[p.j]));
-  }
-  for (const auto& w : net.walls) {
-    Contact c;
-    c.wall = w.wall;
-    c.normal_N = newton_per_px * w.overlap;
-    switch (w.wall) {
-      case Wall::kLeft:
-        c.angle_rad = kPi;
-        break;
-      case Wall::kRight:
-        c.angle_rad = 0.0;
-        break;
-      case Wall::kTop:
-        c.angle_rad = -0.5 * kPi;
-        break;
-      default:
-        c.angle_rad = 0.5 * kPi;
-        break;
-    }
-    scene.grains[w.i].contacts.push_back(c);
-    force_sum += c.normal_N;
-  }
-  report.contacts = static_cast<int>(net.pairs.size() + net.walls.size());
-  report.mean_contact_force_N = report.contacts > 0 ? force_sum / report.contacts : 0.0;
-
-  int bearing = 0;
-  long long bearing_contacts = 0;
-  for (Grain& grain : scene.grains) {
-    std::sort(grain.contacts.begin(), grain.contacts.end(),
-              [](const Contact& a, const Contact& b) { return a.angle_rad < b.angle_rad; });
-    const int count = static_cast<int>(grain.contacts.size());
-    if (count < 2) {
-      ++report.rattlers;
-    } else {
-      ++bearing;
-      bearing_contacts += count;
-    }
-    if (count == 0) continue;
-    double fx = 0.0, fy = 0.0, magnitude = 0.0;
-    for (const Contact& c : grain.contacts) {
-      fx -= c.normal_N * std::cos(c.angle_rad);
-      fy -= c.normal_N * std::sin(c.angle_rad);
-      magnitude += std::abs(c.normal_N);
-    }
-    const double imbalance = std::hypot(fx, fy);
-    report.max_imbalance_N = std::max(report.max_imbalance_N, imbalance);
-    if (magnitude > 0.0) {
-      report.max_imbalance_relative =
-          std::max(report.max_imbalance_relative, imbalance / magnitude);
-    }
-  }
-  report.mean_coordination = bearing > 0 ? static_cast<double>(bearing_contacts) / bearing : 0.0;
-  report.mean_pressure_N_per_m = k * net.mean_pressure;
-  report.max_pressure_N_per_m = k * net.max_pressure;
+  StoreRelaxedState(disks, net, cx, cy, k, &scene, &report);
   report.phi_final = phi_of(scale);
-  report.cell = cell;
   report.target_pressure_reached =
       target == 0.0 || std::abs(net.mean_pressure - target) <= tol * target;
 
   return {std::move(scene), report};
+}
+
+void RelaxOptions::Check() const {
+  if (!(stiffness_N_per_m > 0.0 && std::isfinite(stiffness_N_per_m))) {
+    ThrowOptionError("RelaxOptions", "stiffness_N_per_m", FormatValue(stiffness_N_per_m), "> 0");
+  }
+  if (!(force_tolerance > 0.0 && force_tolerance <= 1e-2)) {
+    ThrowOptionError("RelaxOptions", "force_tolerance", FormatValue(force_tolerance),
+                     "in (0, 0.01]");
+  }
+  if (max_iterations < 1) {
+    ThrowOptionError("RelaxOptions", "max_iterations", std::to_string(max_iterations), ">= 1");
+  }
+}
+
+PackingReport RelaxScene(const RelaxOptions& options, Scene* scene) {
+  options.Check();
+  if (!scene->cell) {
+    throw std::invalid_argument("RelaxScene: the scene has no cell: the walls are needed");
+  }
+  if (scene->grains.empty()) throw std::invalid_argument("RelaxScene: the scene has no grains");
+  const Cell& cell = *scene->cell;
+  const double hx = 0.5 * (cell.x_right - cell.x_left);
+  const double hy = 0.5 * (cell.y_bottom - cell.y_top);
+  if (!(hx > 0.0 && hy > 0.0 && std::isfinite(hx) && std::isfinite(hy))) {
+    throw std::invalid_argument(
+        "RelaxScene: the cell must have x_right > x_left and y_bottom > "
+        "y_top");
+  }
+  const double cx = 0.5 * (cell.x_left + cell.x_right);
+  const double cy = 0.5 * (cell.y_top + cell.y_bottom);
+  const int n = static_cast<int>(scene->grains.size());
+  std::vector<double> radius(n);
+  double grain_area = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const Grain& g = scene->grains[i];
+    if (!(g.radius_px > 0.0) || !std::isfinite(g.x_px) || !std::isfinite(g.y_px)) {
+      throw std::invalid_argument("RelaxScene: grain " + std::to_string(g.id) +
+                                  ": needs a finite centre and a radius > 0");
+    }
+    radius[i] = g.radius_px;
+    grain_area += kPi * g.radius_px * g.radius_px;
+  }
+  SoftDisks disks(radius, hx, hy);
+  for (int i = 0; i < n; ++i) {
+    disks.SetPosition(i, scene->grains[i].x_px - cx, scene->grains[i].y_px - cy);
+  }
+  const SoftDisks::RelaxResult relaxed =
+      disks.Relax(options.max_iterations, options.force_tolerance);
+  const ContactNetwork net = MeasureContacts(disks);
+  PackingReport report;
+  const auto [r_min, r_max] = std::minmax_element(radius.begin(), radius.end());
+  report.small_radius_px = *r_min;
+  report.large_radius_px = *r_max;
+  for (const double r : radius) {
+    if (*r_max > *r_min && r > 0.5 * (*r_min + *r_max)) {
+      ++report.large_grains;
+    } else {
+      ++report.small_grains;
+    }
+  }
+  report.phi_requested = grain_area / (4.0 * hx * hy);
+  report.phi_final = report.phi_requested;
+  report.fire_iterations = relaxed.iterations;
+  report.stages = 1;
+  report.converged = relaxed.converged;
+  StoreRelaxedState(disks, net, cx, cy, options.stiffness_N_per_m, scene, &report);
+  return report;
 }
 
 }  // namespace fringe

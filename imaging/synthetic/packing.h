@@ -109,6 +109,26 @@ struct PackingResult {
 // options.Check(). Non-convergence is reported (report.converged), not thrown.
 PackingResult MakePacking(const PackingOptions& options);
 
+// Re-relaxing an existing configuration (the steps of a shear sequence): the same harmonic
+// disks, walls and FIRE minimiser as MakePacking, in the scene's own cell.
+struct RelaxOptions {
+  double stiffness_N_per_m = 2.5e4;    // contact stiffness k (F = k overlap), N/m, > 0
+  double force_tolerance = 1e-10;      // as PackingOptions::force_tolerance, (0, 1e-2]
+  long long max_iterations = 2000000;  // FIRE iterations, >= 1
+
+  // Throws std::invalid_argument "RelaxOptions.<field> = <value>: must be ...".
+  void Check() const;
+};
+
+// Minimises the energy of the scene's grains (from their current centres) inside scene->cell,
+// which stays where it is, then stores the relaxed centres and replaces every grain's contacts
+// with the relaxed network, exactly as MakePacking does (frictionless: normal forces only; grain
+// ids, radii, theta and everything else in the scene are kept). The report's contact, pressure,
+// balance and FIRE fields describe the result; phi_requested = phi_final = grain area / cell
+// area, stages = 1; target_pressure_reached is false (there is no target). Throws
+// std::invalid_argument for a scene without a cell or grains, or from options.Check().
+PackingReport RelaxScene(const RelaxOptions& options, Scene* scene);
+
 }  // namespace fringe
 
 #endif  // FRINGE_IMAGING_SYNTHETIC_PACKING_H_

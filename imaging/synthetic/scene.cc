@@ -306,6 +306,20 @@ double GrainPressureNPerM(const Grain& grain, double px_per_mm) {
 
 void ValidateScene(const Scene& scene, const std::string& source) {
   std::set<int> ids;
+  // The load scale of the scene: the mean sum |f| of its loaded grains. A nearly unloaded grain
+  // is held to 1e-3 of it rather than to its own vanishing load, whose relative imbalance after
+  // a relaxation can be large while its stresses are invisible.
+  double load_sum = 0;
+  int loaded = 0;
+  for (const Grain& g : scene.grains) {
+    double m = 0;
+    for (const Contact& c : g.contacts) m += std::hypot(c.normal_N, c.tangential_N);
+    if (m > 0) {
+      load_sum += m;
+      ++loaded;
+    }
+  }
+  const double load_floor = loaded > 0 ? 1e-3 * load_sum / loaded : 0.0;
   for (size_t i = 0; i < scene.grains.size(); ++i) {
     const Grain& g = scene.grains[i];
     const std::string pointer = "/grains/" + std::to_string(i);
@@ -322,14 +336,16 @@ void ValidateScene(const Scene& scene, const std::string& source) {
       ft += c.tangential_N;
       magnitude += std::hypot(c.normal_N, c.tangential_N);
     }
-    const double tolerance = scene.force_balance_tolerance * magnitude + 1e-12;
+    const double tolerance =
+        scene.force_balance_tolerance * std::max(magnitude, load_floor) + 1e-12;
     const double net = std::hypot(fx, fy);
     std::ostringstream msg;
     msg.precision(4);
     if (net > tolerance) {
       msg << "grain " << g.id << ": forces do not balance: |sum f| = " << net << " N > tolerance "
           << tolerance << " N (force_balance_tolerance " << scene.force_balance_tolerance
-          << " x sum |f|); fix the contacts or set \"allow_unbalanced\": true";
+          << " x max(sum |f|, 1e-3 x the scene's mean)); fix the contacts or set "
+          << "\"allow_unbalanced\": true";
       ThrowJsonError(source, pointer + "/contacts", msg.str());
     }
     if (std::abs(ft) > tolerance) {

@@ -128,9 +128,11 @@ struct Scene {
   std::optional<WhiteImageSpec> white;
   std::optional<PolarizedImageSpec> polarized;
   std::optional<UvImageSpec> uv;
-  std::vector<Effect> effects;            // applied in this order
-  bool allow_unbalanced = false;          // render grains whose forces or torques do not balance
-  double force_balance_tolerance = 1e-3;  // relative to the grain's sum of |f|, (0, 1]
+  std::vector<Effect> effects;    // applied in this order
+  bool allow_unbalanced = false;  // render grains whose forces or torques do not balance
+  // Allowed |sum f| and |sum F_t| relative to max(the grain's sum |f|, 1e-3 x the mean sum |f|
+  // of the scene's loaded grains), (0, 1].
+  double force_balance_tolerance = 1e-3;
 };
 
 // Parses a scene (schema "fringe.scene/1"). Strict: an unknown key, a wrong type or a value out

@@ -1,8 +1,10 @@
 #include "tests/testing/test_util.h"
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -42,26 +44,16 @@ std::string SharedDataPath(const std::string& relative) {
   return std::string(FRINGE_SHARED_DATA_DIR) + "/" + relative;
 }
 
-Scene BrazilianDiskScene(
-    double force_N, double radius_px, int size_px, double px_per_mm, double fringe_value_N_per_m) {
-  constexpr double kPi = 3.14159265358979323846;
-  Scene s;
-  s.image.width = size_px;
-  s.image.height = size_px;
-  s.image.px_per_mm = px_per_mm;
-  s.material.fringe_value_N_per_m = fringe_value_N_per_m;
-  Grain g;
-  g.id = 0;
-  g.x_px = 0.5 * (size_px - 1);
-  g.y_px = 0.5 * (size_px - 1);
-  g.radius_px = radius_px;
-  g.contacts.push_back({0.5 * kPi, force_N, 0.0, -1, Wall::kNone});
-  g.contacts.push_back({-0.5 * kPi, force_N, 0.0, -1, Wall::kNone});
-  s.grains.push_back(g);
-  PolarizedImageSpec p;
-  p.bit_depth = 32;
-  s.polarized = p;
-  return s;
+CommandResult RunCommandLine(const std::string& command_line) {
+  TempDir tmp;
+  const std::string out = tmp.File("out.txt"), err = tmp.File("err.txt");
+  const std::string command = command_line + " >" + out + " 2>" + err + " </dev/null";
+  const int status = std::system(command.c_str());
+  CommandResult r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = Slurp(out);
+  r.err = Slurp(err);
+  return r;
 }
 
 double MeanInDisk(const cv::Mat& image, double cx, double cy, double radius) {

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "imaging/synthetic/calibration_scenes.h"
 #include "imaging/synthetic/scene.h"
 
 namespace fringe {
@@ -38,16 +39,20 @@ std::string Slurp(const std::string& path);
 // Writes `bytes` to `path`, replacing it.
 void Spit(const std::string& path, const std::string& bytes);
 
+// Runs a shell command line with stdin from /dev/null; captures its exit code (-1 if it did not
+// exit normally), stdout and stderr.
+struct CommandResult {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+CommandResult RunCommandLine(const std::string& command_line);
+
 // Path of a file under ../shared/data beside the repository.
 std::string SharedDataPath(const std::string& relative);
 
-// A square image with one grain at its centre under two opposite normal loads `force_N` along
-// the y axis (the Brazilian test), rendered as a 32-bit float dark-field polarized image only.
-Scene BrazilianDiskScene(double force_N,
-                         double radius_px,
-                         int size_px,
-                         double px_per_mm = 9.4,
-                         double fringe_value_N_per_m = 700.0);
+// BrazilianDiskScene lives in imaging/synthetic/calibration_scenes.h (the calibration uses it).
+using ::fringe::BrazilianDiskScene;
 
 // Mean of a CV_32FC1 image over the pixels whose centres are within `radius` of (cx, cy).
 double MeanInDisk(const cv::Mat& image, double cx, double cy, double radius);

@@ -166,3 +166,33 @@ TEST(Scene, PressureFollowsPhysicsSection4) {
 
 }  // namespace
 }  // namespace fringe
+
+namespace fringe {
+namespace {
+
+// A grain left nearly unloaded by a relaxation is held to 1e-3 of the scene's mean load, not to
+// its own: 1e-11 N of imbalance on a 1e-9 N grain is invisible next to 2 N grains.
+TEST(Scene, NearlyUnloadedGrainIsHeldToTheScenesLoadScale) {
+  Scene s;
+  Grain loaded;
+  loaded.id = 0;
+  loaded.x_px = 100;
+  loaded.y_px = 100;
+  loaded.radius_px = 30;
+  loaded.contacts.push_back({0.0, 2.0, 0.0, -1, Wall::kNone});
+  loaded.contacts.push_back({3.14159265358979, 2.0, 0.0, -1, Wall::kNone});
+  Grain weak = loaded;
+  weak.id = 1;
+  weak.x_px = 300;
+  weak.contacts = {{0.0, 1e-9, 0.0, -1, Wall::kNone},
+                   {3.14159265358979, 1e-9 - 3e-11, 0.0, -1, Wall::kNone}};
+  s.grains = {loaded, weak};
+  EXPECT_NO_THROW(ValidateScene(s, "scene.json"));
+  // An imbalance that is large against the load scale still fails.
+  s.grains[1].contacts[0].normal_N = 6e-3;
+  s.grains[1].contacts[1].normal_N = 1e-3;
+  EXPECT_THROW(ValidateScene(s, "scene.json"), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace fringe

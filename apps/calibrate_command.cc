@@ -1,0 +1,152 @@
+// fringe calibrate: G^2 -> pressure from pairs, images of loaded grains, or rendered disks.
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+
+#include "apps/calibration_report.h"
+#include "apps/command_util.h"
+#include "apps/commands.h"
+#include "apps/synthetic_calibration.h"
+#include "calibration/calibration.h"
+#include "calibration/calibration_data.h"
+#include "imaging/atomic_file.h"
+#include "imaging/json_reader.h"
+#include "imaging/step_detector.h"
+
+namespace fringe {
+namespace {
+
+std::string PointsCsv(const std::vector<CalibrationPoint>& points) {
+  std::ostringstream s;
+  s.precision(10);
+  s << "g2,pressure,sigma,source\n";
+  for (const CalibrationPoint& p : points) {
+    s << p.g2 << "," << p.pressure << ",";
+    if (p.sigma) s << *p.sigma;
+    std::string row = p.row;
+    for (char& c : row) {
+      if (c == ',') c = ';';
+    }
+    s << "," << row << "\n";
+  }
+  return s.str();
+}
+
+}  // namespace
+
+int RunCalibrate(int argc, char** argv) {
+  CLI::App app(
+      "Fit G2 against pressure (docs/calibration.md). Give exactly one of --pairs, --images, "
+      "--synthetic.",
+      argv[0]);
+  std::string pairs, images, synthetic, config, fit_config, out, report, points_out, model;
+  int bootstrap = -1;
+  long long seed = -1;
+  app.add_option("--pairs", pairs, "CSV with columns g2,pressure[,sigma]");
+  app.add_option("--images", images,
+                 "calibration images with known loads (fringe.calibration_images/1)");
+  app.add_option("--synthetic", synthetic, "optics.json: render disks under known loads");
+  app.add_option("--config", config, "detection options JSON, as for fringe detect (G2 options)");
+  app.add_option("--fit", fit_config, "fit options JSON (CalibrationOptions)");
+  app.add_option("--model", model, "linear, affine, power, monotone or auto (overrides --fit)")
+      ->check(CLI::IsMember({"linear", "affine", "power", "monotone", "auto"}));
+  app.add_option("--bootstrap", bootstrap, "bootstrap resamples (0 or 20..1e6)");
+  app.add_option("--seed", seed, "bootstrap and cross-validation seed")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--out", out, "calibration.json to write")->required();
+  app.add_option("--report", report, "also write the report plot (.png or .svg)");
+  app.add_option("--points", points_out, "also write the (G2, P) points used as CSV");
+
+  return RunCommand(app, argc, argv, [&] {
+    const int sources = !pairs.empty() + !images.empty() + !synthetic.empty();
+    if (sources != 1) {
+      throw std::runtime_error("give exactly one of --pairs, --images, --synthetic (got " +
+                               std::to_string(sources) + ")");
+    }
+    CalibrationOptions options;
+    if (!fit_config.empty())
+      options = CalibrationOptionsFromJson(LoadJsonFile(fit_config), fit_config);
+    if (!model.empty()) options.model = CalibrationModelFromString(model);
+    if (bootstrap >= 0) options.bootstrap = bootstrap;
+    if (seed >= 0) options.seed = static_cast<std::uint64_t>(seed);
+    try {
+      options.Check();
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(std::string("--bootstrap/--fit: ") + e.what());
+    }
+    StepOptions step;
+    if (!config.empty()) step = StepOptionsFromJson(LoadJsonFile(config), config);
+
+    std::vector<CalibrationPoint> points;
+    nlohmann::json data;
+    if (!pairs.empty()) {
+      points = LoadCalibrationPairs(pairs);
+      data = {{"source", "pairs"}, {"file", pairs}};
+    } else if (!images.empty()) {
+      const CalibrationImageSet set = LoadCalibrationImageSet(images);
+      int saturated = 0;
+      points = MeasureCalibrationImages(set, step, &saturated);
+      data = {{"source", "images"},
+              {"file", images},
+              {"images", set.images.size()},
+              {"grains_with_saturated_pixels", saturated},
+              {"g2_options", G2OptionsToJson(step.g2)}};
+      if (!config.empty()) data["detect_config"] = config;
+    } else {
+      const CalibrationOptics optics =
+          CalibrationOpticsFromJson(LoadJsonFile(synthetic), synthetic);
+      std::vector<SyntheticDisk> disks;
+      points = RenderCalibrationPoints(optics, step.g2, &disks);
+      int saturated = 0;
+      for (const SyntheticDisk& d : disks) saturated += d.saturated;
+      data = {{"source", "synthetic"},
+              {"file", synthetic},
+              {"optics", CalibrationOpticsToJson(optics)},
+              {"grains_with_saturated_pixels", saturated},
+              {"g2_options", G2OptionsToJson(step.g2)}};
+    }
+    Calibration cal = FitCalibration(points, options);
+    data["points"] = points.size();
+    data["g2_range"] = cal.data_summary["g2_range"];
+    data["pressure_range"] = cal.data_summary["pressure_range"];
+    data["weighted"] = cal.data_summary["weighted"];
+    cal.data_summary = data;
+
+    WriteFileAtomic(out, CalibrationToJson(cal).dump(1) + "\n");
+    if (!points_out.empty()) WriteFileAtomic(points_out, PointsCsv(points));
+    if (!report.empty()) WriteCalibrationReport(cal, points, report);
+
+    std::printf("points     %zu (%d used, %d beyond the valid range)\n", points.size(),
+                cal.points_used, cal.points_excluded);
+    std::printf("model      %s", ToString(cal.model).c_str());
+    for (const CalibrationParameter& p : cal.parameters) {
+      std::printf("  %s = %.6g", p.name.c_str(), p.value);
+      if (p.ci_low) std::printf(" [%.6g, %.6g]", *p.ci_low, *p.ci_high);
+    }
+    std::printf("\n");
+    std::printf("fit        R^2 = %.5f, RMSE = %.4g %s, scatter sigma = %.4g %s\n", cal.r_squared,
+                cal.rmse, options.pressure_unit.c_str(), cal.scatter_sigma,
+                options.pressure_unit.c_str());
+    for (const ModelScore& s : cal.scores) {
+      if (s.usable) {
+        if (options.cv_relative) {
+          std::printf("cv         %-9s RMS relative error %.2f %%\n", ToString(s.model).c_str(),
+                      100.0 * s.cv_rmse);
+        } else {
+          std::printf("cv         %-9s RMSE %.4g %s\n", ToString(s.model).c_str(), s.cv_rmse,
+                      options.pressure_unit.c_str());
+        }
+      } else {
+        std::printf("cv         %-9s unusable: %s\n", ToString(s.model).c_str(), s.reason.c_str());
+      }
+    }
+    std::printf("valid G2   [%.6g, %.6g] %s%s\n", cal.g2_min, cal.g2_max, options.g2_unit.c_str(),
+                cal.saturation_detected ? " (saturation detected)" : "");
+    for (const std::string& w : cal.warnings) std::printf("warning    %s\n", w.c_str());
+    std::printf("wrote      %s%s%s%s%s\n", out.c_str(), report.empty() ? "" : ", ", report.c_str(),
+                points_out.empty() ? "" : ", ", points_out.c_str());
+  });
+}
+
+}  // namespace fringe

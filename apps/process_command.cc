@@ -1,0 +1,323 @@
+// fringe process EXPERIMENT.json --out DIR: the daily run. Detection (and calibration) of every
+// step in parallel, resumable (apps/step_runner.h), then tracking, then avalanches, then
+// DIR/report.html. A step that fails is listed in DIR/failed_steps.json and the rest goes on;
+// the exit code is then kExitPartial (3).
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include "apps/avalanche_stage.h"
+#include "apps/command_util.h"
+#include "apps/commands.h"
+#include "apps/html_report.h"
+#include "apps/progress.h"
+#include "apps/step_runner.h"
+#include "imaging/atomic_file.h"
+#include "imaging/json_reader.h"
+#include "tracking/tables.h"
+#include "tracking/tracker.h"
+
+namespace fringe {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr int kExitPartial = 3;
+
+struct ProcessConfig {
+  StepOptions detect;
+  json track = json::object();  // TrackOptions JSON without "detect"
+  json avalanche = nullptr;     // `fringe avalanches --config` JSON
+  int overlays = 3;             // step overlays in the report
+};
+
+ProcessConfig LoadProcessConfig(const std::string& path) {
+  ProcessConfig c;
+  if (path.empty()) return c;
+  if (IsStepOptionsPreset(path)) {
+    c.detect = StepOptionsPreset(path);
+    return c;
+  }
+  const json j = LoadJsonFile(path);
+  JsonObjectReader r(j, "", path);
+  if (const json* d = r.Get("detect")) c.detect = StepOptionsFromJson(*d, path + " (detect)");
+  if (const json* t = r.Get("track")) c.track = *t;
+  if (const json* a = r.Get("avalanche")) c.avalanche = *a;
+  c.overlays = r.Integer("overlays", c.overlays, 0, 1000);
+  r.Finish();
+  return c;
+}
+
+// "A:B" (manifest step indices, inclusive; either side may be empty) to positions.
+std::vector<size_t> SelectSteps(const Experiment& e, const std::string& range) {
+  std::vector<size_t> out;
+  long lo = std::numeric_limits<long>::min(), hi = std::numeric_limits<long>::max();
+  if (!range.empty()) {
+    const size_t colon = range.find(':');
+    if (colon == std::string::npos) {
+      throw std::runtime_error("--steps " + range + ": expected A:B (either may be empty)");
+    }
+    try {
+      if (colon > 0) lo = std::stol(range.substr(0, colon));
+      if (colon + 1 < range.size()) hi = std::stol(range.substr(colon + 1));
+    } catch (const std::exception&) {
+      throw std::runtime_error("--steps " + range + ": A and B must be step indices");
+    }
+    if (lo > hi) throw std::runtime_error("--steps " + range + ": A must be <= B");
+  }
+  for (size_t i = 0; i < e.steps.size(); ++i) {
+    if (e.steps[i].index >= lo && e.steps[i].index <= hi) out.push_back(i);
+  }
+  if (out.empty()) throw std::runtime_error("--steps " + range + ": selects no step");
+  return out;
+}
+
+std::string Fmt(const char* format, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, format, v);
+  return buf;
+}
+
+}  // namespace
+
+int RunProcess(int argc, char** argv) {
+  CLI::App app(
+      "Process an experiment: detect every step in parallel (resumable), calibrate, track, "
+      "detect avalanches, and write DIR/report.html (docs/process.md).",
+      argv[0]);
+  std::string manifest, out, config_path, calibration_path, steps_range;
+  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  bool no_report = false;
+  app.add_option("experiment", manifest, "experiment manifest (fringe.experiment/1)")->required();
+  app.add_option("--out", out, "output folder (created if missing; rerun to resume)")->required();
+  app.add_option("--config", config_path,
+                 "options JSON {\"detect\", \"track\", \"avalanche\", \"overlays\"}, or a "
+                 "detection preset name (default, fast)");
+  app.add_option("--calibration", calibration_path, "calibration.json (fringe calibrate)");
+  app.add_option("--threads", threads, "detection workers (one step each)")
+      ->check(CLI::Range(1, 256));
+  app.add_option("--steps", steps_range, "only steps A:B (manifest indices, inclusive)");
+  app.add_flag("--no-report", no_report, "skip report.html");
+
+  int exit_code = kExitOk;
+  const int rc = RunCommand(app, argc, argv, [&] {
+    const auto start = std::chrono::steady_clock::now();
+    const Experiment experiment = LoadExperiment(manifest);
+    const ProcessConfig config = LoadProcessConfig(config_path);
+    StepRunOptions run;
+    run.threads = threads;
+    run.detect = config.detect;
+    if (!calibration_path.empty()) {
+      run.calibration_text = ReadFileToString(calibration_path);
+      run.calibration =
+          CalibrationFromJson(ParseJson(run.calibration_text, calibration_path), calibration_path);
+    }
+    json track_json = config.track;
+    track_json["detect"] = StepOptionsToJson(config.detect);
+    const TrackOptions track = TrackOptionsFromJson(track_json, config_path + " (track)");
+    const std::vector<size_t> which = SelectSteps(experiment, steps_range);
+    // Overlays for a few steps spread over the run.
+    for (int k = 0; k < config.overlays && !which.empty(); ++k) {
+      const size_t pos =
+          which[std::min(which.size() - 1, k * which.size() / std::max(1, config.overlays))];
+      run.overlay_steps.push_back(experiment.steps[pos].index);
+    }
+    fs::create_directories(out);
+
+    // 1. Detection.
+    ProgressReporter bar("steps", static_cast<int>(which.size()));
+    std::vector<std::string> warnings;
+    run.progress = [&](const StepRunProgress& p, const StepOutcome& o) {
+      if (o.status == StepStatus::kFailed) {
+        warnings.push_back("step " + std::to_string(o.index) + " failed: " + o.error);
+      }
+      bar.Update(p.done, p.resumed, p.failed);
+    };
+    const std::vector<StepOutcome> outcomes = RunSteps(experiment, out, run, which);
+    bar.Finish();
+    const double detect_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    int failed = 0, resumed = 0, computed = 0;
+    double compute_s = 0;
+    json failed_json = json::array();
+    Experiment tracked = experiment;
+    tracked.steps.clear();
+    for (size_t k = 0; k < outcomes.size(); ++k) {
+      const StepOutcome& o = outcomes[k];
+      if (o.status == StepStatus::kFailed) {
+        ++failed;
+        failed_json.push_back({{"step", o.index}, {"error", o.error}});
+        continue;
+      }
+      resumed += o.status == StepStatus::kResumed;
+      if (o.status == StepStatus::kDone) {
+        ++computed;
+        compute_s += o.seconds;
+      }
+      ExperimentStep s = experiment.steps[which[k]];
+      s.images.reset();
+      s.grains = fs::absolute(o.grains_path).string();
+      tracked.steps.push_back(s);
+    }
+    WriteFileAtomic(out + "/failed_steps.json",
+                    json{{"failed", failed_json}, {"count", failed}}.dump(1) + "\n");
+    if (tracked.steps.empty()) throw std::runtime_error("every step failed: nothing to track");
+    DeriveReversals(&tracked.steps);
+
+    // 2. Tracking.
+    const auto track_start = std::chrono::steady_clock::now();
+    Tracker tracker(experiment.px_per_mm, track);
+    {
+      TrackTableFiles files(out);
+      for (size_t k = 0; k < tracked.steps.size(); ++k) {
+        const LoadedStep loaded = LoadStep(tracked, k, track);
+        files.Write(tracker.Add(tracked.steps[k], loaded.grains), experiment.px_per_mm);
+      }
+      files.Commit();
+    }
+    json track_summary = TrackSummaryToJson(tracker.totals(), track, experiment.px_per_mm);
+    WriteFileAtomic(out + "/summary.json", track_summary.dump(1) + "\n");
+    const double track_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - track_start).count();
+
+    // 3. Avalanches.
+    const auto aval_start = std::chrono::steady_clock::now();
+    AvalancheStageResult aval;
+    std::string aval_error;
+    try {
+      aval = RunAvalancheStage(out + "/tracks.csv", out + "/contacts.csv", out + "/steps.csv",
+                               config.avalanche, config_path, out + "/avalanches");
+    } catch (const std::exception& e) {
+      aval_error = e.what();
+      warnings.push_back("avalanche analysis: " + aval_error);
+    }
+    const double aval_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - aval_start).count();
+    const double total_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+    const TrackTotals& t = tracker.totals();
+    const double mean_z = t.z_steps > 0 ? t.z_sum / t.z_steps : 0.0;
+    json headline = {{"steps", which.size()},
+                     {"computed", computed},
+                     {"resumed", resumed},
+                     {"failed", failed},
+                     {"grain_rows", t.grain_rows},
+                     {"tracks", t.tracks},
+                     {"mean_z", mean_z},
+                     {"detect_s", detect_s},
+                     {"detect_s_per_step", computed > 0 ? compute_s / computed : 0.0},
+                     {"track_s", track_s},
+                     {"avalanche_s", aval_s},
+                     {"total_s", total_s},
+                     {"threads", threads},
+                     {"avalanches", aval.headline}};
+    WriteFileAtomic(out + "/process.json", json{{"headline", headline},
+                                                {"experiment", manifest},
+                                                {"calibration", calibration_path},
+                                                {"options",
+                                                 {{"detect", StepOptionsToJson(config.detect)},
+                                                  {"track", TrackOptionsToJson(track)},
+                                                  {"avalanche", config.avalanche}}},
+                                                {"warnings", warnings}}
+                                                   .dump(1) +
+                                               "\n");
+
+    // 4. Report.
+    if (!no_report) {
+      HtmlReport report("Fringe report: " + manifest);
+      report.Heading("Summary");
+      report.Table({{"quantity", "value"},
+                    {"steps", std::to_string(which.size()) + " (" + std::to_string(computed) +
+                                  " computed, " + std::to_string(resumed) + " resumed, " +
+                                  std::to_string(failed) + " failed)"},
+                    {"grain rows", std::to_string(t.grain_rows)},
+                    {"tracks", std::to_string(t.tracks)},
+                    {"links matched / new / lost", std::to_string(t.matched) + " / " +
+                                                       std::to_string(t.new_tracks) + " / " +
+                                                       std::to_string(t.lost)},
+                    {"mean Z (force-bearing grains)", Fmt("%.3f", mean_z)},
+                    {"largest link residual (px)", Fmt("%.3g", t.max_residual_px)},
+                    {"detection time per step (s, one worker)",
+                     Fmt("%.3f", computed > 0 ? compute_s / computed : 0.0)},
+                    {"wall time (s): detect / track / avalanches / total",
+                     Fmt("%.1f", detect_s) + " / " + Fmt("%.1f", track_s) + " / " +
+                         Fmt("%.1f", aval_s) + " / " + Fmt("%.1f", total_s)}});
+      report.Heading("Avalanches");
+      if (!aval_error.empty()) {
+        report.Paragraph("The avalanche analysis failed: " + aval_error);
+      } else {
+        std::vector<std::vector<std::string>> rows = {
+            {"data set", "avalanches", "size exponent (MLE)", "or why not"}};
+        if (aval.headline.contains("sets")) {
+          for (const auto& [name, q] : aval.headline["sets"].items()) {
+            std::string flags;
+            if (q.contains("flags")) {
+              for (const auto& f : q["flags"]) flags += (flags.empty() ? "" : ", ") + f.dump();
+            }
+            rows.push_back({name, q.value("avalanches", json(0)).dump(),
+                            q["size_exponent"].is_number()
+                                ? Fmt("%.3f", q["size_exponent"].get<double>()) + " ± " +
+                                      Fmt("%.3f", q["size_exponent_se"].get<double>())
+                                : "–",
+                            flags});
+          }
+        }
+        report.Table(rows);
+        for (const std::string& p : aval.plots) {
+          report.Image(p, fs::path(p).filename().string());
+        }
+      }
+      report.Heading("Step overlays");
+      for (int index : run.overlay_steps) {
+        const std::string p = StepDir(out, index) + "/overlay.png";
+        if (fs::exists(p)) report.Image(p, "step " + std::to_string(index), 560);
+      }
+      report.Heading("Calibration");
+      if (run.calibration) {
+        const Calibration& c = *run.calibration;
+        std::vector<std::vector<std::string>> rows = {{"parameter", "value", "95 % interval"}};
+        for (const CalibrationParameter& p : c.parameters) {
+          rows.push_back(
+              {p.name, Fmt("%.6g", p.value),
+               p.ci_low ? Fmt("%.6g", *p.ci_low) + " – " + Fmt("%.6g", *p.ci_high) : "–"});
+        }
+        report.Paragraph(calibration_path + ": " + ToString(c.model) + " model, valid G2 " +
+                         Fmt("%.4g", c.g2_min) + " – " + Fmt("%.4g", c.g2_max) + " " +
+                         c.options.g2_unit);
+        report.Table(rows);
+      } else {
+        report.Paragraph("No calibration: energies are G4 (the squared G2) per grain.");
+      }
+      report.Heading("Warnings");
+      report.Warnings(warnings);
+      report.Heading("Options used");
+      report.Preformatted(json{
+          {"detect", StepOptionsToJson(config.detect)},
+          {"track", TrackOptionsToJson(track)},
+          {"avalanche",
+           config.avalanche}}.dump(1));
+      report.Write(out + "/report.html");
+    }
+
+    std::printf("steps      %zu: %d computed, %d resumed, %d failed%s\n", which.size(), computed,
+                resumed, failed, failed > 0 ? " (see failed_steps.json)" : "");
+    std::printf("detect     %.2f s wall, %.3f s per step per worker, %d threads\n", detect_s,
+                computed > 0 ? compute_s / computed : 0.0, threads);
+    std::printf("tracks     %d over %lld grain rows, mean Z %.3f (%.2f s)\n", t.tracks,
+                t.grain_rows, mean_z, track_s);
+    if (aval_error.empty()) {
+      std::printf("avalanches %s (%.2f s)\n", aval.headline.dump().c_str(), aval_s);
+    }
+    if (!no_report) std::printf("report     %s/report.html\n", out.c_str());
+    std::printf("time       %.2f s\n", total_s);
+    if (failed > 0) exit_code = kExitPartial;
+  });
+  return rc != kExitOk ? rc : exit_code;
+}
+
+}  // namespace fringe

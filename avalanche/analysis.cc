@@ -1,0 +1,303 @@
+#include "avalanche/analysis.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <stdexcept>
+
+#include "avalanche/check.h"
+
+namespace fringe {
+namespace {
+
+using avalanche_internal::Num;
+using avalanche_internal::OptionFail;
+
+QuantityStats Quantity(const std::string& name,
+                       const std::string& unit,
+                       bool discrete,
+                       std::vector<double> values,
+                       const AvalancheConfig& config) {
+  QuantityStats q;
+  q.name = name;
+  q.unit = unit;
+  q.discrete = discrete;
+  q.values = std::move(values);
+  q.fit = FitPowerLaw(q.values, discrete, config.statistics);
+  q.cutoff = CutoffE0(q.values);
+  q.pdf = LogBinnedPdf(q.values, discrete, config.pdf_bins_per_decade);
+  return q;
+}
+
+DataSetStats GlobalStats(const GlobalAvalancheResult& global, const AvalancheConfig& config) {
+  DataSetStats d;
+  d.name = "global";
+  d.avalanches = global.avalanches.size();
+  std::vector<double> size, duration;
+  for (const GlobalAvalanche& a : global.avalanches) {
+    size.push_back(a.size);
+    duration.push_back(a.duration);
+  }
+  d.quantities.push_back(Quantity("size", "energy", false, size, config));
+  d.quantities.push_back(Quantity("duration", "strain", false, duration, config));
+  return d;
+}
+
+int Step(const Table& table, const std::vector<double>& column, size_t r, const char* name) {
+  const double v = column[r];
+  if (std::isnan(v) || v != std::floor(v)) {
+    throw std::runtime_error(
+        table.Where(r, name) + ": " +
+        (std::isnan(v) ? std::string("the value is missing") : Num(v) + " is not an integer"));
+  }
+  return static_cast<int>(v);
+}
+
+}  // namespace
+
+std::vector<LocalCriterion> AvalancheConfig::DefaultCriteria() {
+  std::vector<LocalCriterion> all;
+  for (Criterion c : AllCriteria()) all.push_back(DefaultLocalCriterion(c));
+  return all;
+}
+
+void AvalancheConfig::Check() const {
+  const char* type = "AvalancheConfig";
+  global.Check();
+  statistics.Check();
+  std::set<Criterion> seen;
+  for (const LocalCriterion& c : criteria) {
+    c.Check();
+    if (!seen.insert(c.criterion).second) {
+      OptionFail(type, "criteria", ToString(c.criterion), "each criterion at most once");
+    }
+  }
+  if (pdf_bins_per_decade < 1 || pdf_bins_per_decade > 100) {
+    OptionFail(type, "pdf_bins_per_decade", Num(pdf_bins_per_decade), "in [1, 100]");
+  }
+  if (shape_duration_classes < 1 || shape_duration_classes > 100) {
+    OptionFail(type, "shape_duration_classes", Num(shape_duration_classes), "in [1, 100]");
+  }
+  for (size_t i = 0; i < shape_duration_edges.size(); ++i) {
+    if (!(shape_duration_edges[i] >= 0) ||
+        (i > 0 && !(shape_duration_edges[i] > shape_duration_edges[i - 1]))) {
+      OptionFail(type, "shape_duration_edges", Num(shape_duration_edges[i]), ">= 0 and ascending");
+    }
+  }
+  if (shape_duration_edges.size() == 1) {
+    OptionFail(type, "shape_duration_edges", "1 value", "empty or at least 2 edges");
+  }
+  if (shape_points < 2 || shape_points > 10000) {
+    OptionFail(type, "shape_points", Num(shape_points), "in [2, 10000]");
+  }
+  if (spatial_shape_n_min < 1) {
+    OptionFail(type, "spatial_shape_n_min", Num(spatial_shape_n_min), ">= 1");
+  }
+  if (spatial_shape_n_max < spatial_shape_n_min) {
+    OptionFail(type, "spatial_shape_n_max", Num(spatial_shape_n_max),
+               ">= spatial_shape_n_min (" + Num(spatial_shape_n_min) + ")");
+  }
+  if (!(spatial_shape_half_width_mm > 0) || !std::isfinite(spatial_shape_half_width_mm)) {
+    OptionFail(type, "spatial_shape_half_width_mm", Num(spatial_shape_half_width_mm), "> 0");
+  }
+  if (spatial_shape_bins < 1 || spatial_shape_bins > 1000) {
+    OptionFail(type, "spatial_shape_bins", Num(spatial_shape_bins), "in [1, 1000]");
+  }
+  if (density_nx < 1 || density_nx > 10000) {
+    OptionFail(type, "density_nx", Num(density_nx), "in [1, 10000]");
+  }
+  if (density_ny < 1 || density_ny > 10000) {
+    OptionFail(type, "density_ny", Num(density_ny), "in [1, 10000]");
+  }
+  if (!density_extent.empty() &&
+      (density_extent.size() != 4 || !(density_extent[1] > density_extent[0]) ||
+       !(density_extent[3] > density_extent[2]))) {
+    OptionFail(type, "density_extent", std::to_string(density_extent.size()) + " values",
+               "[x0, x1, y0, y1] with x0 < x1 and y0 < y1, or empty");
+  }
+}
+
+GlobalSignal GlobalSignalFromTable(const Table& energy) {
+  GlobalSignal s;
+  s.source = energy.source();
+  s.strain = energy.Column("strain");
+  s.energy = energy.Column("energy");
+  if (energy.Has("reversal")) {
+    const std::vector<double>& rev = energy.Column("reversal");
+    s.reversal.resize(rev.size());
+    for (size_t r = 0; r < rev.size(); ++r) {
+      if (std::isnan(rev[r])) {
+        s.reversal[r] = 0;
+      } else if (rev[r] == 0.0 || rev[r] == 1.0) {
+        s.reversal[r] = static_cast<int>(rev[r]);
+      } else {
+        throw std::runtime_error(energy.Where(r, "reversal") + ": " + Num(rev[r]) +
+                                 " must be 0 or 1");
+      }
+    }
+  }
+  if (energy.Has("z")) s.z = energy.Column("z");
+  for (size_t r = 0; r < energy.rows(); ++r) {
+    if (std::isnan(s.strain[r])) {
+      throw std::runtime_error(energy.Where(r, "strain") + ": the value is missing");
+    }
+    if (std::isnan(s.energy[r])) {
+      throw std::runtime_error(energy.Where(r, "energy") + ": the value is missing");
+    }
+    if (r > 0 && !(s.strain[r] > s.strain[r - 1])) {
+      throw std::runtime_error(energy.Where(r, "strain") + ": " + Num(s.strain[r]) +
+                               " does not exceed the previous row's " + Num(s.strain[r - 1]) +
+                               ": the strain must be the monotone (accumulated) coordinate");
+    }
+  }
+  return s;
+}
+
+AvalancheAnalysis AnalyzeSignal(const GlobalSignal& signal, const AvalancheConfig& config) {
+  config.Check();
+  AvalancheAnalysis a;
+  a.signal = signal;
+  a.global = DetectGlobalAvalanches(signal, config.global);
+  a.stats.push_back(GlobalStats(a.global, config));
+  a.temporal_shapes = AverageTemporalShapes(signal.strain, a.global, config.shape_duration_edges,
+                                            config.shape_duration_classes, config.shape_points,
+                                            config.shape_collapse);
+  return a;
+}
+
+std::vector<std::string> TrackColumnsNeeded(const AvalancheConfig& config) {
+  std::vector<std::string> cols = {"step", "grain_id",  "x",         "y",      "x_mm",
+                                   "y_mm", "dx_affine", "dy_affine", "energy", "g4"};
+  if (!config.energy_column.empty()) cols.push_back(config.energy_column);
+  for (const LocalCriterion& c : config.criteria) cols.push_back(c.column);
+  return cols;
+}
+
+AvalancheAnalysis AnalyzeRun(const Table& tracks,
+                             const Table& contacts,
+                             const Table& steps,
+                             const AvalancheConfig& config) {
+  config.Check();
+  AvalancheAnalysis a;
+  a.have_local = true;
+  const GrainTracks grains = LoadGrainTracks(tracks, steps);
+  a.position_unit = grains.position_unit;
+  a.non_affine_corrected = grains.non_affine_corrected;
+  const ContactGraph graph = LoadContacts(contacts, grains);
+
+  // E per step.
+  std::string column = config.energy_column;
+  if (column.empty()) column = tracks.HasValues("energy") ? "energy" : "g4";
+  a.energy_column = column;
+  const std::vector<double>& e = tracks.Column(column);
+  GlobalSignal& s = a.signal;
+  s.source = tracks.source() + " + " + steps.source();
+  s.strain = grains.step_strain;
+  s.energy.assign(grains.steps.size(), 0.0);
+  for (size_t k = 0; k < grains.steps.size(); ++k) {
+    int values = 0;
+    for (size_t r = grains.step_begin[k]; r < grains.step_begin[k + 1]; ++r) {
+      if (std::isnan(e[r])) continue;
+      s.energy[k] += e[r];
+      ++values;
+    }
+    if (values == 0) {
+      throw std::runtime_error(tracks.source() + ": step " + std::to_string(grains.steps[k]) +
+                               " has no value in column '" + column +
+                               "' (the global energy needs one per step)");
+    }
+  }
+  // Reversal and Z per step from steps.csv.
+  {
+    const std::vector<double>& step = steps.Column("step");
+    std::vector<std::pair<int64_t, size_t>> row_of;
+    for (size_t r = 0; r < steps.rows(); ++r) row_of.emplace_back(Step(steps, step, r, "step"), r);
+    std::sort(row_of.begin(), row_of.end());
+    const bool have_rev = steps.Has("reversal"), have_z = steps.Has("z");
+    const std::vector<double>* rev = have_rev ? &steps.Column("reversal") : nullptr;
+    const std::vector<double>* z = have_z ? &steps.Column("z") : nullptr;
+    if (have_rev) s.reversal.assign(grains.steps.size(), 0);
+    if (have_z) s.z.assign(grains.steps.size(), 0.0);
+    for (size_t k = 0; k < grains.steps.size(); ++k) {
+      const auto it = std::lower_bound(row_of.begin(), row_of.end(),
+                                       std::make_pair(grains.steps[k], size_t{0}));
+      const size_t r = it->second;  // LoadGrainTracks checked the step exists
+      if (have_rev) {
+        const double v = (*rev)[r];
+        if (!std::isnan(v) && v != 0.0 && v != 1.0) {
+          throw std::runtime_error(steps.Where(r, "reversal") + ": " + Num(v) + " must be 0 or 1");
+        }
+        s.reversal[k] = v == 1.0 ? 1 : 0;
+      }
+      if (have_z) s.z[k] = (*z)[r];
+    }
+    if (steps.Has("strain")) {  // the signed strain, for the number of shear cycles
+      std::vector<double> signed_strain;
+      const std::vector<double>& st = steps.Column("strain");
+      for (const auto& [step_number, r] : row_of) {
+        if (!std::isnan(st[r])) signed_strain.push_back(st[r]);
+      }
+      a.cycles = CountCycles(signed_strain);
+    }
+  }
+  a.global = DetectGlobalAvalanches(s, config.global);
+  a.stats.push_back(GlobalStats(a.global, config));
+  a.temporal_shapes = AverageTemporalShapes(s.strain, a.global, config.shape_duration_edges,
+                                            config.shape_duration_classes, config.shape_points,
+                                            config.shape_collapse);
+
+  // Local avalanches.
+  const LocalAvalancheResult* rotation = nullptr;
+  const LocalAvalancheResult* displacement = nullptr;
+  const LocalAvalancheResult* energy_drop = nullptr;
+  a.local.reserve(config.criteria.size());
+  for (const LocalCriterion& c : config.criteria) {
+    a.local.push_back(DetectLocalAvalanches(grains, graph, tracks.Column(c.column), c));
+  }
+  for (const LocalAvalancheResult& l : a.local) {
+    if (l.criterion.criterion == Criterion::kRotation) rotation = &l;
+    if (l.criterion.criterion == Criterion::kDisplacement) displacement = &l;
+    if (l.criterion.criterion == Criterion::kEnergyDrop) energy_drop = &l;
+    a.local_in_global.push_back(CountLocalInGlobal(a.global.avalanches, l.avalanches));
+    DataSetStats d;
+    d.name = "local_" + ToString(l.criterion.criterion);
+    d.avalanches = l.avalanches.size();
+    std::vector<double> size, duration, n_grains;
+    for (const LocalAvalanche& la : l.avalanches) {
+      size.push_back(la.total_change);
+      duration.push_back(la.n_steps);
+      n_grains.push_back(la.n_grains);
+    }
+    const std::string unit =
+        l.criterion.criterion == Criterion::kRotation ? "degrees" : l.criterion.column;
+    d.quantities.push_back(Quantity("size", unit, false, size, config));
+    d.quantities.push_back(Quantity("duration", "steps", true, duration, config));
+    d.quantities.push_back(Quantity("n_grains", "grains", true, n_grains, config));
+    a.stats.push_back(std::move(d));
+  }
+  if (rotation && displacement && energy_drop) {
+    a.rotation_overlaps_displacement = Overlaps(*rotation, *displacement);
+    a.rotation_overlaps_energy_drop = Overlaps(*rotation, *energy_drop);
+    std::vector<bool> either(a.rotation_overlaps_displacement.size());
+    for (size_t i = 0; i < either.size(); ++i) {
+      either[i] = a.rotation_overlaps_displacement[i] || a.rotation_overlaps_energy_drop[i];
+    }
+    a.rotation_overlap = OverlapRatioBySize(
+        rotation->avalanches,
+        {a.rotation_overlaps_displacement, a.rotation_overlaps_energy_drop, either});
+  }
+  for (const LocalAvalancheResult& l : a.local) {
+    if (l.criterion.criterion == config.spatial_shape_criterion) {
+      a.spatial_shape =
+          AverageSpatialShape(grains, l, config.spatial_shape_n_min, config.spatial_shape_n_max,
+                              config.spatial_shape_half_width_mm, config.spatial_shape_bins);
+    }
+    if (l.criterion.criterion == config.density_criterion) {
+      a.density = AvalancheDensityMap(grains, l.avalanches, config.density_nx, config.density_ny,
+                                      a.cycles, config.density_extent);
+    }
+  }
+  return a;
+}
+
+}  // namespace fringe

@@ -1,0 +1,124 @@
+#include "imaging/csv_table.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <set>
+#include <stdexcept>
+
+#include "imaging/atomic_file.h"
+
+namespace fringe {
+namespace {
+
+std::vector<std::string> SplitFields(const std::string& line) {
+  std::vector<std::string> fields;
+  size_t pos = 0;
+  while (true) {
+    const size_t comma = line.find(',', pos);
+    std::string f = line.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    // Surrounding blanks are not data.
+    const size_t a = f.find_first_not_of(" \t");
+    const size_t b = f.find_last_not_of(" \t");
+    fields.push_back(a == std::string::npos ? std::string() : f.substr(a, b - a + 1));
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  return fields;
+}
+
+}  // namespace
+
+CsvTable CsvTable::Parse(const std::string& text, const std::string& source) {
+  CsvTable t;
+  t.source_ = source;
+  size_t pos = 0;
+  int line_number = 0;
+  bool have_header = false;
+  while (pos <= text.size()) {
+    size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(pos, end - pos);
+    pos = end + 1;
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.find_first_not_of(" \t") == std::string::npos || line[0] == '#') {
+      if (end == text.size()) break;
+      continue;
+    }
+    std::vector<std::string> fields = SplitFields(line);
+    if (!have_header) {
+      std::set<std::string> seen;
+      for (size_t c = 0; c < fields.size(); ++c) {
+        if (fields[c].empty()) {
+          throw std::runtime_error(source + ": line " + std::to_string(line_number) +
+                                   ": header column " + std::to_string(c + 1) + " has no name");
+        }
+        if (!seen.insert(fields[c]).second) {
+          throw std::runtime_error(source + ": line " + std::to_string(line_number) +
+                                   ": header names column '" + fields[c] + "' twice");
+        }
+      }
+      t.header_ = std::move(fields);
+      have_header = true;
+    } else {
+      if (fields.size() != t.header_.size()) {
+        throw std::runtime_error(source + ": line " + std::to_string(line_number) + ": " +
+                                 std::to_string(fields.size()) + " fields, the header has " +
+                                 std::to_string(t.header_.size()));
+      }
+      t.rows_.push_back(std::move(fields));
+      t.lines_.push_back(line_number);
+    }
+    if (end == text.size()) break;
+  }
+  if (!have_header) throw std::runtime_error(source + ": empty table (no header line)");
+  return t;
+}
+
+CsvTable CsvTable::Load(const std::string& path) { return Parse(ReadFileToString(path), path); }
+
+int CsvTable::Column(const std::string& name) const {
+  for (size_t c = 0; c < header_.size(); ++c) {
+    if (header_[c] == name) return static_cast<int>(c);
+  }
+  return -1;
+}
+
+int CsvTable::RequiredColumn(const std::string& name) const {
+  const int c = Column(name);
+  if (c < 0) {
+    std::string have;
+    for (const std::string& h : header_) have += (have.empty() ? "" : ",") + h;
+    throw std::runtime_error(source_ + ": no column '" + name + "' (the header is: " + have + ")");
+  }
+  return c;
+}
+
+std::string CsvTable::Where(size_t row) const {
+  return source_ + ": line " + std::to_string(lines_[row]);
+}
+
+void CsvTable::Fail(size_t row, int column, const std::string& what) const {
+  throw std::runtime_error(Where(row) + ", column '" + header_[column] + "' = '" +
+                           rows_[row][column] + "': " + what);
+}
+
+double CsvTable::Number(size_t row, int column) const {
+  const std::string& f = rows_[row][column];
+  if (f.empty()) Fail(row, column, "missing value");
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(f.c_str(), &end);
+  if (end != f.c_str() + f.size()) Fail(row, column, "not a number");
+  if (!std::isfinite(v)) Fail(row, column, "must be finite");
+  if (errno == ERANGE && v != 0.0) Fail(row, column, "out of the range of a double");
+  return v;
+}
+
+std::optional<double> CsvTable::OptionalNumber(size_t row, int column) const {
+  if (rows_[row][column].empty()) return std::nullopt;
+  return Number(row, column);
+}
+
+}  // namespace fringe

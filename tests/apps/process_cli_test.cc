@@ -1,0 +1,250 @@
+// `fringe process` end to end on a small rendered sequence (50 grains, 9 steps): what it writes,
+// its agreement with the sequence's truth, resuming (after a finished run, after a kill, after a
+// change of options or inputs), a corrupt image that fails only its step, and the report opened
+// in a headless browser.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+
+#include "imaging/csv_table.h"
+#include "tests/testing/test_util.h"
+
+namespace fringe {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing::Slurp;
+using testing::Spit;
+
+testing::CommandResult Fringe(const std::string& args) {
+  return testing::RunCommandLine(std::string(FRINGE_BINARY) + " " + args);
+}
+
+// One rendered sequence for the whole suite (seeded: packing of samples/scene_small.json, theta
+// noise seed 1, image noise seed 1).
+class ProcessCli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::TempDir();
+    const std::string scene = std::string(FRINGE_SAMPLES_DIR) + "/scene_small.json";
+    auto r = Fringe("synth sequence --scene " + scene +
+                    " --cycles 1 --amplitude 0.01 --strain-step 0.0025 --quiet --out " + Seq());
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    r = Fringe("synth render-sequence " + Seq() +
+               "/experiment.json --blur 0.7 --noise 0.01 --out " + Images());
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static std::string Seq() { return dir_->File("seq"); }
+  static std::string Images() { return dir_->File("images"); }
+  static std::string Manifest() { return Images() + "/experiment.json"; }
+  static testing::TempDir* dir_;
+};
+testing::TempDir* ProcessCli::dir_ = nullptr;
+
+json ReadJson(const std::string& path) { return json::parse(Slurp(path)); }
+
+TEST_F(ProcessCli, TracksMatchTheTruthAndTheReportRenders) {
+  testing::TempDir out;
+  const auto r = Fringe("process " + Manifest() + " --threads 2 --out " + out.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  for (const char* f :
+       {"tracks.csv", "contacts.csv", "steps.csv", "summary.json", "failed_steps.json",
+        "process.json", "report.html", "avalanches/stats.json", "avalanches/global.csv"}) {
+    EXPECT_TRUE(fs::exists(out.File(f))) << f;
+  }
+  const json headline = ReadJson(out.File("process.json"))["headline"];
+  EXPECT_EQ(headline["steps"], 9);
+  EXPECT_EQ(headline["failed"], 0);
+  // Every grain of every step is found and keeps one id: the truth has 50 grains, 9 steps, and
+  // the grains move far less than half a spacing per step.
+  const CsvTable tracks = CsvTable::Load(out.File("tracks.csv"));
+  EXPECT_EQ(tracks.rows(), 9u * 50u);
+  EXPECT_EQ(headline["tracks"], 50);
+  // Positions against the truth of each step: every tracked grain within 0.2 px of a true one
+  // (the detector's error at noise 0.01 is ~0.02 px), theta within 1 degree.
+  const int step_col = tracks.RequiredColumn("step"), x_col = tracks.RequiredColumn("x"),
+            y_col = tracks.RequiredColumn("y"), th_col = tracks.RequiredColumn("theta");
+  int checked = 0;
+  double worst = 0, worst_theta = 0;
+  for (int step = 0; step < 9; ++step) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/step_%05d/truth.json", step);
+    const json truth = ReadJson(Images() + name);
+    for (size_t row = 0; row < tracks.rows(); ++row) {
+      if (static_cast<int>(tracks.Number(row, step_col)) != step) continue;
+      const double x = tracks.Number(row, x_col), y = tracks.Number(row, y_col);
+      double best = 1e9, theta_err = 0;
+      for (const json& g : truth["grains"]) {
+        const double d = std::hypot(g["x"].get<double>() - x, g["y"].get<double>() - y);
+        if (d < best) {
+          best = d;
+          if (auto th = tracks.OptionalNumber(row, th_col)) {
+            double e = std::fabs(*th - g["theta"].get<double>());
+            e = std::min(e, 3.14159265358979 - e);
+            theta_err = e * 180 / 3.14159265358979;
+          }
+        }
+      }
+      worst = std::max(worst, best);
+      worst_theta = std::max(worst_theta, theta_err);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 450);
+  EXPECT_LT(worst, 0.2);
+  EXPECT_LT(worst_theta, 1.0);
+  // Z per step against the truth's contacts: within 0.5 of the true mean coordination.
+  const CsvTable steps = CsvTable::Load(out.File("steps.csv"));
+  EXPECT_EQ(steps.rows(), 9u);
+  // The truth's Z: mean contacts (walls included) of grains with at least 2 (the rattler rule
+  // of docs/tracking.md).
+  const json truth0 = ReadJson(Images() + "/step_00000/truth.json");
+  double z_sum = 0;
+  int bearing = 0;
+  for (const json& g : truth0["grains"]) {
+    if (g["contacts"].size() >= 2) {
+      z_sum += g["contacts"].size();
+      ++bearing;
+    }
+  }
+  ASSERT_GT(bearing, 0);
+  const double z_true = z_sum / bearing;
+  EXPECT_NEAR(steps.Number(0, steps.RequiredColumn("z")), z_true, 0.5);
+
+  // The report opens in a headless browser and every embedded image decodes.
+  const std::string html = Slurp(out.File("report.html"));
+  EXPECT_EQ(html.find("http://"), std::string::npos);
+  EXPECT_EQ(html.find("https://"), std::string::npos);
+  if (std::system("command -v chromium >/dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "chromium not installed (.ci/install-deps installs it)";
+  }
+  const auto dom = testing::RunCommandLine(
+      "chromium --headless --no-sandbox --disable-gpu --virtual-time-budget=5000 --dump-dom "
+      "file://" +
+      out.File("report.html"));
+  const size_t at = dom.out.find("images loaded ");
+  ASSERT_NE(at, std::string::npos) << dom.err.substr(0, 2000);
+  int loaded = -1, total = -1;
+  std::sscanf(dom.out.c_str() + at, "images loaded %d of %d", &loaded, &total);
+  EXPECT_GT(total, 3);
+  EXPECT_EQ(loaded, total);
+}
+
+TEST_F(ProcessCli, ResumesAndRedoesWhatChanged) {
+  testing::TempDir out;
+  auto r = Fringe("process " + Manifest() + " --threads 2 --no-report --out " + out.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string tracks = Slurp(out.File("tracks.csv"));
+  r = Fringe("process " + Manifest() + " --threads 2 --no-report --out " + out.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  json h = ReadJson(out.File("process.json"))["headline"];
+  EXPECT_EQ(h["resumed"], 9);
+  EXPECT_EQ(h["computed"], 0);
+  EXPECT_EQ(Slurp(out.File("tracks.csv")), tracks);
+  // A changed option redoes every step.
+  Spit(out.File("c.json"), R"({"detect": {"g2": {"rim_pad_px": 3}}})");
+  r = Fringe("process " + Manifest() + " --config " + out.File("c.json") + " --no-report --out " +
+             out.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  h = ReadJson(out.File("process.json"))["headline"];
+  EXPECT_EQ(h["computed"], 9);
+  // A changed input redoes its step only.
+  const fs::path image = fs::path(Images()) / "step_00004" / "uv.tiff";
+  fs::last_write_time(image, fs::last_write_time(image) + std::chrono::seconds(5));
+  r = Fringe("process " + Manifest() + " --config " + out.File("c.json") + " --no-report --out " +
+             out.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  h = ReadJson(out.File("process.json"))["headline"];
+  EXPECT_EQ(h["computed"], 1);
+  EXPECT_EQ(h["resumed"], 8);
+}
+
+TEST_F(ProcessCli, KilledRunResumesWithoutRedoingFinishedSteps) {
+  testing::TempDir out;
+  const std::string command = std::string(FRINGE_BINARY) + " process " + Manifest() +
+                              " --threads 1 --no-report --out " + out.path() + " >/dev/null 2>&1";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    execl("/bin/sh", "sh", "-c", ("exec " + command).c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Kill it once at least two steps are written but before the last.
+  const std::string third = out.path() + "/steps/step_00002/grains.json";
+  for (int i = 0; i < 3000 && !fs::exists(third); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  int finished = 0;
+  for (int step = 0; step < 9; ++step) {
+    char name[48];
+    std::snprintf(name, sizeof name, "/steps/step_%05d/grains.json", step);
+    finished += fs::exists(out.path() + name);
+  }
+  ASSERT_GE(finished, 3);
+  // No partial file: every grains.json that exists parses.
+  for (const auto& e : fs::recursive_directory_iterator(out.path())) {
+    if (e.path().filename() == "grains.json") {
+      EXPECT_NO_THROW(ReadJson(e.path().string()));
+    }
+  }
+  const auto r = Fringe("process " + Manifest() + " --threads 1 --no-report --out " + out.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json h = ReadJson(out.File("process.json"))["headline"];
+  EXPECT_EQ(h["resumed"].get<int>(), finished);
+  EXPECT_EQ(h["computed"].get<int>(), 9 - finished);
+}
+
+TEST_F(ProcessCli, CorruptImageFailsOnlyItsStep) {
+  testing::TempDir copy;
+  fs::copy(Images(), copy.path(), fs::copy_options::recursive);
+  const std::string bad = copy.path() + "/step_00003/polarized.tiff";
+  const std::string bytes = Slurp(bad);
+  Spit(bad, bytes.substr(0, bytes.size() / 3));  // truncated
+  fs::remove(copy.path() + "/step_00006/white.tiff");
+  testing::TempDir out;
+  const auto r =
+      Fringe("process " + copy.path() + "/experiment.json --threads 2 --out " + out.path());
+  EXPECT_EQ(r.exit_code, 3) << r.err << r.out;
+  const json failed = ReadJson(out.File("failed_steps.json"));
+  ASSERT_EQ(failed["count"], 2);
+  EXPECT_EQ(failed["failed"][0]["step"], 3);
+  EXPECT_NE(failed["failed"][0]["error"].get<std::string>().find("polarized.tiff"),
+            std::string::npos);
+  EXPECT_EQ(failed["failed"][1]["step"], 6);
+  EXPECT_NE(failed["failed"][1]["error"].get<std::string>().find("white.tiff"), std::string::npos);
+  EXPECT_EQ(CsvTable::Load(out.File("steps.csv")).rows(), 7u);
+  EXPECT_TRUE(fs::exists(out.File("report.html")));
+}
+
+TEST_F(ProcessCli, BadArgumentsFailClearly) {
+  testing::TempDir out;
+  auto r = Fringe("process " + Manifest() + " --steps 5:2 --out " + out.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--steps 5:2"), std::string::npos) << r.err;
+  r = Fringe("process " + out.File("missing.json") + " --out " + out.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("missing.json"), std::string::npos) << r.err;
+  Spit(out.File("c.json"), R"({"detect": {"g2": {"rim_pad": 3}}})");
+  r = Fringe("process " + Manifest() + " --config " + out.File("c.json") + " --out " + out.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("rim_pad"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace fringe

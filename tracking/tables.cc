@@ -1,0 +1,261 @@
+#include "tracking/tables.h"
+
+#include <unistd.h>
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+
+namespace fringe {
+namespace {
+
+void Number(double v, std::string* out) {
+  char buf[32];
+  if (!std::isfinite(v)) {
+    // Never produced from validated input; an empty field keeps the table readable.
+    return;
+  }
+  const auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::general, 10);
+  out->append(buf, r.ptr);
+}
+
+void Integer(long long v, std::string* out) {
+  char buf[24];
+  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
+  out->append(buf, r.ptr);
+}
+
+void Optional(const std::optional<double>& v, std::string* out) {
+  if (v) Number(*v, out);
+}
+
+void Comma(std::string* out) { out->push_back(','); }
+
+}  // namespace
+
+std::string TracksCsvHeader() {
+  return "step,grain_id,x,y,radius,x_mm,y_mm,theta,g2,g2_sum,g4,pressure,energy,dx,dy,dx_affine,"
+         "dy_affine,dx_na,dy_na,dna_mm,dtheta,dtheta_signed,dg2,dg2_sum,dg4,dpressure,denergy,edge,"
+         "bridged,source_id,size_class,contacts,rattler,pressure_sigma,out_of_range\n";
+}
+
+std::string ContactsCsvHeader() { return "step,grain_a,grain_b,wall,confirmed,gap_px\n"; }
+
+std::string StepsCsvHeader() {
+  return "step,strain,strain_accumulated,direction,reversal,z,matched,new,lost,max_residual_px,"
+         "grains,bridged,ended,pair_contacts,wall_contacts,rattlers,rms_residual_px,affine_source,"
+         "gate_px,confirmed_contacts,z_confirmed\n";
+}
+
+void AppendTracksCsv(const std::vector<TrackRow>& rows, double px_per_mm, std::string* out) {
+  for (const TrackRow& r : rows) {
+    const GrainRecord& g = r.grain;
+    Integer(r.step, out);
+    Comma(out);
+    Integer(r.grain_id, out);
+    Comma(out);
+    Number(g.x_px, out);
+    Comma(out);
+    Number(g.y_px, out);
+    Comma(out);
+    Number(g.radius_px, out);
+    Comma(out);
+    Number(g.x_px / px_per_mm, out);
+    Comma(out);
+    Number(g.y_px / px_per_mm, out);
+    Comma(out);
+    Optional(g.theta_rad, out);
+    Comma(out);
+    Optional(g.g2, out);
+    Comma(out);
+    Optional(g.g2_sum, out);
+    Comma(out);
+    if (g.g2) Number(*g.g2 * *g.g2, out);
+    Comma(out);
+    Optional(g.pressure, out);
+    Comma(out);
+    Optional(g.energy, out);
+    Comma(out);
+    if (r.has_previous) {
+      const double dx_na = r.dx_px - r.dx_affine_px, dy_na = r.dy_px - r.dy_affine_px;
+      Number(r.dx_px, out);
+      Comma(out);
+      Number(r.dy_px, out);
+      Comma(out);
+      Number(r.dx_affine_px, out);
+      Comma(out);
+      Number(r.dy_affine_px, out);
+      Comma(out);
+      Number(dx_na, out);
+      Comma(out);
+      Number(dy_na, out);
+      Comma(out);
+      Number(std::hypot(dx_na, dy_na) / px_per_mm, out);
+      Comma(out);
+    } else {
+      out->append(",,,,,,,");
+    }
+    Optional(r.dtheta, out);
+    Comma(out);
+    Optional(r.dtheta_signed, out);
+    Comma(out);
+    Optional(r.dg2, out);
+    Comma(out);
+    Optional(r.dg2_sum, out);
+    Comma(out);
+    Optional(r.dg4, out);
+    Comma(out);
+    Optional(r.dpressure, out);
+    Comma(out);
+    Optional(r.denergy, out);
+    Comma(out);
+    out->push_back(g.edge ? '1' : '0');
+    Comma(out);
+    out->push_back(r.bridged ? '1' : '0');
+    Comma(out);
+    Integer(g.id, out);
+    Comma(out);
+    Integer(g.size_class, out);
+    Comma(out);
+    Integer(r.contacts, out);
+    Comma(out);
+    out->push_back(r.rattler ? '1' : '0');
+    Comma(out);
+    Optional(g.pressure_sigma, out);
+    Comma(out);
+    out->push_back(g.out_of_range ? '1' : '0');
+    out->push_back('\n');
+  }
+}
+
+void AppendContactsCsv(const std::vector<ContactRow>& rows, std::string* out) {
+  for (const ContactRow& r : rows) {
+    Integer(r.step, out);
+    Comma(out);
+    Integer(r.grain_a, out);
+    Comma(out);
+    Integer(r.grain_b, out);
+    Comma(out);
+    out->append(ToString(r.wall));
+    Comma(out);
+    if (r.confirmed) out->push_back(*r.confirmed ? '1' : '0');
+    Comma(out);
+    Number(r.gap_px, out);
+    out->push_back('\n');
+  }
+}
+
+void AppendStepsCsv(const StepRow& r, std::string* out) {
+  Integer(r.step, out);
+  Comma(out);
+  Number(r.strain, out);
+  Comma(out);
+  Number(r.strain_accumulated, out);
+  Comma(out);
+  Integer(r.direction, out);
+  Comma(out);
+  out->push_back(r.reversal ? '1' : '0');
+  Comma(out);
+  Optional(r.z, out);
+  Comma(out);
+  Integer(r.matched, out);
+  Comma(out);
+  Integer(r.new_tracks, out);
+  Comma(out);
+  Integer(r.lost, out);
+  Comma(out);
+  Optional(r.max_residual_px, out);
+  Comma(out);
+  Integer(r.grains, out);
+  Comma(out);
+  Integer(r.bridged, out);
+  Comma(out);
+  Integer(r.ended, out);
+  Comma(out);
+  Integer(r.pair_contacts, out);
+  Comma(out);
+  Integer(r.wall_contacts, out);
+  Comma(out);
+  Integer(r.rattlers, out);
+  Comma(out);
+  Optional(r.rms_residual_px, out);
+  Comma(out);
+  out->append(ToString(r.affine_source));
+  Comma(out);
+  Number(r.gate_px, out);
+  Comma(out);
+  if (r.confirmed_contacts) Integer(*r.confirmed_contacts, out);
+  Comma(out);
+  Optional(r.z_confirmed, out);
+  out->push_back('\n');
+}
+
+TrackTableFiles::TrackTableFiles(const std::string& dir) {
+  if (!std::filesystem::is_directory(dir)) {
+    throw std::runtime_error(dir + ": cannot write the tables: the folder does not exist");
+  }
+  const char* names[3] = {"tracks.csv", "contacts.csv", "steps.csv"};
+  const std::string headers[3] = {TracksCsvHeader(), ContactsCsvHeader(), StepsCsvHeader()};
+  for (int i = 0; i < 3; ++i) {
+    File& f = files_[i];
+    f.path = (std::filesystem::path(dir) / names[i]).string();
+    f.temporary = f.path + ".tmp." + std::to_string(::getpid());
+    f.stream.open(f.temporary, std::ios::binary | std::ios::trunc);
+    if (!f.stream) {
+      const std::string reason = std::strerror(errno);
+      for (int j = 0; j <= i; ++j) std::remove(files_[j].temporary.c_str());
+      throw std::runtime_error(f.path + ": cannot write: " + reason);
+    }
+    Put(&f, headers[i]);
+  }
+}
+
+TrackTableFiles::~TrackTableFiles() {
+  if (committed_) return;
+  for (File& f : files_) {
+    if (f.stream.is_open()) f.stream.close();
+    if (!f.temporary.empty()) std::remove(f.temporary.c_str());
+  }
+}
+
+void TrackTableFiles::Put(File* file, const std::string& bytes) {
+  file->stream.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  if (!file->stream) {
+    throw std::runtime_error(file->path + ": cannot write: write failed (disk full?)");
+  }
+}
+
+void TrackTableFiles::Write(const StepTables& tables, double px_per_mm) {
+  buffer_.clear();
+  AppendTracksCsv(tables.tracks, px_per_mm, &buffer_);
+  Put(&files_[0], buffer_);
+  buffer_.clear();
+  AppendContactsCsv(tables.contacts, &buffer_);
+  Put(&files_[1], buffer_);
+  buffer_.clear();
+  AppendStepsCsv(tables.step, &buffer_);
+  Put(&files_[2], buffer_);
+}
+
+void TrackTableFiles::Commit() {
+  for (File& f : files_) {
+    f.stream.close();
+    if (!f.stream) throw std::runtime_error(f.path + ": cannot write: write failed (disk full?)");
+  }
+  for (File& f : files_) {
+    if (std::rename(f.temporary.c_str(), f.path.c_str()) != 0) {
+      throw std::runtime_error(f.path + ": cannot write: rename failed: " + std::strerror(errno));
+    }
+    f.temporary.clear();
+  }
+  committed_ = true;
+}
+
+std::vector<std::string> TrackTableFiles::paths() const {
+  return {files_[0].path, files_[1].path, files_[2].path};
+}
+
+}  // namespace fringe
