@@ -18,22 +18,10 @@ namespace {
 using testing::Slurp;
 using testing::Spit;
 
-struct Result {
-  int exit_code = -1;
-  std::string out, err;
-};
+using Result = testing::CommandResult;
 
 Result Fringe(const std::string& args) {
-  testing::TempDir tmp;
-  const std::string out = tmp.File("out.txt"), err = tmp.File("err.txt");
-  const std::string command =
-      std::string(FRINGE_BINARY) + " " + args + " >" + out + " 2>" + err + " </dev/null";
-  const int status = std::system(command.c_str());
-  Result r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = Slurp(out);
-  r.err = Slurp(err);
-  return r;
+  return testing::RunCommandLine(std::string(FRINGE_BINARY) + " " + args);
 }
 
 int Lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }

@@ -22,23 +22,10 @@ namespace {
 
 using testing::Slurp;
 
-struct Result {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
+using Result = testing::CommandResult;
 
 Result Fringe(const std::string& args) {
-  testing::TempDir tmp;
-  const std::string out = tmp.File("out.txt"), err = tmp.File("err.txt");
-  const std::string command =
-      std::string(FRINGE_BINARY) + " " + args + " >" + out + " 2>" + err + " </dev/null";
-  const int status = std::system(command.c_str());
-  Result r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = Slurp(out);
-  r.err = Slurp(err);
-  return r;
+  return testing::RunCommandLine(std::string(FRINGE_BINARY) + " " + args);
 }
 
 const std::vector<std::string> kStages = {"detection",          "g2",          "orientation",
