@@ -10,6 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "apps/html_report.h"
 #include "imaging/atomic_file.h"
 
 namespace fringe {
@@ -54,28 +55,8 @@ std::string Hex(Color c) {
   return b;
 }
 
-std::string Escape(const std::string& s) {
-  std::string out;
-  for (char ch : s) {
-    switch (ch) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += ch;
-    }
-  }
-  return out;
-}
+// SVG text shares the HTML report's escaping (&, <, >, ").
+std::string Escape(const std::string& s) { return HtmlReport::Escape(s); }
 
 std::string F(double v) {
   char b[32];
