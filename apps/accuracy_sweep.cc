@@ -584,7 +584,7 @@ class Sweep {
       AddVariant(o, OrientationOptionsToJson, &variants);
     };
     if (!options_.quick) {
-      for (double step : {0.25, 0.5, 2.0, 4.0}) {
+      for (double step : {0.25, 0.5, 1.0, 2.0, 8.0}) {
         with([&](OrientationOptions& o) { o.hough_angle_resolution_deg = step; });
       }
       for (double step : {0.25, 1.0, 2.0}) {
@@ -593,10 +593,11 @@ class Sweep {
           o.refine = false;
         });
       }
+      with([](OrientationOptions& o) { o.refine = false; });
       for (int it : {1, 2}) with([&](OrientationOptions& o) { o.refine_iterations = it; });
       for (int it : {1, 2}) {
         with([&](OrientationOptions& o) {
-          o.hough_angle_resolution_deg = 4.0;
+          o.hough_angle_resolution_deg = 1.0;
           o.refine_iterations = it;
         });
       }

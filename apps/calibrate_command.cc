@@ -47,7 +47,8 @@ int RunCalibrate(int argc, char** argv) {
   app.add_option("--images", images,
                  "calibration images with known loads (fringe.calibration_images/1)");
   app.add_option("--synthetic", synthetic, "optics.json: render disks under known loads");
-  app.add_option("--config", config, "detection options JSON, as for fringe detect (G2 options)");
+  app.add_option("--config", config,
+                 "detection options JSON or a preset (default, fast), as for fringe detect");
   app.add_option("--fit", fit_config, "fit options JSON (CalibrationOptions)");
   app.add_option("--model", model, "linear, affine, power, monotone or auto (overrides --fit)")
       ->check(CLI::IsMember({"linear", "affine", "power", "monotone", "auto"}));
@@ -76,7 +77,7 @@ int RunCalibrate(int argc, char** argv) {
       throw std::runtime_error(std::string("--bootstrap/--fit: ") + e.what());
     }
     StepOptions step;
-    if (!config.empty()) step = StepOptionsFromJson(LoadJsonFile(config), config);
+    if (!config.empty()) step = StepOptionsFromConfig(config);
 
     std::vector<CalibrationPoint> points;
     nlohmann::json data;

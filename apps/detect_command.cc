@@ -62,12 +62,7 @@ int RunDetect(int argc, char** argv) {
     if (white.empty() && positions.empty()) {
       throw std::runtime_error("centres need --white or --positions");
     }
-    StepOptions options;
-    if (IsStepOptionsPreset(config)) {
-      options = StepOptionsPreset(config);
-    } else if (!config.empty()) {
-      options = StepOptionsFromJson(LoadJsonFile(config), config);
-    }
+    StepOptions options = StepOptionsFromConfig(config);
     if (!radii.empty()) {
       options.centres.radii_px = ParseRadii(radii);
       options.centres.diameters_mm.clear();

@@ -39,7 +39,7 @@ ProcessConfig LoadProcessConfig(const std::string& path) {
   ProcessConfig c;
   if (path.empty()) return c;
   if (IsStepOptionsPreset(path)) {
-    c.detect = StepOptionsPreset(path);
+    c.detect = StepOptionsFromConfig(path);
     return c;
   }
   const json j = LoadJsonFile(path);

@@ -839,21 +839,7 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
   result.threshold = split.threshold;
   const double level = (split.threshold - split.low_mean) / contrast;
 
-  // 2. Binary particle / background image.
-  cv::Mat binary;
-  std::vector<double> radii = GivenRadii(options);
-  if (options.threshold == ThresholdMethod::kAdaptive && !radii.empty()) {
-    const int block = 2 * static_cast<int>(4.0 * radii.back()) + 1;
-    cv::Mat local;
-    cv::blur(fn, local, cv::Size(block, block), cv::Point(-1, -1), cv::BORDER_REFLECT);
-    cv::max(local, 0.2, local);
-    cv::min(local, 0.8, local);
-    binary = fn > local;
-  } else {
-    binary = fn > level;
-  }
-
-  // The region grains may occupy: the image, or the cell inside the walls (pixel centres).
+  // 2. The region grains may occupy: the image, or the cell inside the walls (pixel centres).
   cv::Rect2d region(0.0, 0.0, white.cols - 1.0, white.rows - 1.0);
   cv::Mat inside_region(white.rows, white.cols, CV_8U, cv::Scalar(255));
   if (!options.walls.empty()) {
@@ -872,8 +858,31 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
                            static_cast<int>(std::floor(x1)) - static_cast<int>(std::ceil(x0)) + 1,
                            static_cast<int>(std::floor(y1)) - static_cast<int>(std::ceil(y0)) + 1))
         .setTo(255);
-    binary &= inside_region;
   }
+
+  // Binary particle / background image of the normalised map: the global (Otsu) level, or the
+  // local mean over a window of 4 large radii (clamped to [0.2, 0.8] of the contrast). The
+  // adaptive window needs a radius: when none is given, the Otsu binary estimates the radii first
+  // and the adaptive binary replaces it below.
+  std::vector<double> radii = GivenRadii(options);
+  auto binarize = [&](const cv::Mat& map, double global_level) {
+    cv::Mat b;
+    if (options.threshold == ThresholdMethod::kAdaptive && !radii.empty()) {
+      const int block = 2 * static_cast<int>(4.0 * radii.back()) + 1;
+      cv::Mat local;
+      cv::blur(map, local, cv::Size(block, block), cv::Point(-1, -1), cv::BORDER_REFLECT);
+      cv::max(local, 0.2, local);
+      cv::min(local, 0.8, local);
+      b = map > local;
+      result.threshold_method = ThresholdMethod::kAdaptive;
+    } else {
+      b = map > global_level;
+      result.threshold_method = ThresholdMethod::kOtsu;
+    }
+    if (!options.walls.empty()) b &= inside_region;
+    return b;
+  };
+  cv::Mat binary = binarize(fn, level);
 
   // 3. Radii: given, or estimated from the distance transform of the particles.
   if (radii.empty()) {
@@ -885,6 +894,9 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
       result.warnings.push_back("no grains found: no particle region is 4 px or more across");
       return result;
     }
+  }
+  if (options.threshold == ThresholdMethod::kAdaptive && result.radii_estimated) {
+    binary = binarize(fn, level);
   }
   // 3b. Uneven illumination (a gradient, a vignette) shifts the background level of the map
   // across the image. Its trend is the opening of the map with a square larger than any grain
@@ -908,8 +920,7 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
       const OtsuSplit flat = Otsu(fn);
       const double c = flat.high_mean - flat.low_mean;
       fn.convertTo(fn, CV_32F, 1.0 / c, -flat.low_mean / c);
-      binary = fn > (flat.threshold - flat.low_mean) / c;
-      if (!options.walls.empty()) binary &= inside_region;
+      binary = binarize(fn, (flat.threshold - flat.low_mean) / c);
       result.warnings.push_back("uneven illumination: the background level varied by " +
                                 FormatValue(std::round(100 * (hi - lo)) / 100) +
                                 " of the contrast and was flattened");

@@ -79,6 +79,7 @@ struct DetectionResult {
   bool radii_estimated = false;
   std::vector<double> background;  // background colour used, [0, 1]
   double threshold = 0.0;          // threshold of the foreground map used (Otsu)
+  ThresholdMethod threshold_method = ThresholdMethod::kOtsu;  // the binarisation applied
   int coarse_scale = 1;
   std::vector<std::string> warnings;  // e.g. "no grains found: the image has no contrast"
 };

@@ -505,9 +505,6 @@ GrainOrientation MeasureOne(const cv::Mat& uv,
   // A bar spans the disk: a shorter line (a spot, a scratch) is not one.
   const Chord hough_chord =
       ChordOf(line.px + x0, line.py + y0, line.angle, cx, cy, radius, width, height);
-  if (std::getenv("ORIENT_DBG"))
-    std::fprintf(stderr, "RATIO %.3f votes %.1f chord %.1f\n", best_votes / hough_chord.visible,
-                 best_votes, hough_chord.visible);
   if (best_votes < o.min_bar_length_fraction * hough_chord.visible) return result;
 
   // 5. Refinement.

@@ -80,7 +80,10 @@ struct OrientationOptions {
   double rim_pad_px = 3.0;       // ignore pixels within this of the rim, px, [0, 1000]
   int adaptive_block_px = 31;    // kAdaptive: side of the local-mean window, px, odd, 3..1001
   double adaptive_offset = 0.3;  // kAdaptive: threshold above the local mean, × contrast, [0, 1)
-  double hough_angle_resolution_deg = 1.0;    // Hough angle step, degrees, (0, 10] (step 6)
+  // Hough angle step, degrees, (0, 10]. The refinement (step 5) takes θ from the winner's ±2°
+  // to the bar's axis; finer steps give the same θ at up to 3× the time (README "Accuracy and
+  // speed"); they matter only with refine = false.
+  double hough_angle_resolution_deg = 4.0;
   double hough_distance_resolution_px = 1.0;  // Hough distance (rho) step, px, (0, 10]
   double hough_centre_band_px = 8.0;  // the winner passes this close to the centre, px, [0, 1000]
   bool refine = true;                 // sub-degree refinement by the weighted principal axis

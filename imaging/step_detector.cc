@@ -87,16 +87,21 @@ StepOptions StepOptionsPreset(const std::string& name) {
   if (name == "fast") {
     // Measured by `fringe bench accuracy` (README "Accuracy and speed"): a quarter of the edge
     // rays (coarse_scale 8 is faster still but lost 12 of 1000 grains on the rig's frame); the
-    // noise estimate from 1e5 pixels; a 4 degree Hough step with one refinement pass.
+    // noise estimate from 1e5 pixels; one orientation refinement pass instead of three.
     o.centres.edge_rays = 32;
     o.g2.noise_max_samples = 100000;
-    o.orientation.hough_angle_resolution_deg = 4.0;
     o.orientation.refine_iterations = 1;
     return o;
   }
   std::string known;
   for (const std::string& n : StepOptionsPresetNames()) known += (known.empty() ? "" : ", ") + n;
   throw std::invalid_argument("unknown preset '" + name + "' (known: " + known + ")");
+}
+
+StepOptions StepOptionsFromConfig(const std::string& name_or_path) {
+  if (name_or_path.empty()) return StepOptions{};
+  if (IsStepOptionsPreset(name_or_path)) return StepOptionsPreset(name_or_path);
+  return StepOptionsFromJson(LoadJsonFile(name_or_path), name_or_path);
 }
 
 StepResult DetectStep(const StepImages& images,
@@ -187,6 +192,7 @@ nlohmann::json GrainsToJson(const StepResult& result,
   if (result.detection) {
     j["centres"] = {{"background", result.detection->background},
                     {"threshold", result.detection->threshold},
+                    {"threshold_method", ToString(result.detection->threshold_method)},
                     {"coarse_scale", result.detection->coarse_scale}};
   }
   if (result.g2_summary) {

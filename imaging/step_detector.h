@@ -37,6 +37,9 @@ const std::vector<std::string>& StepOptionsPresetNames();
 bool IsStepOptionsPreset(const std::string& name);
 // Throws std::invalid_argument "unknown preset '<name>' (known: default, fast)".
 StepOptions StepOptionsPreset(const std::string& name);
+// `--config` of every command that detects: empty gives the defaults, a preset name the preset,
+// anything else is read as a StepOptions JSON file (errors name the file and the field).
+StepOptions StepOptionsFromConfig(const std::string& name_or_path);
 
 struct GrainRecord {
   int id = 0;

@@ -228,8 +228,7 @@ TEST(DetectCli, ConfigNamesAPresetOrAFile) {
     ASSERT_EQ(r.exit_code, 0) << preset << ": " << r.err;
     const nlohmann::json grains = nlohmann::json::parse(Slurp(out));
     EXPECT_EQ(grains["options"]["edge_rays"], preset == "fast" ? 32 : 128) << preset;
-    EXPECT_EQ(grains["options"]["orientation"]["hough_angle_resolution_deg"],
-              preset == "fast" ? 4.0 : 1.0)
+    EXPECT_EQ(grains["options"]["orientation"]["refine_iterations"], preset == "fast" ? 1 : 3)
         << preset;
   }
   r = Fringe("detect --white " + white + " --config " + tmp.File("fast") + " --out " +

@@ -79,21 +79,29 @@ Scene NoisyPacking(int grains, int width, int height, uint64_t seed) {
 TEST(DiskFinder, FindsEveryGrainOfARenderedPackingWithTheRightSize) {
   const Scene scene = NoisyPacking(60, 1300, 900, 4);
   const cv::Mat white = RenderScene(scene).white;
-  for (bool given : {false, true}) {
-    DetectOptions o;
-    if (given) o.radii_px = {59.69, 74.61};
-    const DetectionResult r = FindGrains(white, o);
-    ASSERT_EQ(r.class_radii_px.size(), 2u);
-    const Match m = Compare(r, scene, false, r.class_radii_px);
-    std::printf(
-        "radii %s: found %zu of %zu, classes %.3f / %.3f px, missed %d, invented %d, "
-        "wrong class %d, centre rms %.4f px (worst %.4f)\n",
-        given ? "given" : "estimated", r.grains.size(), scene.grains.size(), r.class_radii_px[0],
-        r.class_radii_px[1], m.missed, m.invented, m.wrong_class, m.rms_px, m.worst_px);
-    EXPECT_EQ(m.missed, 0);
-    EXPECT_EQ(m.invented, 0);
-    EXPECT_EQ(m.wrong_class, 0);
-    EXPECT_LE(m.rms_px, kCentreRmsTolPx);
+  // Both thresholds, with the radii given and estimated: the adaptive one needs a radius for its
+  // window, so with estimated radii it runs after the estimate (it was once silently skipped).
+  for (ThresholdMethod method : {ThresholdMethod::kOtsu, ThresholdMethod::kAdaptive}) {
+    for (bool given : {false, true}) {
+      DetectOptions o;
+      o.threshold = method;
+      if (given) o.radii_px = {59.69, 74.61};
+      const DetectionResult r = FindGrains(white, o);
+      ASSERT_EQ(r.class_radii_px.size(), 2u);
+      EXPECT_EQ(r.threshold_method, method) << ToString(method);
+      EXPECT_EQ(r.radii_estimated, !given);
+      const Match m = Compare(r, scene, false, r.class_radii_px);
+      std::printf(
+          "%s, radii %s: found %zu of %zu, classes %.3f / %.3f px, missed %d, invented %d, "
+          "wrong class %d, centre rms %.4f px (worst %.4f)\n",
+          ToString(method).c_str(), given ? "given" : "estimated", r.grains.size(),
+          scene.grains.size(), r.class_radii_px[0], r.class_radii_px[1], m.missed, m.invented,
+          m.wrong_class, m.rms_px, m.worst_px);
+      EXPECT_EQ(m.missed, 0);
+      EXPECT_EQ(m.invented, 0);
+      EXPECT_EQ(m.wrong_class, 0);
+      EXPECT_LE(m.rms_px, kCentreRmsTolPx);
+    }
   }
 }
 

@@ -20,8 +20,7 @@ TEST(StepOptionsPreset, FastIsValidAndCheaperOnEveryStage) {
   // Each stage's part differs from the defaults, in the cheaper direction.
   EXPECT_LT(fast.centres.edge_rays, base.centres.edge_rays);
   EXPECT_LT(fast.g2.noise_max_samples, base.g2.noise_max_samples);
-  EXPECT_GT(fast.orientation.hough_angle_resolution_deg,
-            base.orientation.hough_angle_resolution_deg);
+  EXPECT_LT(fast.orientation.refine_iterations, base.orientation.refine_iterations);
   // A preset round-trips through the JSON a run records.
   EXPECT_EQ(StepOptionsToJson(StepOptionsFromJson(StepOptionsToJson(fast), "fast")),
             StepOptionsToJson(fast));
