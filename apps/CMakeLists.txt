@@ -7,6 +7,7 @@ add_executable(fringe
   calibration_study_command.cc
   command_util.cc
   detect_command.cc
+  manifest_command.cc
   process_command.cc
   synthetic_calibration.cc
   synth_packing_command.cc

@@ -9,6 +9,7 @@ int RunAvalanchesGlobal(int argc, char** argv);       // fringe avalanches globa
 int RunBenchAccuracy(int argc, char** argv);          // fringe bench accuracy
 int RunCalibrate(int argc, char** argv);              // fringe calibrate
 int RunDetect(int argc, char** argv);                 // fringe detect
+int RunManifest(int argc, char** argv);               // fringe manifest
 int RunProcess(int argc, char** argv);                // fringe process
 int RunSynthCalibrationStudy(int argc, char** argv);  // fringe synth calibration-study
 int RunSynthPacking(int argc, char** argv);           // fringe synth packing

@@ -13,6 +13,7 @@
 #include "apps/command_util.h"
 #include "apps/commands.h"
 #include "apps/html_report.h"
+#include "apps/manifest_options.h"
 #include "apps/progress.h"
 #include "apps/step_runner.h"
 #include "imaging/atomic_file.h"
@@ -92,7 +93,11 @@ int RunProcess(int argc, char** argv) {
   std::string manifest, out, config_path, calibration_path, steps_range;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool no_report = false;
-  app.add_option("experiment", manifest, "experiment manifest (fringe.experiment/1)")->required();
+  PatternScanOptions scan;
+  app.add_option("experiment", manifest,
+                 "experiment manifest (fringe.experiment/1), or with --pattern the images' folder")
+      ->required();
+  AddPatternOptions(app, &scan, /*required=*/false);
   app.add_option("--out", out, "output folder (created if missing; rerun to resume)")->required();
   app.add_option("--config", config_path,
                  "options JSON {\"detect\", \"track\", \"avalanche\", \"overlays\"}, or a "
@@ -106,6 +111,22 @@ int RunProcess(int argc, char** argv) {
   int exit_code = kExitOk;
   const int rc = RunCommand(app, argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
+    if (!scan.pattern.empty()) {
+      // A folder of images: write its manifest into DIR (rewritten identically on a resume).
+      scan.folder = manifest;
+      scan.manifest_dir = out;
+      const PatternScan found = ExperimentFromPattern(scan);
+      for (const std::string& w : found.warnings) std::cerr << "warning: " << w << "\n";
+      fs::create_directories(out);
+      manifest = (fs::path(out) / "experiment.json").string();
+      SaveExperiment(found.experiment, manifest);
+      std::cerr << manifest << ": " << found.experiment.steps.size() << " steps, "
+                << found.files_matched << " images matched '" << scan.pattern << "'\n";
+    } else if (fs::is_directory(manifest)) {
+      throw std::runtime_error(manifest +
+                               " is a folder: give its manifest, or --pattern, --walls and "
+                               "--px-per-mm to scan it");
+    }
     const Experiment experiment = LoadExperiment(manifest);
     const ProcessConfig config = LoadProcessConfig(config_path);
     StepRunOptions run;

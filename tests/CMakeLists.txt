@@ -50,6 +50,7 @@ target_link_libraries(avalanche_test PRIVATE fringe::avalanche)
 
 fringe_test(tracking_test
   tracking/experiment_test.cc
+  tracking/experiment_pattern_test.cc
   tracking/affine_test.cc
   tracking/assignment_test.cc
   tracking/contacts_test.cc

@@ -3,6 +3,7 @@
 fringe_library(tracking
   SOURCES
     experiment.cc
+    experiment_pattern.cc
     affine.cc
     point_grid.cc
     assignment.cc

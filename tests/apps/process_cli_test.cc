@@ -246,5 +246,70 @@ TEST_F(ProcessCli, BadArgumentsFailClearly) {
   EXPECT_NE(r.err.find("rim_pad"), std::string::npos) << r.err;
 }
 
+// A folder of images named by a pattern and a CSV of the walls give the same run as the manifest:
+// the strains derived from the walls (Hencky, ln Lx/Lx0) equal the sequence's.
+TEST_F(ProcessCli, PatternAndWallsCsvGiveTheSameRunAsTheManifest) {
+  const json manifest = ReadJson(Manifest());
+  testing::TempDir tmp;
+  std::string csv = "step,x_left,x_right,y_top,y_bottom\n";
+  for (const json& s : manifest["steps"]) {
+    const json& w = s["walls"];
+    char row[256];
+    std::snprintf(row, sizeof row, "%d,%.17g,%.17g,%.17g,%.17g\n", s["index"].get<int>(),
+                  w["x_left"].get<double>(), w["x_right"].get<double>(), w["y_top"].get<double>(),
+                  w["y_bottom"].get<double>());
+    csv += row;
+  }
+  Spit(tmp.File("walls.csv"), csv);
+  const std::string scan = " --pattern 'step_%05d/{white,polarized,uv}.tiff' --walls " +
+                           tmp.File("walls.csv") + " --px-per-mm " +
+                           std::to_string(manifest["px_per_mm"].get<double>());
+  // fringe manifest writes the same steps as the renderer's manifest.
+  auto r = Fringe("manifest " + Images() + scan + " --out " + tmp.File("m/experiment.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("9 steps, 27 images"), std::string::npos) << r.out;
+  const json written = ReadJson(tmp.File("m/experiment.json"));
+  ASSERT_EQ(written["steps"].size(), manifest["steps"].size());
+  for (size_t k = 0; k < manifest["steps"].size(); ++k) {
+    EXPECT_NEAR(written["steps"][k]["strain"].get<double>(),
+                manifest["steps"][k]["strain"].get<double>(), 1e-12)
+        << k;
+    EXPECT_EQ(written["steps"][k]["direction"], manifest["steps"][k]["direction"]) << k;
+    // Paths relative to the manifest written, to the same files.
+    const std::string uv = written["steps"][k]["images"]["uv"];
+    EXPECT_EQ(fs::weakly_canonical(fs::path(tmp.File("m")) / uv),
+              fs::weakly_canonical(fs::path(Images()) /
+                                   manifest["steps"][k]["images"]["uv"].get<std::string>()))
+        << k;
+  }
+  // fringe process on the folder and on the manifest: the same tracks.
+  r = Fringe("process " + Images() + scan + " --threads 2 --no-report --out " + tmp.File("a"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(tmp.File("a/experiment.json")));
+  r = Fringe("process " + Manifest() + " --threads 2 --no-report --out " + tmp.File("b"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(Slurp(tmp.File("a/tracks.csv")), Slurp(tmp.File("b/tracks.csv")));
+  EXPECT_EQ(Slurp(tmp.File("a/steps.csv")), Slurp(tmp.File("b/steps.csv")));
+  // The rerun on the folder resumes every step (the manifest it writes is the same).
+  r = Fringe("process " + Images() + scan + " --threads 2 --no-report --out " + tmp.File("a"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(ReadJson(tmp.File("a/process.json"))["headline"]["resumed"], 9) << r.err;
+
+  // A folder without --pattern, --pattern without --walls, a bad CSV: clear errors, nothing
+  // written.
+  r = Fringe("process " + Images() + " --out " + tmp.File("c"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("is a folder"), std::string::npos) << r.err;
+  r = Fringe("process " + Images() + " --pattern 'x_%d.tiff' --out " + tmp.File("c"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--walls"), std::string::npos) << r.err;
+  Spit(tmp.File("bad.csv"), "step,strain\n0,0\n1,zero\n");
+  r = Fringe("manifest " + Images() + " --pattern 'step_%05d/{white,polarized,uv}.tiff' --walls " +
+             tmp.File("bad.csv") + " --px-per-mm 6 --out " + tmp.File("d/experiment.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("bad.csv: line 3, column 'strain' = 'zero'"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp.File("d/experiment.json")));
+}
+
 }  // namespace
 }  // namespace fringe
