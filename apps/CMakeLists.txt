@@ -24,7 +24,7 @@ target_link_libraries(fringe_pipeline PUBLIC fringe::tracking fringe::calibratio
 target_compile_definitions(fringe_pipeline PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(fringe PRIVATE fringe_pipeline)
 target_link_libraries(fringe PRIVATE fringe::tracking fringe::calibration fringe::synthetic fringe::imaging
-                      CLI11::CLI11 fringe_options)
+                      CLI11::CLI11 fringe_options fringe_executable_options)
 
 # fringe bench accuracy: the sweep, its baselines and the Pareto front (tests and bench link it).
 add_library(fringe_accuracy accuracy_sweep.cc accuracy_baselines.cc pareto.cc

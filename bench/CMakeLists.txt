@@ -1,7 +1,6 @@
 # Google Benchmark kernels; built with -DFRINGE_BENCHMARKS=ON, not run by CI's test step.
 add_executable(fringe_benchmarks
   avalanche_benchmark.cc
-  bench_scenes.cc
   detect_benchmark.cc
   g2_benchmark.cc
   kernels_benchmark.cc
@@ -10,10 +9,12 @@ add_executable(fringe_benchmarks
   process_benchmark.cc
   render_benchmark.cc
   tracking_benchmark.cc)
-target_link_libraries(fringe_benchmarks PRIVATE fringe::synthetic benchmark::benchmark fringe_options)
+target_link_libraries(fringe_benchmarks PRIVATE fringe::synthetic benchmark::benchmark fringe_options
+                      fringe_executable_options)
 target_link_libraries(fringe_benchmarks PRIVATE fringe::tracking)
 target_include_directories(fringe_benchmarks PRIVATE ${PROJECT_SOURCE_DIR})
-# kernels_benchmark.cc times the baselines of fringe bench accuracy (apps/accuracy_baselines.h).
+# kernels_benchmark.cc times the baselines of fringe bench accuracy (apps/accuracy_baselines.h);
+# fringe_accuracy also holds the benchmarks' reference scenes (bench_scenes.cc).
 target_link_libraries(fringe_benchmarks PRIVATE fringe_accuracy)
 # avalanche_benchmark.cc: issue 6 §6, the whole avalanche analysis of an 8000-step run.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::avalanche)

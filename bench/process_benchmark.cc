@@ -1,11 +1,15 @@
 // Issue 7 §6: `fringe process`'s detection stage on the rig's full frame (5184 x 3456, 1000
 // grains): TIFF decoding of the triplet, centres, G^2, theta and the atomic write of grains.json,
-// one step per worker, with 1 and 2 workers. Counters: steps/s (wall) and the process's peak RSS
-// after the run (it includes the benchmark's own rendered scene).
+// one step per worker, with 1 and 2 workers. Counters: steps/s and steps/s per worker (wall), and
+// memory: the resident-set peak during the run above the resident set before it (the peak is
+// reset through /proc/self/clear_refs first, so the benchmark's own rendering does not count),
+// in total and per worker.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
 #include <filesystem>
+#include <fstream>
+#include <string>
 
 #include "apps/step_runner.h"
 #include "bench/bench_scenes.h"
@@ -16,7 +20,7 @@ namespace fringe {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr int kSteps = 6;
+constexpr int kSteps = 8;
 
 // kSteps rendered triplets (different noise) as TIFFs and their manifest, made once.
 const Experiment& FullFrameExperiment() {
@@ -45,12 +49,31 @@ const Experiment& FullFrameExperiment() {
   return *experiment;
 }
 
+// A field of /proc/self/status in MB ("VmRSS", "VmHWM"); -1 when unavailable.
+double StatusMB(const std::string& field) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind(field + ":", 0) == 0) return std::stod(line.substr(field.size() + 1)) / 1024.0;
+  }
+  return -1.0;
+}
+
+// Resets VmHWM to the current resident set (Linux >= 4.0); false if not possible.
+bool ResetPeakRss() {
+  std::ofstream out("/proc/self/clear_refs");
+  out << "5";
+  return static_cast<bool>(out.flush());
+}
+
 void BM_ProcessDetectFullFrame(benchmark::State& state) {
   const Experiment& e = FullFrameExperiment();
   StepRunOptions options;
   options.threads = static_cast<int>(state.range(0));
   const std::string out = (fs::temp_directory_path() / "fringe_process_bench_out").string();
   long steps = 0;
+  const double rss_before = StatusMB("VmRSS");
+  const bool reset = ResetPeakRss();
   for (auto _ : state) {
     fs::remove_all(out);  // nothing to resume: every step is computed
     const std::vector<StepOutcome> outcomes = RunSteps(e, out, options);
@@ -61,9 +84,16 @@ void BM_ProcessDetectFullFrame(benchmark::State& state) {
   }
   state.counters["steps_per_s"] =
       benchmark::Counter(static_cast<double>(steps), benchmark::Counter::kIsRate);
+  state.counters["steps_per_s_per_worker"] =
+      benchmark::Counter(static_cast<double>(steps) / options.threads, benchmark::Counter::kIsRate);
+  const double peak = StatusMB("VmHWM");
+  if (reset && peak > 0 && rss_before > 0) {
+    state.counters["run_peak_MB"] = peak - rss_before;
+    state.counters["per_worker_MB"] = (peak - rss_before) / options.threads;
+  }
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
-  state.counters["peak_rss_MB"] = usage.ru_maxrss / 1024.0;
+  state.counters["process_peak_rss_MB"] = usage.ru_maxrss / 1024.0;
   fs::remove_all(out);
 }
 BENCHMARK(BM_ProcessDetectFullFrame)

@@ -10,6 +10,15 @@ if(FRINGE_SANITIZE)
   target_link_options(fringe_options INTERFACE -fsanitize=address,undefined)
 endif()
 
+# Extra compile flags for the executables only (the fringe command, the test and benchmark
+# binaries), after the build type's. The test preset (CMakePresets.json) sets -O0: that code is
+# mostly CLI11, GoogleTest and JSON templates, slow to optimise under the sanitizers and not where
+# the time goes, while the libraries, which do the work, keep the build type's -O1.
+set(FRINGE_EXECUTABLE_FLAGS "" CACHE STRING "Extra compile flags for the executables only")
+add_library(fringe_executable_options INTERFACE)
+separate_arguments(fringe_executable_flags UNIX_COMMAND "${FRINGE_EXECUTABLE_FLAGS}")
+target_compile_options(fringe_executable_options INTERFACE ${fringe_executable_flags})
+
 # fringe_library(NAME folder SOURCES ... LINKS ...): one library target per folder, aliased
 # fringe::NAME, with the repository root on its include path (#include "imaging/image_io.h").
 function(fringe_library name)

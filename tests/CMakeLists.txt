@@ -12,7 +12,8 @@ target_compile_definitions(fringe_testing PUBLIC
 # fringe_test(name source...): one gtest binary, its cases registered with CTest.
 function(fringe_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE fringe_testing GTest::gtest_main fringe_options)
+  target_link_libraries(${name} PRIVATE fringe_testing GTest::gtest_main fringe_options
+                        fringe_executable_options)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 

@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <map>
 #include <optional>
-#include <regex>
 #include <set>
 #include <stdexcept>
 
@@ -21,16 +20,6 @@ namespace fs = std::filesystem;
 
 constexpr const char* kRoles[] = {"white", "polarized", "uv"};
 constexpr int kMaxListedWarnings = 10;
-
-std::string RegexEscape(const std::string& text) {
-  static const std::string special = R"(\^$.|?*+()[]{}/)";
-  std::string out;
-  for (char c : text) {
-    if (special.find(c) != std::string::npos) out += '\\';
-    out += c;
-  }
-  return out;
-}
 
 [[noreturn]] void BadPattern(const std::string& pattern, const std::string& what) {
   throw std::invalid_argument("pattern '" + pattern + "': " + what);
@@ -119,23 +108,57 @@ std::string ImagePattern::Format(int index, int role) const {
   char digits[32];
   std::snprintf(digits, sizeof digits, zero_padded ? "%0*d" : "%*d", index_width, index);
   std::string out;
-  for (size_t i = 0; i < text.size(); ++i) {
-    if (text[i] == '%') {
-      if (text[i + 1] == '%') {
-        out += '%';
-        ++i;
-        continue;
-      }
-      out += digits;
-      i = text.find('d', i);
-    } else if (text[i] == '{') {
-      out += words[role];
-      i = text.find('}', i);
-    } else {
-      out += text[i];
-    }
+  for (const Token& t : tokens) {
+    out += t.part == Part::kLiteral ? t.text : t.part == Part::kIndex ? digits : words[role];
   }
   return out;
+}
+
+namespace {
+
+// Backtracking match of tokens[k..] against name[pos..] (one index and at most one word group:
+// the search is tiny).
+bool MatchFrom(const ImagePattern& p,
+               size_t k,
+               const std::string& name,
+               size_t pos,
+               std::string* digits,
+               int* role) {
+  if (k == p.tokens.size()) return pos == name.size();
+  const ImagePattern::Token& t = p.tokens[k];
+  switch (t.part) {
+    case ImagePattern::Part::kLiteral:
+      return name.compare(pos, t.text.size(), t.text) == 0 &&
+             MatchFrom(p, k + 1, name, pos + t.text.size(), digits, role);
+    case ImagePattern::Part::kIndex: {
+      size_t end = pos;
+      while (end < name.size() && std::isdigit(static_cast<unsigned char>(name[end]))) ++end;
+      for (size_t stop = end; stop > pos; --stop) {
+        if (MatchFrom(p, k + 1, name, stop, digits, role)) {
+          *digits = name.substr(pos, stop - pos);
+          return true;
+        }
+      }
+      return false;
+    }
+    case ImagePattern::Part::kWord:
+      for (size_t w = 0; w < p.words.size(); ++w) {
+        if (name.compare(pos, p.words[w].size(), p.words[w]) == 0 &&
+            MatchFrom(p, k + 1, name, pos + p.words[w].size(), digits, role)) {
+          *role = static_cast<int>(w);
+          return true;
+        }
+      }
+      return false;
+  }
+  return false;
+}
+
+}  // namespace
+
+bool ImagePattern::Match(const std::string& name, std::string* digits, int* role) const {
+  *role = 0;
+  return MatchFrom(*this, 0, name, 0, digits, role);
 }
 
 ImagePattern ParseImagePattern(const std::string& pattern) {
@@ -143,13 +166,18 @@ ImagePattern ParseImagePattern(const std::string& pattern) {
   p.text = pattern;
   if (pattern.empty()) BadPattern(pattern, "is empty");
   if (pattern.front() == '/') BadPattern(pattern, "must be relative to the folder");
-  int indices = 0, braces = 0, groups = 0;
-  std::string regex;
+  int indices = 0, braces = 0;
+  auto literal = [&](char c) {
+    if (p.tokens.empty() || p.tokens.back().part != ImagePattern::Part::kLiteral) {
+      p.tokens.push_back({ImagePattern::Part::kLiteral, ""});
+    }
+    p.tokens.back().text += c;
+  };
   for (size_t i = 0; i < pattern.size(); ++i) {
     const char c = pattern[i];
     if (c == '%') {
       if (i + 1 < pattern.size() && pattern[i + 1] == '%') {
-        regex += "%";
+        literal('%');
         ++i;
         continue;
       }
@@ -165,8 +193,7 @@ ImagePattern ParseImagePattern(const std::string& pattern) {
       p.index_width = width.empty() ? 0 : std::stoi(width);
       if (p.index_width > 9) BadPattern(pattern, "the index width must be at most 9");
       p.zero_padded = zero;
-      regex += "([0-9]+)";
-      p.index_group = ++groups;
+      p.tokens.push_back({ImagePattern::Part::kIndex, ""});
       ++indices;
       i = j;
     } else if (c == '{') {
@@ -187,24 +214,21 @@ ImagePattern ParseImagePattern(const std::string& pattern) {
                                 "images, in that order)");
       }
       std::set<std::string> unique;
-      std::string alternatives;
       for (const std::string& w : words) {
         if (w.empty()) BadPattern(pattern, "{" + body + "} has an empty word");
         if (w.find_first_of("/%{") != std::string::npos) {
           BadPattern(pattern, "{" + body + "}: word '" + w + "' may not contain '/', '%' or '{'");
         }
         if (!unique.insert(w).second) BadPattern(pattern, "{" + body + "} repeats '" + w + "'");
-        alternatives += (alternatives.empty() ? "" : "|") + RegexEscape(w);
       }
       p.words = words;
-      regex += "(" + alternatives + ")";
-      p.word_group = ++groups;
+      p.tokens.push_back({ImagePattern::Part::kWord, ""});
       ++braces;
       i = close;
     } else if (c == '}') {
       BadPattern(pattern, "'}' without '{'");
     } else {
-      regex += RegexEscape(std::string(1, c));
+      literal(c);
     }
   }
   if (indices != 1) {
@@ -212,7 +236,6 @@ ImagePattern ParseImagePattern(const std::string& pattern) {
                             std::to_string(indices));
   }
   if (braces > 1) BadPattern(pattern, "may contain at most one {white,polarized,uv} group");
-  p.regex = regex;
   return p;
 }
 
@@ -230,7 +253,6 @@ PatternScan ExperimentFromPattern(const PatternScanOptions& options) {
   for (size_t k = 0; k < csv.size(); ++k) row_of[csv[k].index] = k;
 
   // Match every file under the folder against the pattern.
-  const std::regex re(pattern.regex);
   const bool recursive = options.pattern.find('/') != std::string::npos;
   const size_t roles = pattern.words.empty() ? 1 : pattern.words.size();
   std::vector<std::vector<std::string>> found(csv.size(), std::vector<std::string>(roles));
@@ -240,15 +262,9 @@ PatternScan ExperimentFromPattern(const PatternScanOptions& options) {
   auto visit = [&](const fs::directory_entry& entry) {
     if (!entry.is_regular_file()) return;
     const std::string relative = entry.path().lexically_relative(options.folder).generic_string();
-    std::smatch m;
-    if (!std::regex_match(relative, m, re)) return;
-    const std::string digits = m[pattern.index_group].str();
+    std::string digits;
     int role = 0;
-    if (pattern.word_group > 0) {
-      const std::string word = m[pattern.word_group].str();
-      role = static_cast<int>(std::find(pattern.words.begin(), pattern.words.end(), word) -
-                              pattern.words.begin());
-    }
+    if (!pattern.Match(relative, &digits, &role)) return;
     if (digits.size() > 9) {
       misformatted.push_back(relative);
       return;

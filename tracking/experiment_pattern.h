@@ -27,15 +27,21 @@
 namespace fringe {
 
 struct ImagePattern {
-  std::string regex;               // the pattern as an ECMAScript regular expression
-  int index_group = 1;             // its capture group of the index
-  int word_group = 0;              // its capture group of the brace word (0: none)
+  enum class Part { kLiteral, kIndex, kWord };
+  struct Token {
+    Part part = Part::kLiteral;
+    std::string text;  // kLiteral: the characters
+  };
+  std::vector<Token> tokens;       // the pattern, split
   std::vector<std::string> words;  // brace words (white, polarized, uv order); empty = RGB frame
   int index_width = 0;             // N of %0Nd (0 for %d)
   bool zero_padded = false;
   std::string text;  // the pattern as given
   // The file name of `role` (0 white, 1 polarized, 2 uv) at step `index`.
   std::string Format(int index, int role) const;
+  // True if `name` has the pattern's shape; then the index's digits and the word's role (0 when
+  // there are no braces). The digits are not checked against the index format here.
+  bool Match(const std::string& name, std::string* digits, int* role) const;
 };
 
 // Parses a pattern; throws std::invalid_argument naming what is wrong ("pattern 'x': ...").

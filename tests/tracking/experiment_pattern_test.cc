@@ -37,8 +37,18 @@ TEST(ImagePattern, ParsesAndFormatsTheRigsNames) {
   // The word may come before the index, the index may be unpadded, '%%' is a percent sign.
   const ImagePattern q = ParseImagePattern("{pos,pol}/100%%_%d.png");
   EXPECT_EQ(q.Format(7, 1), "pol/100%_7.png");
-  EXPECT_EQ(q.word_group, 1);
-  EXPECT_EQ(q.index_group, 2);
+  std::string digits;
+  int role = -1;
+  EXPECT_TRUE(q.Match("pol/100%_0123.png", &digits, &role));
+  EXPECT_EQ(digits, "0123");
+  EXPECT_EQ(role, 1);
+  EXPECT_FALSE(q.Match("pol/100%_.png", &digits, &role));
+  EXPECT_FALSE(q.Match("xyz/100%_1.png", &digits, &role));
+  // Backtracking: the words may share a prefix, the index may be followed by digits literally.
+  const ImagePattern r = ParseImagePattern("s%d7_{a,ab}.tif");
+  EXPECT_TRUE(r.Match("s1237_ab.tif", &digits, &role));
+  EXPECT_EQ(digits, "123");
+  EXPECT_EQ(role, 1);
   // No braces: one RGB frame per step.
   EXPECT_TRUE(ParseImagePattern("frame_%04d.png").words.empty());
 }
