@@ -1,6 +1,7 @@
 // fringe calibrate: G^2 -> pressure from pairs, images of loaded grains, or rendered disks.
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -12,6 +13,7 @@
 #include "calibration/calibration_data.h"
 #include "imaging/atomic_file.h"
 #include "imaging/json_reader.h"
+#include "imaging/option_util.h"
 #include "imaging/step_detector.h"
 
 namespace fringe {
@@ -31,6 +33,37 @@ std::string PointsCsv(const std::vector<CalibrationPoint>& points) {
     s << "," << row << "\n";
   }
   return s.str();
+}
+
+// The fit's summary lines on stdout.
+void PrintCalibration(const Calibration& cal, size_t points, const CalibrationOptions& options) {
+  std::printf("points     %zu (%d used, %d beyond the valid range)\n", points, cal.points_used,
+              cal.points_excluded);
+  std::printf("model      %s", ToString(cal.model).c_str());
+  for (const CalibrationParameter& p : cal.parameters) {
+    std::printf("  %s = %.6g", p.name.c_str(), p.value);
+    if (p.ci_low) std::printf(" [%.6g, %.6g]", *p.ci_low, *p.ci_high);
+  }
+  std::printf("\n");
+  std::printf("fit        R^2 = %.5f, RMSE = %.4g %s, scatter sigma = %.4g %s\n", cal.r_squared,
+              cal.rmse, options.pressure_unit.c_str(), cal.scatter_sigma,
+              options.pressure_unit.c_str());
+  for (const ModelScore& s : cal.scores) {
+    if (s.usable) {
+      if (options.cv_relative) {
+        std::printf("cv         %-9s RMS relative error %.2f %%\n", ToString(s.model).c_str(),
+                    100.0 * s.cv_rmse);
+      } else {
+        std::printf("cv         %-9s RMSE %.4g %s\n", ToString(s.model).c_str(), s.cv_rmse,
+                    options.pressure_unit.c_str());
+      }
+    } else {
+      std::printf("cv         %-9s unusable: %s\n", ToString(s.model).c_str(), s.reason.c_str());
+    }
+  }
+  std::printf("valid G2   [%.6g, %.6g] %s%s\n", cal.g2_min, cal.g2_max, options.g2_unit.c_str(),
+              cal.saturation_detected ? " (saturation detected)" : "");
+  for (const std::string& w : cal.warnings) std::printf("warning    %s\n", w.c_str());
 }
 
 }  // namespace
@@ -79,73 +112,99 @@ int RunCalibrate(int argc, char** argv) {
     StepOptions step;
     if (!config.empty()) step = StepOptionsFromConfig(config);
 
-    std::vector<CalibrationPoint> points;
-    nlohmann::json data;
+    // One or more curves (a synthetic calibration with diameters_mm makes one per diameter).
+    struct Curve {
+      std::vector<CalibrationPoint> points;
+      nlohmann::json data;
+      std::optional<double> radius_px;
+      std::string label;  // "" for a single curve
+    };
+    std::vector<Curve> curves;
     if (!pairs.empty()) {
-      points = LoadCalibrationPairs(pairs);
-      data = {{"source", "pairs"}, {"file", pairs}};
+      curves.push_back(
+          {LoadCalibrationPairs(pairs), {{"source", "pairs"}, {"file", pairs}}, {}, ""});
     } else if (!images.empty()) {
       const CalibrationImageSet set = LoadCalibrationImageSet(images);
       int saturated = 0;
-      points = MeasureCalibrationImages(set, step, &saturated);
-      data = {{"source", "images"},
-              {"file", images},
-              {"images", set.images.size()},
-              {"grains_with_saturated_pixels", saturated},
-              {"g2_options", G2OptionsToJson(step.g2)}};
-      if (!config.empty()) data["detect_config"] = config;
+      Curve c;
+      c.points = MeasureCalibrationImages(set, step, &saturated);
+      c.data = {{"source", "images"},
+                {"file", images},
+                {"images", set.images.size()},
+                {"grains_with_saturated_pixels", saturated},
+                {"g2_options", G2OptionsToJson(step.g2)}};
+      if (!config.empty()) c.data["detect_config"] = config;
+      curves.push_back(c);
     } else {
       const CalibrationOptics optics =
           CalibrationOpticsFromJson(LoadJsonFile(synthetic), synthetic);
-      std::vector<SyntheticDisk> disks;
-      points = RenderCalibrationPoints(optics, step.g2, &disks);
-      int saturated = 0;
-      for (const SyntheticDisk& d : disks) saturated += d.saturated;
-      data = {{"source", "synthetic"},
-              {"file", synthetic},
-              {"optics", CalibrationOpticsToJson(optics)},
-              {"grains_with_saturated_pixels", saturated},
-              {"g2_options", G2OptionsToJson(step.g2)}};
-    }
-    Calibration cal = FitCalibration(points, options);
-    data["points"] = points.size();
-    data["g2_range"] = cal.data_summary["g2_range"];
-    data["pressure_range"] = cal.data_summary["pressure_range"];
-    data["weighted"] = cal.data_summary["weighted"];
-    cal.data_summary = data;
-
-    WriteFileAtomic(out, CalibrationToJson(cal).dump(1) + "\n");
-    if (!points_out.empty()) WriteFileAtomic(points_out, PointsCsv(points));
-    if (!report.empty()) WriteCalibrationReport(cal, points, report);
-
-    std::printf("points     %zu (%d used, %d beyond the valid range)\n", points.size(),
-                cal.points_used, cal.points_excluded);
-    std::printf("model      %s", ToString(cal.model).c_str());
-    for (const CalibrationParameter& p : cal.parameters) {
-      std::printf("  %s = %.6g", p.name.c_str(), p.value);
-      if (p.ci_low) std::printf(" [%.6g, %.6g]", *p.ci_low, *p.ci_high);
-    }
-    std::printf("\n");
-    std::printf("fit        R^2 = %.5f, RMSE = %.4g %s, scatter sigma = %.4g %s\n", cal.r_squared,
-                cal.rmse, options.pressure_unit.c_str(), cal.scatter_sigma,
-                options.pressure_unit.c_str());
-    for (const ModelScore& s : cal.scores) {
-      if (s.usable) {
-        if (options.cv_relative) {
-          std::printf("cv         %-9s RMS relative error %.2f %%\n", ToString(s.model).c_str(),
-                      100.0 * s.cv_rmse);
-        } else {
-          std::printf("cv         %-9s RMSE %.4g %s\n", ToString(s.model).c_str(), s.cv_rmse,
-                      options.pressure_unit.c_str());
+      const std::vector<double> diameters = optics.diameters_mm.empty()
+                                                ? std::vector<double>{optics.diameter_mm}
+                                                : optics.diameters_mm;
+      for (double d : diameters) {
+        CalibrationOptics o = optics;
+        o.diameter_mm = d;
+        o.diameters_mm.clear();
+        try {
+          o.Check();
+        } catch (const std::invalid_argument& e) {
+          throw std::runtime_error(synthetic + ": diameters_mm " + FormatValue(d) + ": " +
+                                   e.what());
         }
-      } else {
-        std::printf("cv         %-9s unusable: %s\n", ToString(s.model).c_str(), s.reason.c_str());
+        std::vector<SyntheticDisk> disks;
+        Curve c;
+        c.points = RenderCalibrationPoints(o, step.g2, &disks);
+        int saturated = 0;
+        for (const SyntheticDisk& disk : disks) saturated += disk.saturated;
+        c.data = {{"source", "synthetic"},
+                  {"file", synthetic},
+                  {"optics", CalibrationOpticsToJson(o)},
+                  {"grains_with_saturated_pixels", saturated},
+                  {"g2_options", G2OptionsToJson(step.g2)}};
+        c.radius_px = o.RadiusPx();
+        if (diameters.size() > 1) c.label = "d" + FormatValue(d);
+        curves.push_back(c);
       }
     }
-    std::printf("valid G2   [%.6g, %.6g] %s%s\n", cal.g2_min, cal.g2_max, options.g2_unit.c_str(),
-                cal.saturation_detected ? " (saturation detected)" : "");
-    for (const std::string& w : cal.warnings) std::printf("warning    %s\n", w.c_str());
-    std::printf("wrote      %s%s%s%s%s\n", out.c_str(), report.empty() ? "" : ", ", report.c_str(),
+
+    std::vector<Calibration> fitted;
+    std::vector<CalibrationPoint> all_points;
+    for (const Curve& curve : curves) {
+      Calibration cal = FitCalibration(curve.points, options);
+      nlohmann::json data = curve.data;
+      data["points"] = curve.points.size();
+      data["g2_range"] = cal.data_summary["g2_range"];
+      data["pressure_range"] = cal.data_summary["pressure_range"];
+      data["weighted"] = cal.data_summary["weighted"];
+      cal.data_summary = data;
+      cal.radius_px = curve.radius_px;
+      all_points.insert(all_points.end(), curve.points.begin(), curve.points.end());
+      if (!curve.label.empty()) {
+        std::printf("class      %s mm: radius %.4g px\n", curve.label.substr(1).c_str(),
+                    *curve.radius_px);
+      }
+      PrintCalibration(cal, curve.points.size(), options);
+      fitted.push_back(cal);
+    }
+    const Calibration result =
+        fitted.size() == 1
+            ? fitted.front()
+            : CalibrationClasses(fitted, {{"source", "synthetic"}, {"file", synthetic}});
+    WriteFileAtomic(out, CalibrationToJson(result).dump(1) + "\n");
+    if (!points_out.empty()) WriteFileAtomic(points_out, PointsCsv(all_points));
+    std::string reports;
+    if (!report.empty()) {
+      for (size_t k = 0; k < fitted.size(); ++k) {
+        std::string path = report;
+        if (fitted.size() > 1) {
+          const size_t dot = path.rfind('.');
+          path = path.substr(0, dot) + "_" + curves[k].label + path.substr(dot);
+        }
+        WriteCalibrationReport(fitted[k], curves[k].points, path);
+        reports += ", " + path;
+      }
+    }
+    std::printf("wrote      %s%s%s%s\n", out.c_str(), reports.c_str(),
                 points_out.empty() ? "" : ", ", points_out.c_str());
   });
 }

@@ -300,17 +300,26 @@ int RunProcess(int argc, char** argv) {
       }
       report.Heading("Calibration");
       if (run.calibration) {
-        const Calibration& c = *run.calibration;
-        std::vector<std::vector<std::string>> rows = {{"parameter", "value", "95 % interval"}};
-        for (const CalibrationParameter& p : c.parameters) {
-          rows.push_back(
-              {p.name, Fmt("%.6g", p.value),
-               p.ci_low ? Fmt("%.6g", *p.ci_low) + " – " + Fmt("%.6g", *p.ci_high) : "–"});
+        const std::vector<Calibration> curves = run.calibration->classes.empty()
+                                                    ? std::vector<Calibration>{*run.calibration}
+                                                    : run.calibration->classes;
+        if (curves.size() > 1) {
+          report.Paragraph(calibration_path + ": " + std::to_string(curves.size()) +
+                           " curves, one per grain radius; each grain uses the nearest.");
         }
-        report.Paragraph(calibration_path + ": " + ToString(c.model) + " model, valid G2 " +
-                         Fmt("%.4g", c.g2_min) + " – " + Fmt("%.4g", c.g2_max) + " " +
-                         c.options.g2_unit);
-        report.Table(rows);
+        for (const Calibration& c : curves) {
+          std::vector<std::vector<std::string>> rows = {{"parameter", "value", "95 % interval"}};
+          for (const CalibrationParameter& p : c.parameters) {
+            rows.push_back(
+                {p.name, Fmt("%.6g", p.value),
+                 p.ci_low ? Fmt("%.6g", *p.ci_low) + " – " + Fmt("%.6g", *p.ci_high) : "–"});
+          }
+          report.Paragraph((curves.size() > 1 ? "radius " + Fmt("%.4g", *c.radius_px) + " px"
+                                              : calibration_path) +
+                           ": " + ToString(c.model) + " model, valid G2 " + Fmt("%.4g", c.g2_min) +
+                           " – " + Fmt("%.4g", c.g2_max) + " " + c.options.g2_unit);
+          if (rows.size() > 1) report.Table(rows);
+        }
       } else {
         report.Paragraph("No calibration: energies are G4 (the squared G2) per grain.");
       }

@@ -25,7 +25,7 @@ std::vector<CalibrationPoint> RenderCalibrationPoints(
   for (size_t i = 0; i < forces.size(); ++i) {
     for (int k = 0; k < optics.repeats; ++k) {
       const std::uint64_t seed = optics.seed + i * optics.repeats + k;
-      const Scene scene = DiametralDiskScene(optics, forces[i], seed);
+      const Scene scene = CalibrationDiskScene(optics, forces[i], seed);
       const RenderedScene r = RenderScene(scene, render);
       const Grain& g = scene.grains[0];
       const std::vector<GrainG2> m =
@@ -34,8 +34,8 @@ std::vector<CalibrationPoint> RenderCalibrationPoints(
       p.g2 = m[0].mean.value_or(0.0);
       p.pressure = DiametralPressureNPerM(forces[i], g.radius_px, optics.px_per_mm);
       char row[96];
-      std::snprintf(row, sizeof row, "synthetic disk F = %.6g N, seed %llu", forces[i],
-                    static_cast<unsigned long long>(seed));
+      std::snprintf(row, sizeof row, "synthetic disk F = %.6g N, %d contacts, seed %llu", forces[i],
+                    optics.contacts, static_cast<unsigned long long>(seed));
       p.row = row;
       points.push_back(p);
       if (disks != nullptr) {

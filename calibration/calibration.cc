@@ -974,7 +974,52 @@ double Calibration::Curve(double g2) const {
   return f.Curve(g2);
 }
 
-Prediction Calibration::Predict(double g2) const {
+const Calibration& Calibration::ForRadius(double radius) const {
+  if (classes.empty()) return *this;
+  const Calibration* best = &classes.front();
+  double best_distance = std::numeric_limits<double>::infinity();
+  for (const Calibration& c : classes) {
+    const double d = std::fabs(std::log(radius / *c.radius_px));
+    if (d < best_distance) {
+      best_distance = d;
+      best = &c;
+    }
+  }
+  return *best;
+}
+
+Calibration CalibrationClasses(std::vector<Calibration> curves, nlohmann::json data_summary) {
+  if (curves.empty()) throw std::invalid_argument("CalibrationClasses: no curves");
+  for (const Calibration& c : curves) {
+    if (!c.radius_px || !(*c.radius_px > 0)) {
+      throw std::invalid_argument("CalibrationClasses: every curve needs its radius_px");
+    }
+    if (!c.classes.empty()) throw std::invalid_argument("CalibrationClasses: nested classes");
+  }
+  std::sort(curves.begin(), curves.end(),
+            [](const Calibration& a, const Calibration& b) { return *a.radius_px < *b.radius_px; });
+  for (size_t i = 1; i < curves.size(); ++i) {
+    if (*curves[i].radius_px == *curves[i - 1].radius_px) {
+      throw std::invalid_argument("CalibrationClasses: two curves for radius " +
+                                  FormatValue(*curves[i].radius_px) + " px");
+    }
+  }
+  Calibration set;
+  set.classes = std::move(curves);
+  set.options = set.classes.front().options;
+  set.data_summary = std::move(data_summary);
+  return set;
+}
+
+Prediction Calibration::Predict(double g2, std::optional<double> radius) const {
+  if (!classes.empty()) {
+    if (!radius) {
+      throw std::invalid_argument(
+          "Calibration::Predict: this calibration has one curve per grain radius; give the "
+          "radius");
+    }
+    return ForRadius(*radius).Predict(g2);
+  }
   Prediction p;
   // A relative margin so that the range's own end points are inside it after a JSON round trip.
   const double margin = 1e-12 * std::max(std::fabs(g2_min), std::fabs(g2_max));
@@ -1012,6 +1057,13 @@ Prediction Calibration::Predict(double g2) const {
 nlohmann::json CalibrationToJson(const Calibration& c) {
   nlohmann::json j;
   j["schema"] = kSchema;
+  if (!c.classes.empty()) {
+    j["classes"] = nlohmann::json::array();
+    for (const Calibration& k : c.classes) j["classes"].push_back(CalibrationToJson(k));
+    j["data"] = c.data_summary.is_null() ? nlohmann::json::object() : c.data_summary;
+    return j;
+  }
+  if (c.radius_px) j["radius_px"] = *c.radius_px;
   j["model"] = ToString(c.model);
   j["units"] = {{"g2", c.options.g2_unit},
                 {"pressure", c.options.pressure_unit},
@@ -1066,7 +1118,29 @@ Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& s
   if (schema != kSchema) {
     ThrowJsonError(source, "/schema", "\"" + schema + "\": expected \"" + kSchema + "\"");
   }
+  if (const nlohmann::json* classes = r.Get("classes")) {
+    if (!classes->is_array() || classes->empty()) {
+      ThrowJsonError(source, "/classes", "must be a non-empty array of calibrations");
+    }
+    std::vector<Calibration> curves;
+    for (size_t i = 0; i < classes->size(); ++i) {
+      const std::string where = source + " (/classes/" + std::to_string(i) + ")";
+      Calibration k = CalibrationFromJson((*classes)[i], where);
+      if (!k.radius_px) ThrowJsonError(where, "/radius_px", "required in a class");
+      if (!k.classes.empty()) ThrowJsonError(where, "/classes", "classes may not nest");
+      curves.push_back(std::move(k));
+    }
+    nlohmann::json data = nlohmann::json::object();
+    if (const auto* d = r.Get("data")) data = *d;
+    r.Finish();
+    try {
+      return CalibrationClasses(std::move(curves), data);
+    } catch (const std::invalid_argument& e) {
+      ThrowJsonError(source, "/classes", e.what());
+    }
+  }
   Calibration c;
+  c.radius_px = r.OptionalNumber("radius_px", Bounds::Positive());
   c.model = CalibrationModelFromString(
       r.Choice("model", "linear", {"linear", "affine", "power", "monotone"}));
   if (auto o = r.Object("options")) c.options = ReadCalibrationOptions(*o);
@@ -1201,7 +1275,7 @@ int ApplyCalibration(const Calibration& calibration, std::vector<GrainRecord>* g
   int out = 0;
   for (GrainRecord& g : *grains) {
     if (!g.g2) continue;
-    const Prediction p = calibration.Predict(*g.g2);
+    const Prediction p = calibration.ForRadius(g.radius_px).Predict(*g.g2);
     g.out_of_range = p.out_of_range;
     g.pressure = p.pressure;
     g.pressure_sigma = p.sigma;

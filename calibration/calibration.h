@@ -132,11 +132,20 @@ struct Calibration {
   std::vector<BinSummary> bins;
   std::vector<std::string> warnings;
   CalibrationOptions options;
-  nlohmann::json data_summary;  // provenance: source, counts, ranges (set by the caller or fit)
+  nlohmann::json data_summary;      // provenance: source, counts, ranges (set by the caller or fit)
+  std::optional<double> radius_px;  // the grain radius (px) the curve was made for, if known
+
+  // One curve per grain size: a calibration made for several radii holds each complete curve
+  // here (every one with its radius_px, ascending) and no curve of its own; a grain takes the
+  // curve whose radius is nearest its own (in ratio). Empty for a single curve.
+  std::vector<Calibration> classes;
+  // The curve for a grain of this radius: itself when there are no classes.
+  const Calibration& ForRadius(double radius_px) const;
 
   // P at a G^2 with its uncertainty; out of range (outside [g2_min, g2_max], or not finite)
-  // gives no pressure and out_of_range = true.
-  Prediction Predict(double g2) const;
+  // gives no pressure and out_of_range = true. With classes, the radius chooses the curve (and
+  // is required: std::invalid_argument without it).
+  Prediction Predict(double g2, std::optional<double> radius_px = std::nullopt) const;
   // The fitted curve alone (no range check): for plotting; monotone extrapolates linearly.
   double Curve(double g2) const;
 };
@@ -147,11 +156,16 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
                            const CalibrationOptions& options);
 
 // "schema": "fringe.calibration/1". FromJson is strict and errors name `source` and the path.
+// With classes: {"schema", "classes": [each class as a calibration of its own], "data"}.
 nlohmann::json CalibrationToJson(const Calibration& calibration);
+// Combines single-curve calibrations, each with radius_px, into one with classes (sorted by
+// radius; throws std::invalid_argument for a missing or repeated radius).
+Calibration CalibrationClasses(std::vector<Calibration> curves, nlohmann::json data_summary);
 Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& source);
 
-// Sets pressure, pressure_sigma, energy (P^2) and out_of_range on every grain that has G^2;
-// grains without G^2 are left unchanged. Returns the number flagged out of range.
+// Sets pressure, pressure_sigma, energy (P^2) and out_of_range on every grain that has G^2 (the
+// curve of its radius when the calibration has classes); grains without G^2 are left unchanged.
+// Returns the number flagged out of range.
 int ApplyCalibration(const Calibration& calibration, std::vector<GrainRecord>* grains);
 
 // The Student-t quantile t such that P(T <= t) = p for `dof` > 0 degrees of freedom.

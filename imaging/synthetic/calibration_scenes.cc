@@ -1,6 +1,8 @@
 #include "imaging/synthetic/calibration_scenes.h"
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 #include <stdexcept>
 
 #include "imaging/json_reader.h"
@@ -69,6 +71,14 @@ void CalibrationOptics::Check() const {
   if (repeats < 1 || repeats > 1000) {
     ThrowOptionError(t, "repeats", std::to_string(repeats), "in [1, 1000]");
   }
+  if (contacts < 2 || contacts > 8) {
+    ThrowOptionError(t, "contacts", std::to_string(contacts), "in [2, 8]");
+  }
+  for (double d : diameters_mm) {
+    if (!(d > 0.0 && std::isfinite(d))) {
+      ThrowOptionError(t, "diameters_mm", FormatValue(d), "> 0 (every entry)");
+    }
+  }
   if (max_supersampling < 1 || max_supersampling > 64) {
     ThrowOptionError(t, "max_supersampling", std::to_string(max_supersampling), "in [1, 64]");
   }
@@ -117,7 +127,9 @@ nlohmann::json CalibrationOpticsToJson(const CalibrationOptics& o) {
           {"forces", o.forces},
           {"repeats", o.repeats},
           {"seed", o.seed},
-          {"max_supersampling", o.max_supersampling}};
+          {"max_supersampling", o.max_supersampling},
+          {"contacts", o.contacts},
+          {"diameters_mm", o.diameters_mm}};
 }
 
 CalibrationOptics CalibrationOpticsFromJson(const nlohmann::json& json, const std::string& source) {
@@ -137,6 +149,16 @@ CalibrationOptics CalibrationOpticsFromJson(const nlohmann::json& json, const st
   o.repeats = r.Integer("repeats", o.repeats, 1, 1000);
   o.seed = r.Unsigned("seed", o.seed);
   o.max_supersampling = r.Integer("max_supersampling", o.max_supersampling, 1, 64);
+  o.contacts = r.Integer("contacts", o.contacts, 2, 8);
+  if (const nlohmann::json* d = r.Get("diameters_mm")) {
+    if (!d->is_array() || d->empty()) {
+      r.Fail("diameters_mm", "must be a non-empty array of diameters (mm)");
+    }
+    for (const nlohmann::json& v : *d) {
+      if (!v.is_number()) r.Fail("diameters_mm", "must hold numbers only");
+      o.diameters_mm.push_back(v.get<double>());
+    }
+  }
   r.Finish();
   try {
     o.Check();
@@ -158,6 +180,57 @@ Scene DiametralDiskScene(const CalibrationOptics& optics, double force_N, std::u
       if (e.type == EffectType::kGaussianNoise && optics.noise_sigma <= 0.0) continue;
       s.effects.push_back(e);
     }
+  }
+  return s;
+}
+
+Scene CalibrationDiskScene(const CalibrationOptics& optics, double force_N, std::uint64_t seed) {
+  Scene s = DiametralDiskScene(optics, force_N, seed);
+  if (optics.contacts == 2) return s;
+  // K normal loads at random angles, at least 25 degrees apart; K - 2 magnitudes drawn, the last
+  // two solved for force balance (normal loads carry no torque) and kept if both are positive
+  // and within a factor 4 of the mean drawn one.
+  const int k_contacts = optics.contacts;
+  std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ull + 0x5851F42D4C957F2Dull);
+  std::uniform_real_distribution<double> angle(0.0, 2.0 * kPi), weight(0.5, 1.5);
+  const double min_gap = 25.0 * kPi / 180.0;
+  std::vector<double> a(k_contacts), f(k_contacts);
+  for (int attempt = 0;; ++attempt) {
+    if (attempt == 100000) {
+      throw std::runtime_error("CalibrationDiskScene: no balanced configuration of " +
+                               std::to_string(k_contacts) + " contacts found");
+    }
+    for (double& v : a) v = angle(rng);
+    std::sort(a.begin(), a.end());
+    bool spread = true;
+    for (int i = 0; i < k_contacts; ++i) {
+      const double next = i + 1 < k_contacts ? a[i + 1] : a[0] + 2.0 * kPi;
+      spread = spread && next - a[i] >= min_gap;
+    }
+    if (!spread) continue;
+    std::shuffle(a.begin(), a.end(), rng);  // which two are solved for: not always the last
+    double fx = 0.0, fy = 0.0, mean = 0.0;
+    for (int i = 0; i + 2 < k_contacts; ++i) {
+      f[i] = weight(rng);
+      fx += f[i] * std::cos(a[i]);
+      fy += f[i] * std::sin(a[i]);
+      mean += f[i] / (k_contacts - 2);
+    }
+    // f_p u_p + f_q u_q = -(fx, fy), u = (cos a, sin a).
+    const int p = k_contacts - 2, q = k_contacts - 1;
+    const double det = std::cos(a[p]) * std::sin(a[q]) - std::sin(a[p]) * std::cos(a[q]);
+    if (std::abs(det) < 1e-3) continue;
+    f[p] = (-fx * std::sin(a[q]) + fy * std::cos(a[q])) / det;
+    f[q] = (-fy * std::cos(a[p]) + fx * std::sin(a[p])) / det;
+    if (f[p] < 0.25 * mean || f[q] < 0.25 * mean || f[p] > 4 * mean || f[q] > 4 * mean) continue;
+    break;
+  }
+  double total = 0.0;
+  for (double v : f) total += v;
+  Grain& g = s.grains[0];
+  g.contacts.clear();
+  for (int i = 0; i < k_contacts; ++i) {
+    g.contacts.push_back({a[i], 2.0 * force_N * f[i] / total, 0.0, -1, Wall::kNone});
   }
   return s;
 }

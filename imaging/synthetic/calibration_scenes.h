@@ -36,6 +36,16 @@ struct CalibrationOptics {
   int repeats = 1;                      // renders per load with different noise seeds, 1..1000
   std::uint64_t seed = 1;               // first noise seed
   int max_supersampling = 16;           // renderer cap on sub-samples per pixel axis, 1..64
+  // Contacts per disk, 2..8: 2 is the diametral (Brazilian) load; K >= 3 puts K normal loads at
+  // random rim angles (at least 25 degrees apart) with random balanced magnitudes, a new
+  // configuration per disk (seeded), scaled so that the pressure sum f / (2 pi R) equals the
+  // diametral one at the same force: P = F / (pi R). A packing's grains carry 3-6 contacts, and
+  // G^2 at a given P falls as the stress becomes less anisotropic, so a calibration for grains in
+  // a packing should be made with its contact number (docs/calibration.md).
+  int contacts = 2;
+  // Diameters to calibrate, one curve each (fringe calibrate --synthetic writes them as the
+  // classes of one calibration, applied to each grain by its radius); empty: diameter_mm only.
+  std::vector<double> diameters_mm;
 
   void Check() const;  // throws std::invalid_argument naming the field and the bound
   double RadiusPx() const { return 0.5 * diameter_mm * px_per_mm; }
@@ -50,6 +60,11 @@ CalibrationOptics CalibrationOpticsFromJson(const nlohmann::json& json, const st
 
 // The disk of `optics` under diametral loads `force_N`, its image effects seeded with `seed`.
 Scene DiametralDiskScene(const CalibrationOptics& optics, double force_N, std::uint64_t seed);
+
+// The disk of `optics` at load scale `force_N` with optics.contacts contacts: the diametral
+// scene for 2, else random balanced normal loads summing to 2 force_N (geometry and image effects
+// seeded with `seed`). Its pressure is force_N / (pi R) either way.
+Scene CalibrationDiskScene(const CalibrationOptics& optics, double force_N, std::uint64_t seed);
 
 }  // namespace fringe
 

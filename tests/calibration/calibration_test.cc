@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -380,6 +381,97 @@ TEST(CalibrationData, RenderedDisksCalibrateAndPredictUnseenLoads) {
     EXPECT_NEAR(*p.pressure, truth, 0.05 * truth)
         << "F = " << f << " N, model " << ToString(c.model);
   }
+}
+
+// K-contact calibration disks: balanced (the scene validator accepts them), the pressure of the
+// diametral disk at the same force, contacts spread, one configuration per seed.
+TEST(CalibrationData, MultiContactDisksAreBalancedAtTheDiametralPressure) {
+  CalibrationOptics optics;
+  optics.px_per_mm = 3.0;
+  for (int k : {3, 4, 6, 8}) {
+    optics.contacts = k;
+    for (std::uint64_t seed : {1, 2, 3}) {
+      const Scene s = CalibrationDiskScene(optics, 5.0, seed);
+      EXPECT_NO_THROW(ValidateScene(s, "disk")) << k << " contacts, seed " << seed;
+      const Grain& g = s.grains[0];
+      ASSERT_EQ(g.contacts.size(), static_cast<size_t>(k));
+      double sum = 0, fx = 0, fy = 0;
+      std::vector<double> angles;
+      for (const Contact& c : g.contacts) {
+        EXPECT_GT(c.normal_N, 0.0);
+        sum += c.normal_N;
+        fx += c.normal_N * std::cos(c.angle_rad);
+        fy += c.normal_N * std::sin(c.angle_rad);
+        angles.push_back(std::remainder(c.angle_rad, 2 * M_PI) + M_PI);
+      }
+      EXPECT_NEAR(sum, 10.0, 1e-9);  // P = sum f / (2 pi R) = F / (pi R)
+      EXPECT_NEAR(std::hypot(fx, fy), 0.0, 1e-9 * sum);
+      std::sort(angles.begin(), angles.end());
+      for (size_t i = 0; i < angles.size(); ++i) {
+        const double next = i + 1 < angles.size() ? angles[i + 1] : angles[0] + 2 * M_PI;
+        EXPECT_GE(next - angles[i], 25.0 * M_PI / 180 - 1e-9);
+      }
+    }
+    EXPECT_NE(CalibrationDiskScene(optics, 5.0, 1).grains[0].contacts[0].angle_rad,
+              CalibrationDiskScene(optics, 5.0, 2).grains[0].contacts[0].angle_rad);
+    EXPECT_EQ(CalibrationDiskScene(optics, 5.0, 7).grains[0].contacts[1].normal_N,
+              CalibrationDiskScene(optics, 5.0, 7).grains[0].contacts[1].normal_N);
+  }
+  optics.contacts = 2;
+  const Scene d = CalibrationDiskScene(optics, 5.0, 1);
+  EXPECT_EQ(d.grains[0].contacts.size(), 2u);
+  EXPECT_EQ(d.grains[0].contacts[0].normal_N, 5.0);
+  optics.contacts = 9;
+  EXPECT_THROW(optics.Check(), std::invalid_argument);
+}
+
+// One curve per radius: each grain is predicted with the curve nearest its radius, the set
+// round-trips through JSON, and a set cannot predict without a radius.
+TEST(Calibration, ClassesPickTheCurveOfTheGrainsRadius) {
+  CalibrationOptions o = Options(CalibrationModel::kLinear);
+  Calibration small =
+      FitCalibration(NoisyPairs([](double g) { return 2 * g; }, 10, 1, 10, 0, 1), o);
+  Calibration large =
+      FitCalibration(NoisyPairs([](double g) { return 5 * g; }, 10, 1, 10, 0, 1), o);
+  small.radius_px = 30;
+  large.radius_px = 40;
+  const Calibration set = CalibrationClasses({large, small}, {{"source", "test"}});
+  ASSERT_EQ(set.classes.size(), 2u);
+  EXPECT_EQ(*set.classes[0].radius_px, 30);  // sorted by radius
+  const Calibration back = CalibrationFromJson(CalibrationToJson(set), "set.json");
+  for (const Calibration* c : {&set, &back}) {
+    EXPECT_NEAR(*c->Predict(4.0, 29.0).pressure, 8.0, 1e-9);
+    EXPECT_NEAR(*c->Predict(4.0, 34.0).pressure, 8.0, 1e-9);  // nearer 30 than 40 in ratio
+    EXPECT_NEAR(*c->Predict(4.0, 35.0).pressure, 20.0, 1e-9);
+    EXPECT_NEAR(*c->Predict(4.0, 80.0).pressure, 20.0, 1e-9);
+    EXPECT_THROW(c->Predict(4.0), std::invalid_argument);
+  }
+  std::vector<GrainRecord> grains(2);
+  grains[0].radius_px = 31;
+  grains[0].g2 = 3.0;
+  grains[1].radius_px = 41;
+  grains[1].g2 = 3.0;
+  EXPECT_EQ(ApplyCalibration(back, &grains), 0);
+  EXPECT_NEAR(*grains[0].pressure, 6.0, 1e-9);
+  EXPECT_NEAR(*grains[1].pressure, 15.0, 1e-9);
+  EXPECT_NEAR(*grains[1].energy, 225.0, 1e-6);
+  // Errors: a class without a radius, two classes of one radius, an empty list.
+  Calibration bare = small;
+  bare.radius_px.reset();
+  EXPECT_THROW(CalibrationClasses({bare, large}, {}), std::invalid_argument);
+  EXPECT_THROW(CalibrationClasses({small, small}, {}), std::invalid_argument);
+  nlohmann::json j = CalibrationToJson(set);
+  j["classes"][1].erase("radius_px");
+  try {
+    CalibrationFromJson(j, "set.json");
+    ADD_FAILURE() << "accepted a class without radius_px";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("set.json (/classes/1)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("radius_px"), std::string::npos) << e.what();
+  }
+  j = CalibrationToJson(set);
+  j["classes"] = nlohmann::json::array();
+  EXPECT_THROW(CalibrationFromJson(j, "set.json"), std::runtime_error);
 }
 
 }  // namespace
