@@ -332,7 +332,7 @@ class Sweep {
         }
       }
       with([](DetectOptions& o) { o.threshold = ThresholdMethod::kAdaptive; });
-      for (int rays : {32, 64, 256}) with([&](DetectOptions& o) { o.edge_rays = rays; });
+      for (int rays : {32, 128, 256}) with([&](DetectOptions& o) { o.edge_rays = rays; });
       with([](DetectOptions& o) {
         o.coarse_scale = 8;
         o.edge_rays = 64;

@@ -8,6 +8,7 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
+#include "imaging/image_buffer.h"
 
 namespace {
 
@@ -84,6 +85,10 @@ bool IsHelp(const char* arg) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Every cv::Mat OpenCV allocates for us (the temporaries of blur, threshold, DFT, ...) on the
+  // huge-page allocator too: full-frame temporaries are allocated and freed every step, and in
+  // 4 KiB pages their first touch cost fringe process ~15 % of its throughput (BM_Process...).
+  cv::Mat::setDefaultAllocator(fringe::LargeImageAllocator());
   if (argc < 2) {
     PrintHelp(std::cerr, "");
     return fringe::kExitUsage;

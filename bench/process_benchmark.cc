@@ -1,9 +1,9 @@
 // Issue 7 §6: `fringe process`'s detection stage on the rig's full frame (5184 x 3456, 1000
 // grains): TIFF decoding of the triplet, centres, G^2, theta and the atomic write of grains.json,
-// one step per worker, with 1 and 2 workers. Counters: steps/s and steps/s per worker (wall), and
-// memory: the resident-set peak during the run above the resident set before it (the peak is
-// reset through /proc/self/clear_refs first, so the benchmark's own rendering does not count),
-// in total and per worker.
+// one step per worker, with 1 and 2 workers, the default and the fast preset. Counters: steps/s and
+// steps/s per worker (wall), and memory: the resident-set peak during the run above the resident
+// set before it (the peak is reset through /proc/self/clear_refs first, so the benchmark's own
+// rendering does not count), in total and per worker.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
@@ -13,14 +13,16 @@
 
 #include "apps/step_runner.h"
 #include "bench/bench_scenes.h"
+#include "imaging/image_buffer.h"
 #include "imaging/image_io.h"
+#include "imaging/step_detector.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr int kSteps = 8;
+constexpr int kSteps = 16;
 
 // kSteps rendered triplets (different noise) as TIFFs and their manifest, made once.
 const Experiment& FullFrameExperiment() {
@@ -68,8 +70,13 @@ bool ResetPeakRss() {
 
 void BM_ProcessDetectFullFrame(benchmark::State& state) {
   const Experiment& e = FullFrameExperiment();
+  // As fringe's main() does: OpenCV's own temporaries on huge-page buffers too.
+  cv::Mat::setDefaultAllocator(state.range(2) ? LargeImageAllocator() : cv::Mat::getStdAllocator());
   StepRunOptions options;
   options.threads = static_cast<int>(state.range(0));
+  options.detect = StepOptionsPreset(state.range(1) == 0 ? "default" : "fast");
+  state.SetLabel(std::string(state.range(1) == 0 ? "default" : "fast") +
+                 (state.range(2) ? ", huge-page allocator" : ", OpenCV allocator"));
   const std::string out = (fs::temp_directory_path() / "fringe_process_bench_out").string();
   long steps = 0;
   const double rss_before = StatusMB("VmRSS");
@@ -96,9 +103,14 @@ void BM_ProcessDetectFullFrame(benchmark::State& state) {
   state.counters["process_peak_rss_MB"] = usage.ru_maxrss / 1024.0;
   fs::remove_all(out);
 }
+// Args: workers, preset (0 default, 1 fast), OpenCV's default allocator (0) or fringe's (1).
 BENCHMARK(BM_ProcessDetectFullFrame)
-    ->Arg(1)
-    ->Arg(2)
+    ->Args({1, 0, 0})
+    ->Args({2, 0, 0})
+    ->Args({1, 0, 1})
+    ->Args({2, 0, 1})
+    ->Args({1, 1, 1})
+    ->Args({2, 1, 1})
     ->Unit(benchmark::kSecond)
     ->UseRealTime()
     ->Iterations(1);

@@ -50,7 +50,7 @@ struct DetectOptions {
   double min_score = 0.3;     // disk fill minus ring fill a candidate needs, (0, 1]
   double max_overlap = 0.15;  // overlap depth two accepted grains may share / smaller radius
   SubpixelMethod subpixel = SubpixelMethod::kEdgeFit;
-  int edge_rays = 128;     // rays of the edge fit, 16..1024
+  int edge_rays = 64;      // rays of the edge fit, 16..1024 (README "Accuracy and speed")
   bool drop_edge = false;  // drop grains cut by the image edge or a wall
   // Cell walls, px: [x_left, x_right, y_top, y_bottom]; empty: none. Outside them nothing is a
   // grain; grains the walls cut are found, flagged `edge`, their centres estimated.
