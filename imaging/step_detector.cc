@@ -85,10 +85,10 @@ StepOptions StepOptionsPreset(const std::string& name) {
   StepOptions o;
   if (name == "default") return o;
   if (name == "fast") {
-    // Measured by `fringe bench accuracy` (README "Accuracy and speed"): a quarter of the edge
-    // rays (coarse_scale 8 is faster still but lost 12 of 1000 grains on the rig's frame); the
-    // noise estimate from 1e5 pixels; one orientation refinement pass instead of three.
-    o.centres.edge_rays = 32;
+    // Measured by `fringe bench accuracy` (README "Accuracy and speed"): the noise estimate from
+    // 1e5 pixels; one orientation refinement pass instead of three. The centres keep the
+    // defaults: since those are 64 edge rays, 32 rays saved 2 % of the centres' time for 40 %
+    // more error, and coarse_scale 8 lost 12 of 1000 grains on the rig's frame.
     o.g2.noise_max_samples = 100000;
     o.orientation.refine_iterations = 1;
     return o;

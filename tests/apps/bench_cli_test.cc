@@ -158,14 +158,6 @@ TEST_F(BenchAccuracy, PresetsAreOnTheFront) {
     for (const char* preset : {"default", "fast"}) {
       const nlohmann::json* row = Preset(stage, preset);
       ASSERT_NE(row, nullptr) << stage << " has no " << preset << " row";
-      if (std::string(stage) == "detection" && std::string(preset) == "fast" &&
-          !(*row)["on_front_within_noise"].get<bool>()) {
-        // fast's centre knob (32 edge rays instead of 64) saves 8 % on the full frame, where it
-        // is on the front (README), but less than the timing noise on this small scene: here it
-        // must keep its error within the 0.1 px.
-        EXPECT_LE(row->at("error").get<double>(), 0.1) << row->dump();
-        continue;
-      }
       EXPECT_TRUE((*row)["on_front_within_noise"].get<bool>())
           << stage << " " << preset << ": " << row->dump();
     }
@@ -235,7 +227,7 @@ TEST(DetectCli, ConfigNamesAPresetOrAFile) {
     r = Fringe("detect --white " + white + " --config " + preset + " --out " + out);
     ASSERT_EQ(r.exit_code, 0) << preset << ": " << r.err;
     const nlohmann::json grains = nlohmann::json::parse(Slurp(out));
-    EXPECT_EQ(grains["options"]["edge_rays"], preset == "fast" ? 32 : 64) << preset;
+    EXPECT_EQ(grains["options"]["edge_rays"], 64) << preset;
     EXPECT_EQ(grains["options"]["orientation"]["refine_iterations"], preset == "fast" ? 1 : 3)
         << preset;
   }

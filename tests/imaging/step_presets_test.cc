@@ -13,12 +13,13 @@ TEST(StepOptionsPreset, DefaultIsTheDefaults) {
   EXPECT_EQ(StepOptionsToJson(StepOptionsPreset("default")), StepOptionsToJson(StepOptions()));
 }
 
-TEST(StepOptionsPreset, FastIsValidAndCheaperOnEveryStage) {
+TEST(StepOptionsPreset, FastIsValidAndCheaperWhereItPays) {
   const StepOptions fast = StepOptionsPreset("fast");
   EXPECT_NO_THROW(fast.Check());
   const StepOptions base;
-  // Each stage's part differs from the defaults, in the cheaper direction.
-  EXPECT_LT(fast.centres.edge_rays, base.centres.edge_rays);
+  // G2 and orientation differ from the defaults, in the cheaper direction.
+  // The centres keep the defaults (no centre knob saved time without losing accuracy or grains).
+  EXPECT_EQ(DetectOptionsToJson(fast.centres), DetectOptionsToJson(base.centres));
   EXPECT_LT(fast.g2.noise_max_samples, base.g2.noise_max_samples);
   EXPECT_LT(fast.orientation.refine_iterations, base.orientation.refine_iterations);
   // A preset round-trips through the JSON a run records.
