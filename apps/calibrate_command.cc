@@ -93,6 +93,15 @@ int RunCalibrate(int argc, char** argv) {
   app.add_option("--points", points_out, "also write the (G2, P) points used as CSV");
 
   return RunCommand(app, argc, argv, [&] {
+    // The report's format, checked before anything is written; with one curve per diameter
+    // each gets its own file, the label before the extension (report_d12.7.png).
+    const size_t report_dot = report.rfind('.');
+    if (!report.empty()) {
+      const std::string ext = report_dot == std::string::npos ? "" : report.substr(report_dot);
+      if (ext != ".png" && ext != ".svg") {
+        throw std::runtime_error("--report " + report + ": must end in .png or .svg");
+      }
+    }
     const int sources = !pairs.empty() + !images.empty() + !synthetic.empty();
     if (sources != 1) {
       throw std::runtime_error("give exactly one of --pairs, --images, --synthetic (got " +
@@ -197,8 +206,7 @@ int RunCalibrate(int argc, char** argv) {
       for (size_t k = 0; k < fitted.size(); ++k) {
         std::string path = report;
         if (fitted.size() > 1) {
-          const size_t dot = path.rfind('.');
-          path = path.substr(0, dot) + "_" + curves[k].label + path.substr(dot);
+          path = report.substr(0, report_dot) + "_" + curves[k].label + report.substr(report_dot);
         }
         WriteCalibrationReport(fitted[k], curves[k].points, path);
         reports += ", " + path;

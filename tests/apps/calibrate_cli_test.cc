@@ -80,7 +80,40 @@ TEST(CalibrateCli, BadInputFailsNamingTheRowAndWritesNothing) {
   r = Fringe("calibrate --out " + tmp.File("cal.json"));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("exactly one of --pairs, --images, --synthetic"), std::string::npos);
+  Spit(tmp.File("good.csv"), "g2,pressure\n0.1,10\n0.2,20\n0.3,30\n");
+  r = Fringe("calibrate --pairs " + tmp.File("good.csv") + " --out " + tmp.File("cal.json") +
+             " --report " + tmp.File("report.pdf"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("report.pdf: must end in .png or .svg"), std::string::npos) << r.err;
+  Spit(tmp.File("optics.json"), R"({"px_per_mm": 3, "contacts": 1})");
+  r = Fringe("calibrate --synthetic " + tmp.File("optics.json") + " --out " + tmp.File("cal.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("contacts"), std::string::npos) << r.err;
+  Spit(tmp.File("optics.json"), R"({"px_per_mm": 3, "diameters_mm": [12.7, -1]})");
+  r = Fringe("calibrate --synthetic " + tmp.File("optics.json") + " --out " + tmp.File("cal.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("diameters_mm"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(tmp.File("cal.json")));
+}
+
+// optics.json with two diameters and 3-contact disks: one curve per diameter (classes, with their
+// radii), one report per curve, each named by its diameter.
+TEST(CalibrateCli, SyntheticOpticsOneCurvePerDiameter) {
+  testing::TempDir tmp;
+  Spit(tmp.File("optics.json"), R"({"px_per_mm": 3, "diameters_mm": [12.7, 15.875],
+    "contacts": 3, "forces": 8, "force_min_N": 0.5, "force_max_N": 6})");
+  const auto r = Fringe("calibrate --synthetic " + tmp.File("optics.json") + " --bootstrap 0 " +
+                        "--out " + tmp.File("cal.json") + " --report " + tmp.File("r.png"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("class      12.7 mm: radius 19.05 px"), std::string::npos) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(Slurp(tmp.File("cal.json")));
+  ASSERT_EQ(j["classes"].size(), 2u);
+  EXPECT_NEAR(j["classes"][0]["radius_px"].get<double>(), 19.05, 1e-9);
+  EXPECT_NEAR(j["classes"][1]["radius_px"].get<double>(), 23.8125, 1e-9);
+  EXPECT_EQ(j["classes"][1]["data"]["optics"]["contacts"], 3);
+  EXPECT_TRUE(std::filesystem::exists(tmp.File("r_d12.7.png")));
+  EXPECT_TRUE(std::filesystem::exists(tmp.File("r_d15.875.png")));
+  EXPECT_FALSE(std::filesystem::exists(tmp.File("r.png")));
 }
 
 TEST(CalibrateCli, SyntheticOpticsFindSaturation) {
