@@ -1,8 +1,11 @@
 // `fringe bench accuracy` as a user runs it, on the small scene with the quick knob set: the
-// files it writes, their rows, the fronts they mark (recomputed here with apps/pareto.h), the
-// presets on them, and errors that the truth bounds. Also `fringe detect --config <preset>`.
-// Every scene is seeded (packing seed 1, noise seed 1), so the errors are exact repeatable
-// numbers; only the times vary.
+// files it writes, their rows, the fronts they mark (recomputed here with apps/pareto.h from the
+// times the run recorded), a row for every preset, and errors that the truth bounds. Also
+// `fringe detect --config <preset>`. Every scene is seeded (packing seed 1, noise seed 1), so the
+// errors are exact repeatable numbers; only the times vary, and no assertion here depends on
+// them: whether a preset is on a time/error front depends on the machine's load while ctest runs
+// tests side by side, so that claim is left to `fringe bench accuracy` and the README (the front
+// rule itself is tested on given points in pareto_test.cc).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -31,8 +34,8 @@ Result Fringe(const std::string& args) {
 const std::vector<std::string> kStages = {"detection",          "g2",          "orientation",
                                           "renderer_polarized", "renderer_uv", "step"};
 constexpr int kRuns = 3;
-// The test checks the bookkeeping, not the machine: a generous jitter tolerance, since the
-// suite may run beside other jobs (and under sanitizers).
+// The test checks the bookkeeping, not the machine: the fronts are recomputed from the times the
+// run recorded with this tolerance, so any value would do; 0.5 exercises a non-default one.
 constexpr double kTimingTolerance = 0.5;
 constexpr double kErrorTolerance = 0.02;  // the command's default
 
@@ -151,39 +154,42 @@ TEST_F(BenchAccuracy, FrontsAreTheParetoFrontsOfTheRows) {
   }
 }
 
-// Of the quick knob set (each stage's presets, plus one cheap variant of centres and G2).
-TEST_F(BenchAccuracy, PresetsAreOnTheFront) {
+// Of the quick knob set (each stage's presets, plus one cheap variant of centres and G2): every
+// preset has its row in every stage, and may be on the front (it loses no grain, finds every bar).
+// Not asserted: that it IS on the front, which depends on the timings (see the file comment).
+TEST_F(BenchAccuracy, EveryPresetHasAnEligibleRow) {
   ASSERT_TRUE(json_->is_object());
   for (const char* stage : {"detection", "g2", "orientation"}) {
     for (const char* preset : {"default", "fast"}) {
       const nlohmann::json* row = Preset(stage, preset);
       ASSERT_NE(row, nullptr) << stage << " has no " << preset << " row";
-      EXPECT_TRUE((*row)["on_front_within_noise"].get<bool>())
-          << stage << " " << preset << ": " << row->dump();
+      EXPECT_TRUE((*row)["eligible"].get<bool>()) << stage << " " << preset << ": " << row->dump();
     }
   }
   ASSERT_NE(Preset("step", "default"), nullptr);
   ASSERT_NE(Preset("step", "fast"), nullptr);
 }
 
-// Errors against truth, for the bounds README's accuracy tables hold the default to: nothing
+// Errors against truth, for the bounds README's accuracy tables hold the presets to: nothing
 // missed or invented, centres < 0.1 px, theta < 0.5 deg, G2 < 2 %; the renderer's reference row
 // has zero error and a higher cap a smaller one.
 TEST_F(BenchAccuracy, ErrorsAgainstTruth) {
   ASSERT_TRUE(json_->is_object());
-  const nlohmann::json* det = Preset("detection", "default");
-  ASSERT_NE(det, nullptr);
-  EXPECT_EQ((*det)["metrics"]["missed"], 0);
-  EXPECT_EQ((*det)["metrics"]["false"], 0);
-  EXPECT_LT((*det)["metrics"]["centre_rms_px"].get<double>(), 0.1);
-  const nlohmann::json* g2 = Preset("g2", "default");
-  ASSERT_NE(g2, nullptr);
-  EXPECT_LT((*g2)["metrics"]["g2_rel_rms"].get<double>(), 0.02);
-  EXPECT_GT((*g2)["metrics"]["grains_compared"].get<int>(), 40);  // of 48 loaded
-  const nlohmann::json* theta = Preset("orientation", "default");
-  ASSERT_NE(theta, nullptr);
-  EXPECT_LT((*theta)["metrics"]["theta_rms_deg"].get<double>(), 0.5);
-  EXPECT_EQ((*theta)["metrics"]["measured"], 50);
+  for (const char* preset : {"default", "fast"}) {
+    const nlohmann::json* det = Preset("detection", preset);
+    ASSERT_NE(det, nullptr) << preset;
+    EXPECT_EQ((*det)["metrics"]["missed"], 0) << preset;
+    EXPECT_EQ((*det)["metrics"]["false"], 0) << preset;
+    EXPECT_LT((*det)["metrics"]["centre_rms_px"].get<double>(), 0.1) << preset;
+    const nlohmann::json* g2 = Preset("g2", preset);
+    ASSERT_NE(g2, nullptr) << preset;
+    EXPECT_LT((*g2)["metrics"]["g2_rel_rms"].get<double>(), 0.02) << preset;
+    EXPECT_GT((*g2)["metrics"]["grains_compared"].get<int>(), 40) << preset;  // of 48 loaded
+    const nlohmann::json* theta = Preset("orientation", preset);
+    ASSERT_NE(theta, nullptr) << preset;
+    EXPECT_LT((*theta)["metrics"]["theta_rms_deg"].get<double>(), 0.5) << preset;
+    EXPECT_EQ((*theta)["metrics"]["measured"], 50) << preset;
+  }
   std::map<int, double> by_cap;
   for (const auto& r : Rows("renderer_polarized")) {
     by_cap[r["knobs"]["max_supersampling"].get<int>()] = r["error"].get<double>();

@@ -42,6 +42,32 @@ TEST(Pareto, TolerancesDemandAClearMargin) {
   EXPECT_EQ(ParetoFront({a, b, c}, 0.1, 0.0), (std::vector<bool>{true, true, false}));
 }
 
+// The "within noise" front on given (time, error) pairs, as `fringe bench accuracy` marks it with
+// its default tolerances (15 % time, 2 % error): a point is off it only if another is no worse on
+// both axes and better on one by more than the tolerance.
+TEST(Pareto, WithinNoiseFrontOfGivenTimesAndErrors) {
+  constexpr double kTime = 0.15, kError = 0.02;
+  const std::vector<ParetoPoint> points = {
+      {0.100, 0.010},   // 0: fastest and most accurate: dominates all the others strictly
+      {0.110, 0.010},   // 1: 10 % slower, same error: inside the timing noise
+      {0.120, 0.0101},  // 2: 20 % slower: a clear margin, off both fronts
+      {0.105, 0.0101},  // 3: 5 % slower, 1 % worse error: inside both tolerances
+      {0.105, 0.0105},  // 4: 5 % worse error: off both fronts
+      {0.050, 0.100},   // 5: twice as fast, ten times the error: on both fronts
+      {0.056, 0.100},   // 6: 12 % slower than 5, same error: inside the noise
+      {0.040, 0.101},   // 7: faster than 5, 1 % worse error: strict front, and 5 stays on it
+  };
+  EXPECT_EQ(ParetoFront(points),
+            (std::vector<bool>{true, false, false, false, false, true, false, true}));
+  EXPECT_EQ(ParetoFront(points, kTime, kError),
+            (std::vector<bool>{true, true, false, true, false, true, true, true}));
+  // Only the axis that is better needs the margin: equal errors and 16 % faster dominates.
+  EXPECT_TRUE(Dominates({1.0, 1.0}, {1.16, 1.0}, kTime, kError));
+  EXPECT_FALSE(Dominates({1.0, 1.0}, {1.14, 1.0}, kTime, kError));
+  // A point that is worse on one axis never dominates, however much better on the other.
+  EXPECT_FALSE(Dominates({0.01, 1.001}, {1.0, 1.0}, kTime, kError));
+}
+
 TEST(Pareto, RejectsBadCoordinates) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   for (const ParetoPoint& bad : {ParetoPoint{-1.0, 1.0}, ParetoPoint{1.0, nan},
@@ -84,6 +110,18 @@ TEST(Pareto, RandomPointsInvariants) {
   std::sort(on.begin(), on.end(),
             [](const ParetoPoint& a, const ParetoPoint& b) { return a.cost < b.cost; });
   for (size_t i = 1; i < on.size(); ++i) EXPECT_LT(on[i].error, on[i - 1].error);
+  // Tolerances only shrink dominance: the front within noise holds the strict one, and the
+  // front at a larger tolerance holds it.
+  const std::vector<bool> within = ParetoFront(points, 0.15, 0.02);
+  const std::vector<bool> wider = ParetoFront(points, 0.5, 0.1);
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (front[i]) {
+      EXPECT_TRUE(within[i]) << i;
+    }
+    if (within[i]) {
+      EXPECT_TRUE(wider[i]) << i;
+    }
+  }
 }
 
 SweepRow Row(const std::string& stage, double time_s, double error, bool eligible = true) {
@@ -103,9 +141,13 @@ TEST(Pareto, MarkParetoFrontsPerStageAmongEligibleRows) {
       Row("detection", 1.05, 0.99),       // front (better error)
       Row("g2", 10.0, 10.0),              // another stage: alone, so on its front
       Row("step", 1.0, 1.0),              // no front for the whole step
+      Row("detection", 1.08, 1.0),        // 8 % slower than row 0, 1 % worse than row 3: noise
+      Row("g2", 10.5, 10.0),              // 5 % slower than row 4: within the noise
+      Row("g2", 12.0, 10.0),              // 20 % slower: off both
   };
-  MarkParetoFronts(0.1, 0.0, &rows);
+  MarkParetoFronts(0.1, 0.02, &rows);
   EXPECT_TRUE(rows[0].on_front);
+  EXPECT_TRUE(rows[0].on_front_within_noise);
   EXPECT_FALSE(rows[1].on_front);
   EXPECT_FALSE(rows[1].on_front_within_noise);
   EXPECT_FALSE(rows[2].on_front);
@@ -113,6 +155,13 @@ TEST(Pareto, MarkParetoFrontsPerStageAmongEligibleRows) {
   EXPECT_TRUE(rows[3].on_front);
   EXPECT_TRUE(rows[4].on_front);
   EXPECT_FALSE(rows[5].on_front);
+  EXPECT_FALSE(rows[5].on_front_within_noise);
+  EXPECT_FALSE(rows[6].on_front);
+  EXPECT_TRUE(rows[6].on_front_within_noise);
+  EXPECT_FALSE(rows[7].on_front);
+  EXPECT_TRUE(rows[7].on_front_within_noise);
+  EXPECT_FALSE(rows[8].on_front);
+  EXPECT_FALSE(rows[8].on_front_within_noise);
 }
 
 }  // namespace
