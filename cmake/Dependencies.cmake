@@ -1,7 +1,8 @@
 # Every external dependency is found here, once, with its minimum version, and exposed as the
 # imported targets the rest of the build links: opencv_core, opencv_imgproc, opencv_imgcodecs,
-# Eigen3::Eigen, TIFF::TIFF, nlohmann_json::nlohmann_json, CLI11::CLI11, GTest::gtest_main,
-# benchmark::benchmark. All come from Debian packages (.ci/install-deps lists them).
+# Eigen3::Eigen, TIFF::TIFF, PkgConfig::LIBRAW, nlohmann_json::nlohmann_json, CLI11::CLI11,
+# GTest::gtest_main, benchmark::benchmark. All come from Debian packages (.ci/install-deps lists
+# them).
 
 # OpenCV 4.6: Debian ships its CMake config only in the full libopencv-dev meta package, which
 # pulls in ~100 packages we do not use. We need three modules; import them from their -dev
@@ -30,6 +31,12 @@ endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TIFF 4.0 REQUIRED)
+# LibRaw decodes camera raw files and DNG for imaging/image_io.cc: dozens of vendor formats,
+# compressions and sensor layouts, kept up to date with new cameras. Decoding them is a large,
+# well-kept library's job, not ours. The thread-safe build (libraw_r) is used; Debian ships
+# pkg-config files only, no CMake config.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBRAW REQUIRED IMPORTED_TARGET libraw_r>=0.20)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 2.0 REQUIRED)
 find_package(Threads REQUIRED)

@@ -1,5 +1,6 @@
 #include "imaging/image_io.h"
 
+#include <libraw/libraw.h>
 #include <tiffio.h>
 
 #include <algorithm>
@@ -49,6 +50,125 @@ std::string LowerExtension(const std::string& path) {
 }
 
 bool IsTiffExtension(const std::string& ext) { return ext == ".tif" || ext == ".tiff"; }
+
+// Camera raw extensions that go to LibRaw whatever the file's first bytes (most are TIFF-like).
+bool IsRawExtension(const std::string& ext) {
+  static const char* const kRawExtensions[] = {".nef", ".cr2", ".cr3", ".arw", ".raf",
+                                               ".orf", ".rw2", ".dng", ".pef", ".srw"};
+  for (const char* raw : kRawExtensions) {
+    if (ext == raw) return true;
+  }
+  return false;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Camera raw and DNG: LibRaw (thread-safe libraw_r).
+
+// DNG's LinearRaw photometric interpretation (DNG 1.4 spec; libtiff defines no name for it).
+constexpr uint16_t kPhotometricLinearRaw = 34892;
+
+// True for the raw formats whose first bytes are not a plain TIFF header: Fujifilm RAF,
+// Olympus ORF, Panasonic RW2 and Canon CR3 (an ISO base media file of brand "crx ").
+bool HasRawSignature(const char* head, size_t size) {
+  const auto starts = [&](const char* magic, size_t n, size_t at = 0) {
+    return size >= at + n && std::memcmp(head + at, magic, n) == 0;
+  };
+  return starts("FUJIFILM", 8) || starts("IIRO", 4) || starts("IIRS", 4) || starts("MMOR", 4) ||
+         starts("IIU\0", 4) || starts("ftypcrx ", 8, 4);
+}
+
+// True when the open TIFF is a DNG: its first IFD has the DNGVersion tag, or its photometric
+// interpretation is CFA or LinearRaw (raw sensor data that only a raw decoder can render).
+bool IsDngTiff(TIFF* tif) {
+  uint8_t* version = nullptr;
+  if (TIFFGetField(tif, TIFFTAG_DNGVERSION, &version) && version != nullptr) return true;
+  uint16_t photometric = 0;
+  return TIFFGetField(tif, TIFFTAG_PHOTOMETRIC, &photometric) &&
+         (photometric == PHOTOMETRIC_CFA || photometric == kPhotometricLinearRaw);
+}
+
+// LibRaw reports damaged data through a callback (it would print to stderr by default); this
+// collects what it says for the exception.
+struct RawDiagnostics {
+  std::string data_errors;
+  bool out_of_memory = false;
+};
+
+void RawDataError(void* data, const char* /*file*/, const int offset) {
+  auto* diagnostics = static_cast<RawDiagnostics*>(data);
+  if (!diagnostics->data_errors.empty()) return;  // the first one says enough
+  diagnostics->data_errors =
+      offset < 0 ? "unexpected end of file" : "corrupt data at byte " + std::to_string(offset);
+}
+
+void RawMemoryError(void* data, const char* /*file*/, const char* /*where*/) {
+  static_cast<RawDiagnostics*>(data)->out_of_memory = true;
+}
+
+// Decodes a camera raw file or DNG into linear 16-bit sensor colour (see image_io.h).
+void ReadRawInto(const std::string& path, cv::Mat* out) {
+  RawDiagnostics diagnostics;
+  // LibRaw's state is several hundred KiB: too large for the stack.
+  auto raw = std::make_unique<LibRaw>();
+  raw->set_dataerror_handler(&RawDataError, &diagnostics);
+  raw->set_memerror_handler(&RawMemoryError, &diagnostics);
+  const auto check = [&](int code, const std::string& stage) {
+    if (code == LIBRAW_SUCCESS && diagnostics.data_errors.empty()) return;
+    std::string what =
+        "camera raw (LibRaw " + std::string(LibRaw::version()) + "): " + stage + ": ";
+    if (code != LIBRAW_SUCCESS) {
+      what += libraw_strerror(code);
+      if (!diagnostics.data_errors.empty()) what += " (" + diagnostics.data_errors + ")";
+    } else {
+      what += "truncated or corrupt raw data: " + diagnostics.data_errors;
+    }
+    if (diagnostics.out_of_memory) what += " (out of memory)";
+    Fail(path, what);
+  };
+
+  libraw_output_params_t& params = raw->imgdata.params;
+  params.output_bps = 16;
+  params.gamm[0] = 1.0;  // linear: power 1, no toe
+  params.gamm[1] = 1.0;
+  params.no_auto_bright = 1;         // white level maps to full scale, whatever the histogram
+  params.adjust_maximum_thr = 0.0f;  // keep the file's white level (no data-driven maximum)
+  params.bright = 1.0f;
+  params.highlight = 0;      // clip at the white level
+  params.output_color = 0;   // raw sensor colour: no colour matrix mixes the channels
+  params.user_qual = 3;      // AHD demosaicing (dcraw's and LibRaw's default)
+  params.user_flip = 0;      // the sensor's pixel grid, like EXIF orientation elsewhere
+  params.use_camera_wb = 1;  // as shot, if the file has it (see below)
+
+  const int opened = raw->open_file(path.c_str());
+  if (opened == LIBRAW_FILE_UNSUPPORTED || opened == LIBRAW_IO_ERROR) {
+    check(opened, "cannot open (not a camera raw file LibRaw knows, or a truncated one)");
+  }
+  check(opened, "cannot open");
+  const float* as_shot = raw->imgdata.color.cam_mul;
+  if (!(as_shot[0] > 0.0f && as_shot[1] > 0.0f && as_shot[2] > 0.0f)) {
+    params.use_camera_wb = 0;  // no white balance rather than LibRaw's daylight guess
+    for (float& mul : params.user_mul) mul = 1.0f;
+  }
+  check(raw->unpack(), "cannot unpack the raw data");
+  check(raw->dcraw_process(), "cannot process the raw data");
+  int width = 0;
+  int height = 0;
+  int colors = 0;
+  int bits = 0;
+  raw->get_mem_image_format(&width, &height, &colors, &bits);
+  if (width <= 0 || height <= 0 || bits != 16 || (colors != 1 && colors != 3)) {
+    Fail(path, "unsupported camera raw: LibRaw made a " + std::to_string(width) + " x " +
+                   std::to_string(height) + " image of " + std::to_string(colors) + " colours at " +
+                   std::to_string(bits) + " bits (supported: 1 or 3, 16 bits)");
+  }
+  try {
+    out->create(height, width, CV_MAKETYPE(CV_16U, colors));
+  } catch (const cv::Exception& e) {
+    Fail(path, "cannot allocate a " + std::to_string(width) + " x " + std::to_string(height) +
+                   " image: " + e.err);
+  }
+  check(raw->copy_mem_image(out->data, static_cast<int>(out->step[0]), 1), "cannot copy the image");
+}
 
 // ---------------------------------------------------------------------------------------------
 // libtiff diagnostics: captured per thread instead of printed, and put into the exception.
@@ -372,6 +492,11 @@ void ReadTiffInto(const std::string& path, uintmax_t file_bytes, cv::Mat* out) {
   BeginTiffCall();
   TiffPtr tif(TIFFOpen(path.c_str(), "r"));
   if (!tif) Fail(path, "truncated or corrupt TIFF: " + TiffMessage(path));
+  if (IsDngTiff(tif.get())) {
+    tif.reset();
+    ReadRawInto(path, out);
+    return;
+  }
   const TiffLayout layout = ReadTiffLayout(tif.get(), path);
   const uint64_t pixel_bytes = static_cast<uint64_t>(layout.width) * layout.height *
                                layout.samples_per_pixel * layout.bytes_per_sample;
@@ -482,11 +607,17 @@ void ReadFileInto(const std::string& path, cv::Mat* out) {
   if (error) Fail(path, "cannot read: " + error.message());
   if (file_bytes == 0) Fail(path, "empty file (0 bytes)");
 
-  char magic[4] = {0, 0, 0, 0};
+  char magic[12] = {};
+  size_t magic_bytes = 0;
   {
     std::ifstream in(path, std::ios::binary);
     if (!in) Fail(path, std::string("cannot open: ") + std::strerror(errno));
     in.read(magic, sizeof(magic));
+    magic_bytes = static_cast<size_t>(in.gcount());
+  }
+  if (IsRawExtension(LowerExtension(path)) || HasRawSignature(magic, magic_bytes)) {
+    ReadRawInto(path, out);
+    return;
   }
   const bool tiff = std::memcmp(magic, "II*\0", 4) == 0 || std::memcmp(magic, "MM\0*", 4) == 0 ||
                     std::memcmp(magic, "II+\0", 4) == 0 || std::memcmp(magic, "MM\0+", 4) == 0;

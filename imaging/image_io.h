@@ -1,6 +1,19 @@
 // Image I/O: TIFF through libtiff (8/16-bit gray and RGB, 32-bit float gray, bit depth kept),
-// everything else OpenCV decodes through cv::imdecode, and image references with a channel
-// ("frame.jpg:red").
+// camera raw and DNG through LibRaw (linear 16-bit, below), everything else OpenCV decodes
+// through cv::imdecode, and image references with a channel ("frame.jpg:red", "shot.nef:green").
+//
+// Camera raw. A file goes to LibRaw when its extension is a raw one (.nef .cr2 .cr3 .arw .raf
+// .orf .rw2 .dng .pef .srw, any case), when its first bytes are a RAF, ORF, RW2 or CR3 signature,
+// or when it is a TIFF whose first IFD has the DNGVersion tag (50706) or a CFA or LinearRaw
+// photometric interpretation (a DNG under any name). The result is linear in the light: 16-bit,
+// gamma 1, no auto-brightening and no data-driven white level, so the file's black level maps to
+// 0 and its white level to 65535 (times the white-balance gain, clipped). Colour is the sensor's
+// own (LibRaw output_color 0, "raw colour"): no colour matrix mixes the channels, so ":green" is
+// what the green filters saw, not a linear-sRGB mix with negative lobes of red and blue. White
+// balance: the camera's as-shot multipliers when the file has them (normalised so the smallest is
+// 1), else none. Bayer and other CFA data are demosaiced with AHD (LibRaw's user_qual 3). The
+// sensor grid is kept (the orientation tag is ignored, as EXIF orientation is for JPEG). Colour
+// comes out CV_16UC3 in BGR order like every other colour image, monochrome sensors CV_16UC1.
 //
 // In memory an image is a cv::Mat: gray is CV_8UC1, CV_16UC1 or CV_32FC1; colour is CV_8UC3 or
 // CV_16UC3 in OpenCV's BGR order (files keep RGB order; the readers and writers convert). Every
@@ -45,7 +58,8 @@ ImageReference ParseImageReference(const std::string& reference);
 cv::Mat ReadImage(const std::string& reference);
 
 // Reads into `*out`, reusing its buffer when size and type already match (cv::Mat::create
-// semantics), for batch reads. The format is taken from the file's contents: TIFF via libtiff
+// semantics), for batch reads. The format is taken from the file's contents (and a raw
+// extension, see above): camera raw and DNG via LibRaw, other TIFF via libtiff
 // (strips or tiles, contiguous or separate planes, min-is-black, min-is-white (inverted),
 // RGB; extra samples such as alpha dropped; first page only), anything else via
 // cv::imdecode(IMREAD_UNCHANGED), alpha dropped, EXIF orientation ignored. On failure `*out`
