@@ -10,5 +10,6 @@ fringe_library(synthetic
     packing.cc
     calibration_scenes.cc
     sequence.cc
+    crowded_frame.cc
   LINKS
     fringe::imaging Eigen3::Eigen)

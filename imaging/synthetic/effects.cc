@@ -112,6 +112,7 @@ void ApplyEffect(const Effect& effect, ImageKind kind, cv::Mat* image) {
       JpegRoundTrip(effect.quality, image);
       break;
     case EffectType::kWhiteLight:
+    case EffectType::kRim:
       break;
   }
   Clamp01(image);

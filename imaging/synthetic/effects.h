@@ -12,7 +12,8 @@ namespace fringe {
 
 // Applies `effect` to `image` (CV_32FC1 or CV_32FC3, values in [0, 1]) in place, then clamps to
 // [0, 1]. Noise seeds are mixed with `kind`, so the images of one scene get independent noise.
-// white_light is not a post-processing effect (the renderer integrates it); here it is a no-op.
+// white_light and rim are not post-processing effects (the renderer draws them while it renders
+// the grains, before every other effect, whatever their place in the list); here they are no-ops.
 void ApplyEffect(const Effect& effect, ImageKind kind, cv::Mat* image);
 
 // The spectrum sampled for white light: wavelengths (nm) and weights summing to 1. Without

@@ -282,8 +282,14 @@ void CompositeGrayTo(const cv::Mat& coverage,
   }
 }
 
+// `rim` (CV_32F, may be null) holds each pixel's area covered by rim bands, drawn at `rim_level`
+// in every channel over the grain colour.
 template <typename T>
-void CompositeWhiteTo(const cv::Mat& coverage, const WhiteImageSpec& spec, cv::Mat* out) {
+void CompositeWhiteTo(const cv::Mat& coverage,
+                      const WhiteImageSpec& spec,
+                      const cv::Mat* rim,
+                      float rim_level,
+                      cv::Mat* out) {
   const int channels = static_cast<int>(spec.background.size());
   // Scene colours are RGB; images in memory are BGR (OpenCV convention).
   float bg[3], fg[3];
@@ -295,10 +301,22 @@ void CompositeWhiteTo(const cv::Mat& coverage, const WhiteImageSpec& spec, cv::M
   for (int y = 0; y < coverage.rows; ++y) {
     const float* cov = coverage.ptr<float>(y);
     T* o = out->ptr<T>(y);
+    if (rim == nullptr) {
+      for (int x = 0; x < coverage.cols; ++x) {
+        const float a = std::min(cov[x], 1.0f);
+        for (int c = 0; c < channels; ++c)
+          o[x * channels + c] = ToPixel<T>(bg[c] + a * (fg[c] - bg[c]));
+      }
+      continue;
+    }
+    const float* band = rim->ptr<float>(y);
     for (int x = 0; x < coverage.cols; ++x) {
       const float a = std::min(cov[x], 1.0f);
-      for (int c = 0; c < channels; ++c)
-        o[x * channels + c] = ToPixel<T>(bg[c] + a * (fg[c] - bg[c]));
+      const float b = std::min(band[x], a);
+      for (int c = 0; c < channels; ++c) {
+        // Area shares of background, grain interior and band: exactly rim_level where b = 1.
+        o[x * channels + c] = ToPixel<T>((1.0f - a) * bg[c] + (a - b) * fg[c] + b * rim_level);
+      }
     }
   }
 }
@@ -321,12 +339,25 @@ void WithPixelType(int bit_depth, F&& f) {
   }
 }
 
+// Effects the renderer draws itself rather than as a post-process.
+bool IsGeometric(EffectType type) {
+  return type == EffectType::kWhiteLight || type == EffectType::kRim;
+}
+
 bool HasEffects(const Scene& scene, const RenderOptions& options, ImageKind kind) {
   if (!options.apply_effects) return false;
   for (const Effect& e : scene.effects) {
-    if (e.type != EffectType::kWhiteLight && e.AppliesTo(kind)) return true;
+    if (!IsGeometric(e.type) && e.AppliesTo(kind)) return true;
   }
   return false;
+}
+
+// The first rim effect listed for `kind`, or null (the scene parser allows one per image).
+const Effect* RimFor(const Scene& scene, ImageKind kind) {
+  for (const Effect& e : scene.effects) {
+    if (e.type == EffectType::kRim && e.AppliesTo(kind)) return &e;
+  }
+  return nullptr;
 }
 
 void ApplyEffects(const Scene& scene, ImageKind kind, cv::Mat* image) {
@@ -357,14 +388,20 @@ cv::Mat FinishGray(const Scene& scene,
   return QuantizeImage(accumulated, bit_depth);
 }
 
-cv::Mat FinishWhite(const Scene& scene, const RenderOptions& options, const cv::Mat& coverage) {
+cv::Mat FinishWhite(const Scene& scene,
+                    const RenderOptions& options,
+                    const cv::Mat& coverage,
+                    const cv::Mat* rim,
+                    float rim_level) {
   const WhiteImageSpec& spec = *scene.white;
   const int channels = static_cast<int>(spec.background.size());
   const bool effects = HasEffects(scene, options, ImageKind::kWhite);
   const int bit_depth = effects ? 32 : spec.bit_depth;
   cv::Mat out =
       AllocateImage(coverage.rows, coverage.cols, CV_MAKETYPE(DepthOf(bit_depth), channels));
-  WithPixelType(bit_depth, [&](auto t) { CompositeWhiteTo<decltype(t)>(coverage, spec, &out); });
+  WithPixelType(bit_depth, [&](auto t) {
+    CompositeWhiteTo<decltype(t)>(coverage, spec, rim, rim_level, &out);
+  });
   if (!effects) return out;
   ApplyEffects(scene, ImageKind::kWhite, &out);
   return QuantizeImage(out, spec.bit_depth);
@@ -396,8 +433,22 @@ RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
     model = MakePolarizedModel(scene);
   }
   if (want_uv) uv = AllocateZeroImage(height, width, CV_32F);
+  // Rim bands (docs/scene.md): the annulus R - width <= r <= R of every grain, at its level, over
+  // the grain's own shade. Only computed for the images that list a rim.
+  const Effect* rim_white = want_white ? RimFor(scene, ImageKind::kWhite) : nullptr;
+  const Effect* rim_polarized = want_polarized ? RimFor(scene, ImageKind::kPolarized) : nullptr;
+  const Effect* rim_uv = want_uv ? RimFor(scene, ImageKind::kUv) : nullptr;
+  cv::Mat white_rim;
+  if (rim_white != nullptr) white_rim = AllocateZeroImage(height, width, CV_32F);
+  // The grain's part of a pixel split between interior and band: contribution of shade `s` over
+  // coverage c of which b is band.
+  auto blend = [](float c, float b, double s, const Effect* rim) {
+    return rim == nullptr ? static_cast<float>(c * s)
+                          : static_cast<float>((c - b) * s + b * rim->level);
+  };
 
   std::vector<float> grain_coverage;
+  std::vector<float> band_coverage;
   std::vector<double> order;
   for (size_t gi = 0; gi < scene.grains.size(); ++gi) {
     const Grain& g = scene.grains[gi];
@@ -416,6 +467,40 @@ RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
           if (c > 0.0f) ++out.stats.covered_pixels;
         }
       }
+      // Band coverage of the box's pixels for a rim of `width`: coverage(R) - coverage(R - w),
+      // computed once per grain and width (the images' rims usually share one width).
+      auto fill_band = [&](double width) {
+        band_coverage.resize(grain_coverage.size());
+        const double inner = g.radius_px - width;
+        for (int j = 0; j < bh; ++j) {
+          for (int i = 0; i < bw; ++i) {
+            const size_t k = static_cast<size_t>(j) * bw + i;
+            const float c = grain_coverage[k];
+            if (c <= 0.0f) {
+              band_coverage[k] = 0.0f;
+              continue;
+            }
+            const double in =
+                inner > 0 ? PixelCoverage(g.x_px, g.y_px, inner, box.c0 + i, box.r0 + j) : 0.0;
+            band_coverage[k] = std::clamp(static_cast<float>(c - in), 0.0f, c);
+          }
+        }
+      };
+      double band_width = -1.0;  // width band_coverage holds, < 0: none yet
+      auto band_for = [&](const Effect* rim) -> const float* {
+        if (rim == nullptr) return nullptr;
+        if (rim->width_px != band_width) {
+          fill_band(rim->width_px);
+          band_width = rim->width_px;
+        }
+        return band_coverage.data();
+      };
+      if (const float* band = band_for(rim_white)) {
+        for (int j = 0; j < bh; ++j) {
+          float* row = white_rim.ptr<float>(box.r0 + j);
+          for (int i = 0; i < bw; ++i) row[box.c0 + i] += band[static_cast<size_t>(j) * bw + i];
+        }
+      }
       if (want_polarized && info.loaded) {
         const DiskStress stress(g, px_per_mm);
         const double fringe_value = scene.material.fringe_value_N_per_m;
@@ -427,31 +512,52 @@ RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
         order.assign(grain_coverage.size(), 0.0);
         LoadedGrainShader shader(g, stress, model, *scene.polarized, fringe_value, box,
                                  grain_coverage, &order, &out.stats);
+        const float* band = band_for(rim_polarized);
         for (int j = 0; j < bh; ++j) {
           float* row = polarized.ptr<float>(box.r0 + j);
           for (int i = 0; i < bw; ++i) {
-            const float c = grain_coverage[static_cast<size_t>(j) * bw + i];
-            if (c > 0.0f) row[box.c0 + i] += static_cast<float>(c * shader.Shade(i, j, &info));
+            const size_t k = static_cast<size_t>(j) * bw + i;
+            const float c = grain_coverage[k];
+            if (c <= 0.0f) continue;
+            if (band == nullptr) {
+              row[box.c0 + i] += static_cast<float>(c * shader.Shade(i, j, &info));
+            } else {
+              // A pixel wholly in the band needs no fringe shade.
+              const double shade = band[k] < c ? shader.Shade(i, j, &info) : 0.0;
+              row[box.c0 + i] += blend(c, band[k], shade, rim_polarized);
+            }
           }
         }
       } else if (want_polarized) {
         const double value = model.Unloaded();
+        const float* band = band_for(rim_polarized);
         for (int j = 0; j < bh; ++j) {
           float* row = polarized.ptr<float>(box.r0 + j);
           for (int i = 0; i < bw; ++i) {
-            row[box.c0 + i] +=
-                static_cast<float>(grain_coverage[static_cast<size_t>(j) * bw + i] * value);
+            const size_t k = static_cast<size_t>(j) * bw + i;
+            if (band == nullptr) {
+              row[box.c0 + i] += static_cast<float>(grain_coverage[k] * value);
+            } else {
+              row[box.c0 + i] += blend(grain_coverage[k], band[k], value, rim_polarized);
+            }
           }
         }
       }
       if (want_uv) {
         const UvShader shader(g, *scene.uv);
+        const float* band = band_for(rim_uv);
         for (int j = 0; j < bh; ++j) {
           float* row = uv.ptr<float>(box.r0 + j);
           for (int i = 0; i < bw; ++i) {
-            const float c = grain_coverage[static_cast<size_t>(j) * bw + i];
+            const size_t k = static_cast<size_t>(j) * bw + i;
+            const float c = grain_coverage[k];
             if (c > 0.0f) {
-              row[box.c0 + i] += static_cast<float>(c * shader.Shade(box.c0 + i, box.r0 + j, c));
+              if (band == nullptr) {
+                row[box.c0 + i] += static_cast<float>(c * shader.Shade(box.c0 + i, box.r0 + j, c));
+              } else {
+                row[box.c0 + i] +=
+                    blend(c, band[k], shader.Shade(box.c0 + i, box.r0 + j, c), rim_uv);
+              }
             }
           }
         }
@@ -460,7 +566,10 @@ RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
     if (options.progress) options.progress(gi + 1, scene.grains.size());
   }
 
-  if (want_white) out.white = FinishWhite(scene, options, coverage);
+  if (want_white) {
+    out.white = FinishWhite(scene, options, coverage, rim_white ? &white_rim : nullptr,
+                            rim_white ? static_cast<float>(rim_white->level) : 0.0f);
+  }
   if (want_polarized) {
     out.polarized = FinishGray(scene, options, ImageKind::kPolarized, coverage, polarized,
                                model.background, scene.polarized->bit_depth);

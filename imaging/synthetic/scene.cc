@@ -27,7 +27,8 @@ const std::vector<EffectType> kEffects = {
     EffectType::kBlur,         EffectType::kGaussianNoise,
     EffectType::kPoissonNoise, EffectType::kIlluminationGradient,
     EffectType::kVignette,     EffectType::kGamma,
-    EffectType::kJpeg,         EffectType::kWhiteLight};
+    EffectType::kJpeg,         EffectType::kWhiteLight,
+    EffectType::kRim};
 
 int BitDepth(JsonObjectReader& r, int default_value) {
   const int depth = r.Integer("bit_depth", default_value, 1, 64);
@@ -133,6 +134,10 @@ Effect ParseEffect(JsonObjectReader r) {
       e.images = {ImageKind::kPolarized};
       break;
     }
+    case EffectType::kRim:
+      e.width_px = r.RequiredNumber("width_px", Bounds::LeftOpen(0.0, kMaxRadiusPx));
+      e.level = r.RequiredNumber("level", Bounds::Closed(0.0, 1.0));
+      break;
   }
   r.Finish();
   return e;
@@ -216,6 +221,10 @@ nlohmann::json EffectToJson(const Effect& e) {
         j["weights"] = e.weights;
       }
       break;
+    case EffectType::kRim:
+      j["width_px"] = e.width_px;
+      j["level"] = e.level;
+      break;
   }
   return j;
 }
@@ -275,6 +284,8 @@ std::string ToString(EffectType type) {
       return "jpeg";
     case EffectType::kWhiteLight:
       return "white_light";
+    case EffectType::kRim:
+      return "rim";
   }
   return "blur";
 }
@@ -408,6 +419,19 @@ Scene SceneFromJson(const nlohmann::json& json, const std::string& source) {
     for (size_t i = 0; i < effects->size(); ++i) {
       scene.effects.push_back(
           ParseEffect(JsonObjectReader((*effects)[i], "/effects/" + std::to_string(i), source)));
+    }
+    // One rim per image: the renderer draws each image's band once, at the geometric stage.
+    for (ImageKind kind : kKinds) {
+      int rims = 0;
+      for (size_t i = 0; i < scene.effects.size(); ++i) {
+        const Effect& e = scene.effects[i];
+        if (e.type != EffectType::kRim || !e.AppliesTo(kind)) continue;
+        if (++rims > 1) {
+          ThrowJsonError(
+              source, "/effects/" + std::to_string(i),
+              "a second rim for the " + ToString(kind) + " image: at most one rim per image");
+        }
+      }
     }
   }
   scene.allow_unbalanced = r.Bool("allow_unbalanced", false);

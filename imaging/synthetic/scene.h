@@ -98,6 +98,7 @@ enum class EffectType {
   kGamma,                 // I = I^gamma
   kJpeg,                  // JPEG re-encoding at quality (1..100)
   kWhiteLight,            // polarized only: integrate sin^2 over a spectrum
+  kRim,                   // a band of level inside every grain's edge, drawn by the renderer
 };
 std::string ToString(EffectType type);
 EffectType EffectTypeFromString(const std::string& name);  // throws std::invalid_argument
@@ -116,6 +117,8 @@ struct Effect {
   int quality = 90;                    // jpeg, 1..100
   std::vector<double> wavelengths_nm;  // white_light: sample wavelengths (default set if empty)
   std::vector<double> weights;         // white_light: spectrum x camera response per wavelength
+  double width_px = 0.0;               // rim: full width of the band inside the edge, px, > 0
+  double level = 0.0;                  // rim: intensity of the band, [0, 1]
 
   bool AppliesTo(ImageKind kind) const;
 };

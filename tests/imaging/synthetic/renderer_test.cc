@@ -6,9 +6,12 @@
 
 #include <cmath>
 #include <cstdio>
+#include <tuple>
 
 #include "imaging/circle_coverage.h"
 #include "imaging/gradient_squared.h"
+#include "imaging/synthetic/effects.h"
+#include "imaging/synthetic/truth.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {
@@ -342,6 +345,146 @@ TEST(Renderer, FlagsGrainsWhoseFringesAreTooFineToResolve) {
   EXPECT_NEAR(testing::MeanInDisk(huge.polarized, g.x_px, g.y_px, g.radius_px), 0.5, 0.05);
   const RenderedScene light = RenderScene(BrazilianDiskScene(0.05, 60, 141));
   EXPECT_EQ(light.grains[0].unresolved_pixels, 0);
+}
+
+// Rim bands (docs/scene.md): a loaded grain and an unloaded one, all three images in float.
+Scene RimScene(double width_px, double level) {
+  Scene s = BrazilianDiskScene(1.5, 30, 160);
+  s.grains[0].x_px = 40.3;
+  s.grains[0].y_px = 41.6;
+  s.grains.push_back({1, 110.7, 100.2, 24.6, 0.4, {}});
+  WhiteImageSpec w;
+  w.bit_depth = 32;
+  w.background = {0.0};
+  w.grain = {1.0};
+  s.white = w;
+  UvImageSpec u;
+  u.bit_depth = 32;
+  s.uv = u;
+  if (width_px > 0) {
+    Effect rim;
+    rim.type = EffectType::kRim;
+    rim.width_px = width_px;
+    rim.level = level;
+    s.effects.push_back(rim);
+  }
+  return s;
+}
+
+TEST(Renderer, RimBandHasItsLevelAndLeavesTheInteriorUnchanged) {
+  constexpr double kWidth = 3.0, kLevel = 0.2;
+  const RenderedScene plain = RenderScene(RimScene(0, 0));
+  const RenderedScene rim = RenderScene(RimScene(kWidth, kLevel));
+  const Scene scene = RimScene(kWidth, kLevel);
+  for (const auto& [name, with, without] :
+       {std::make_tuple("white", &rim.white, &plain.white),
+        std::make_tuple("polarized", &rim.polarized, &plain.polarized),
+        std::make_tuple("uv", &rim.uv, &plain.uv)}) {
+    int band_pixels = 0, interior_pixels = 0;
+    double band_sum = 0;
+    for (const Grain& g : scene.grains) {
+      for (int y = 0; y < with->rows; ++y) {
+        for (int x = 0; x < with->cols; ++x) {
+          const double outer = PixelCoverage(g.x_px, g.y_px, g.radius_px, x, y);
+          const double inner = PixelCoverage(g.x_px, g.y_px, g.radius_px - kWidth, x, y);
+          if (outer == 1.0 && inner == 0.0) {  // wholly inside the annulus
+            ++band_pixels;
+            band_sum += with->at<float>(y, x);
+            EXPECT_EQ(with->at<float>(y, x), static_cast<float>(kLevel)) << name << x << "," << y;
+          } else if (inner == 1.0) {  // wholly inside the inner disk: untouched
+            ++interior_pixels;
+            EXPECT_EQ(with->at<float>(y, x), without->at<float>(y, x)) << name << x << "," << y;
+          }
+        }
+      }
+    }
+    EXPECT_GT(band_pixels, 150) << name;  // ~2 pi R (w - 1.4) px per grain
+    EXPECT_GT(interior_pixels, 2500) << name;
+    EXPECT_DOUBLE_EQ(band_sum / band_pixels, static_cast<float>(kLevel)) << name;
+  }
+}
+
+TEST(Renderer, RimBandHasTheExactAnnulusArea) {
+  // White: background 0, grain 1, band 0.5. The image sums the grains' areas with the annulus
+  // pi (R^2 - (R - w)^2) at half weight: coverage(R) - coverage(R - w) is exact per pixel.
+  constexpr double kWidth = 2.5, kLevel = 0.5;
+  const Scene scene = RimScene(kWidth, kLevel);
+  const RenderedScene r = RenderScene(scene);
+  double expected = 0, annulus = 0;
+  for (const Grain& g : scene.grains) {
+    const double inner = g.radius_px - kWidth;
+    expected += kPi * inner * inner + kLevel * kPi * (g.radius_px * g.radius_px - inner * inner);
+    annulus += kPi * (g.radius_px * g.radius_px - inner * inner);
+  }
+  EXPECT_NEAR(cv::sum(r.white)[0], expected, 1e-3);  // float storage of ~5000 pixels
+  // Dark field, unloaded grain 1 on a black background: the image is the band alone.
+  const Grain& g = scene.grains[1];
+  double sum = 0;
+  for (int y = 70; y < 131; ++y) {
+    for (int x = 80; x < 142; ++x) sum += r.polarized.at<float>(y, x);
+  }
+  const double inner = g.radius_px - kWidth;
+  EXPECT_NEAR(sum, kLevel * kPi * (g.radius_px * g.radius_px - inner * inner), 1e-4);
+  EXPECT_GT(annulus, 0);
+}
+
+TEST(Renderer, RimCostsNothingWhenAbsentAndTouchesOnlyItsImages) {
+  const Scene plain = RimScene(0, 0);
+  Scene other = RimScene(3.0, 0.7);
+  other.effects[0].images = {ImageKind::kUv};
+  const RenderedScene a = RenderScene(plain), b = RenderScene(other);
+  // Images without a rim are bit-identical, with the same stress evaluations.
+  EXPECT_EQ(cv::norm(a.white, b.white, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(a.polarized, b.polarized, cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(a.uv, b.uv, cv::NORM_INF), 0.1);
+  EXPECT_EQ(a.stats.stress_evaluations, b.stats.stress_evaluations);
+  // At 8 and 16 bits too (the direct path that skips the float image).
+  Scene a16 = plain, b16 = other;
+  a16.white->bit_depth = b16.white->bit_depth = 8;
+  a16.polarized->bit_depth = b16.polarized->bit_depth = 16;
+  const RenderedScene c = RenderScene(a16), d = RenderScene(b16);
+  EXPECT_EQ(cv::norm(c.white, d.white, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(c.polarized, d.polarized, cv::NORM_INF), 0.0);
+}
+
+TEST(Renderer, RimIsDrawnBeforeEveryPostProcessWhateverItsPlace) {
+  Scene scene = RimScene(2.0, 0.3);
+  Effect blur;
+  blur.type = EffectType::kBlur;
+  blur.sigma_px = 1.5;
+  const Effect rim = scene.effects[0];
+  scene.effects = {blur, rim};
+  const RenderedScene listed_after = RenderScene(scene);
+  scene.effects = {rim, blur};
+  const RenderedScene listed_before = RenderScene(scene);
+  // The exact image with its rim, then the blur by hand.
+  RenderOptions exact;
+  exact.apply_effects = false;
+  cv::Mat by_hand = RenderScene(scene, exact).polarized.clone();
+  ApplyEffect(blur, ImageKind::kPolarized, &by_hand);
+  EXPECT_EQ(cv::norm(listed_after.polarized, listed_before.polarized, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(listed_before.polarized, by_hand, cv::NORM_INF), 0.0);
+  scene.effects = {blur};
+  EXPECT_GT(cv::norm(RenderScene(scene).polarized, by_hand, cv::NORM_INF), 0.05);
+}
+
+// A dark-field frame with no white and no UV image: only the polarized image is made.
+TEST(Renderer, PolarizedOnlySceneRendersOnlyThePolarizedImage) {
+  Scene scene = RimScene(2.0, 0.15);
+  scene.white.reset();
+  scene.uv.reset();
+  const Scene parsed = SceneFromJson(SceneToJson(scene), "polarized_only");
+  EXPECT_FALSE(parsed.white || parsed.uv);
+  const RenderedScene r = RenderScene(parsed);
+  EXPECT_TRUE(r.white.empty());
+  EXPECT_TRUE(r.uv.empty());
+  ASSERT_FALSE(r.polarized.empty());
+  EXPECT_EQ(r.polarized.size(), cv::Size(160, 160));
+  const nlohmann::json truth = MakeTruth(parsed, r, {{"polarized", "polarized.tiff"}});
+  EXPECT_EQ(truth["images"].size(), 1u);
+  EXPECT_EQ(truth["images"]["polarized"]["file"], "polarized.tiff");
+  EXPECT_EQ(truth["images"]["polarized"]["effects"][0]["type"], "rim");
+  EXPECT_TRUE(truth["grains"][0].contains("center_fringe_order"));
 }
 
 }  // namespace

@@ -99,7 +99,7 @@ TEST(Scene, ValuesOutOfBoundsNameFieldAndBound) {
       {"/effects/1/sigma", 2.0, "scene.json: /effects/1/sigma = 2: must be in [0, 1]"},
       {"/effects/0/type", "sharpen",
        "scene.json: /effects/0/type: unknown effect type 'sharpen' (known: blur, gaussian_noise, "
-       "poisson_noise, illumination_gradient, vignette, gamma, jpeg, white_light)"},
+       "poisson_noise, illumination_gradient, vignette, gamma, jpeg, white_light, rim)"},
       {"/schema", "fringe.scene/2",
        "scene.json: /schema = \"fringe.scene/2\": expected \"fringe.scene/1\""},
   };
@@ -162,6 +162,45 @@ TEST(Scene, PressureFollowsPhysicsSection4) {
   const Scene s = SceneFromJson(Example(), "s");
   // 3 N of normal load on R = 60 px at 9.4 px/mm: 3 / (2 pi 6.383 mm) = 74.80 N/m.
   EXPECT_NEAR(GrainPressureNPerM(s.grains[0], 9.4), 3.0 / (2 * 3.14159265358979 * 60 / 9400), 1e-9);
+}
+
+TEST(Scene, RimEffectParsesStrictlyAndRoundTrips) {
+  nlohmann::json j = Example();
+  j["effects"] = {{{"type", "rim"}, {"width_px", 2.5}, {"level", 0.2}, {"images", {"polarized"}}}};
+  const Scene s = SceneFromJson(j, "scene.json");
+  ASSERT_EQ(s.effects.size(), 1u);
+  EXPECT_EQ(s.effects[0].type, EffectType::kRim);
+  EXPECT_DOUBLE_EQ(s.effects[0].width_px, 2.5);
+  EXPECT_DOUBLE_EQ(s.effects[0].level, 0.2);
+  EXPECT_FALSE(s.effects[0].AppliesTo(ImageKind::kWhite));
+  EXPECT_EQ(SceneToJson(SceneFromJson(SceneToJson(s), "b")), SceneToJson(s));
+
+  struct Case {
+    const char* pointer;
+    nlohmann::json value;
+    const char* expected;
+  };
+  const std::vector<Case> cases = {
+      {"/effects/0/width_px", 0.0, "scene.json: /effects/0/width_px = 0: must be in (0, 100000]"},
+      {"/effects/0/level", 1.5, "scene.json: /effects/0/level = 1.5: must be in [0, 1]"},
+      {"/effects/0/sigma_px", 1.0, "scene.json: /effects/0/sigma_px: unknown key"},
+  };
+  for (const Case& c : cases) {
+    nlohmann::json bad = j;
+    bad[nlohmann::json::json_pointer(c.pointer)] = c.value;
+    EXPECT_EQ(ErrorOf(bad), c.expected) << c.pointer;
+  }
+  nlohmann::json missing = j;
+  missing["effects"][0].erase("level");
+  EXPECT_EQ(ErrorOf(missing), "scene.json: /effects/0: missing required key \"level\"");
+  // One rim per image: a second one for the polarized image (the first names no images, so it
+  // applies to every image) is an error naming it.
+  nlohmann::json two = j;
+  two["effects"].insert(two["effects"].begin(),
+                        nlohmann::json{{"type", "rim"}, {"width_px", 1.0}, {"level", 0.5}});
+  EXPECT_EQ(ErrorOf(two),
+            "scene.json: /effects/1: a second rim for the polarized image: at most one rim per "
+            "image");
 }
 
 }  // namespace
