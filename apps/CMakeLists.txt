@@ -27,7 +27,7 @@ target_link_libraries(fringe PRIVATE fringe::tracking fringe::calibration fringe
                       CLI11::CLI11 fringe_options fringe_executable_options)
 
 # fringe bench accuracy: the sweep, its baselines and the Pareto front (tests and bench link it).
-add_library(fringe_accuracy accuracy_sweep.cc accuracy_baselines.cc pareto.cc
+add_library(fringe_accuracy accuracy_sweep.cc accuracy_baselines.cc pareto.cc g2_operator_sweep.cc
             ${PROJECT_SOURCE_DIR}/bench/bench_scenes.cc)
 target_include_directories(fringe_accuracy PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fringe_accuracy PUBLIC fringe::synthetic fringe::imaging opencv_imgproc

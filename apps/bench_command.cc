@@ -1,5 +1,7 @@
 // fringe bench accuracy: sweeps every accuracy knob of the image stages and the renderer on a
 // seeded reference scene, and writes what each costs in time (apps/accuracy_sweep.h).
+// fringe bench g2-operators: how well each G^2 operator ranks the load on images that are not
+// clean (apps/g2_operator_sweep.h).
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +12,7 @@
 #include "apps/accuracy_sweep.h"
 #include "apps/command_util.h"
 #include "apps/commands.h"
+#include "apps/g2_operator_sweep.h"
 #include "apps/plot.h"
 #include "imaging/atomic_file.h"
 
@@ -214,6 +217,48 @@ int RunBenchAccuracy(int argc, char** argv) {
     for (size_t i = 0; i < written.size(); ++i)
       std::printf("%s%s", i ? "," : "", written[i].c_str());
     std::printf("}\ntime       %.1f s\n", result.total_s);
+  });
+}
+
+int RunBenchG2Operators(int argc, char** argv) {
+  CLI::App app(
+      "Rank the G2 operators (four_direction, central, sobel, scharr) by how well per-grain G2 "
+      "orders and predicts the load of rendered disks: clean, the rig's blur and noise, strong "
+      "noise, JPEG and aliased. Writes g2_operators.md and g2_operators.json into --out.",
+      argv[0]);
+  G2OperatorSweepOptions options;
+  std::string out = "bench-g2-operators", conditions;
+  app.add_option("--out", out, "folder to write the tables and g2_operators.json into")
+      ->capture_default_str();
+  app.add_option("--disks", options.disks, "disks (loads) per condition")
+      ->capture_default_str()
+      ->check(CLI::Range(8, 10000));
+  app.add_option("--contacts", options.contacts, "contacts per disk (2: diametral)")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 8));
+  app.add_option("--seed", options.seed, "disk k uses seed + k")->capture_default_str();
+  app.add_option("--conditions", conditions,
+                 "comma-separated subset: clean, rig, noise_0.05, jpeg_90, jpeg_75, aliased; "
+                 "default all");
+
+  return RunCommand(app, argc, argv, [&] {
+    options.conditions = SplitList(conditions);
+    try {
+      options.Check();
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(std::string("--conditions: ") + e.what());
+    }
+    options.progress = [](const std::string& line) {
+      std::fprintf(stderr, "  %s\n", line.c_str());
+    };
+    const G2OperatorSweepResult result = RunG2OperatorSweep(options);
+    const std::string md = G2OperatorMarkdown(result);
+    std::filesystem::create_directories(out);
+    WriteFileAtomic((std::filesystem::path(out) / "g2_operators.md").string(), md);
+    WriteFileAtomic((std::filesystem::path(out) / "g2_operators.json").string(),
+                    G2OperatorToJson(result).dump(1) + "\n");
+    std::printf("%s", md.c_str());
+    std::printf("wrote      %s/{g2_operators.md,g2_operators.json}\n", out.c_str());
   });
 }
 

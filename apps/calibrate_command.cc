@@ -39,6 +39,7 @@ std::string PointsCsv(const std::vector<CalibrationPoint>& points) {
 void PrintCalibration(const Calibration& cal, size_t points, const CalibrationOptions& options) {
   std::printf("points     %zu (%d used, %d beyond the valid range)\n", points, cal.points_used,
               cal.points_excluded);
+  std::printf("operator   %s\n", cal.g2_operator ? ToString(*cal.g2_operator).c_str() : "unknown");
   std::printf("model      %s", ToString(cal.model).c_str());
   for (const CalibrationParameter& p : cal.parameters) {
     std::printf("  %s = %.6g", p.name.c_str(), p.value);
@@ -73,10 +74,15 @@ int RunCalibrate(int argc, char** argv) {
       "Fit G2 against pressure (docs/calibration.md). Give exactly one of --pairs, --images, "
       "--synthetic.",
       argv[0]);
-  std::string pairs, images, synthetic, config, fit_config, out, report, points_out, model;
+  std::string pairs, images, synthetic, config, fit_config, out, report, points_out, model,
+      g2_operator;
   int bootstrap = -1;
   long long seed = -1;
   app.add_option("--pairs", pairs, "CSV with columns g2,pressure[,sigma]");
+  app.add_option("--g2-operator", g2_operator,
+                 "with --pairs: the operator that measured their G2 (four_direction, central, "
+                 "sobel, scharr), recorded so the calibration refuses G2 of another")
+      ->check(CLI::IsMember({"four_direction", "central", "sobel", "scharr"}));
   app.add_option("--images", images,
                  "calibration images with known loads (fringe.calibration_images/1)");
   app.add_option("--synthetic", synthetic, "optics.json: render disks under known loads");
@@ -120,6 +126,11 @@ int RunCalibrate(int argc, char** argv) {
     }
     StepOptions step;
     if (!config.empty()) step = StepOptionsFromConfig(config);
+    if (!g2_operator.empty() && pairs.empty()) {
+      throw std::runtime_error(
+          "--g2-operator is for --pairs; with --images and --synthetic the "
+          "operator is the --config's g2.gradient_operator");
+    }
 
     // One or more curves (a synthetic calibration with diameters_mm makes one per diameter).
     struct Curve {
@@ -187,6 +198,17 @@ int RunCalibrate(int argc, char** argv) {
       data["weighted"] = cal.data_summary["weighted"];
       cal.data_summary = data;
       cal.radius_px = curve.radius_px;
+      if (!pairs.empty()) {
+        if (!g2_operator.empty()) {
+          cal.g2_operator = GradientOperatorFromString(g2_operator);
+        } else {
+          cal.warnings.push_back(
+              "the G2 operator of the pairs is not known (no --g2-operator): the calibration "
+              "accepts G2 of any operator");
+        }
+      } else {
+        cal.g2_operator = step.g2.gradient_operator;
+      }
       all_points.insert(all_points.end(), curve.points.begin(), curve.points.end());
       if (!curve.label.empty()) {
         std::printf("class      %s mm: radius %.4g px\n", curve.label.substr(1).c_str(),

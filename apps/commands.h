@@ -7,6 +7,7 @@ namespace fringe {
 int RunAvalanches(int argc, char** argv);             // fringe avalanches
 int RunAvalanchesGlobal(int argc, char** argv);       // fringe avalanches global
 int RunBenchAccuracy(int argc, char** argv);          // fringe bench accuracy
+int RunBenchG2Operators(int argc, char** argv);       // fringe bench g2-operators
 int RunCalibrate(int argc, char** argv);              // fringe calibrate
 int RunDetect(int argc, char** argv);                 // fringe detect
 int RunManifest(int argc, char** argv);               // fringe manifest

@@ -81,6 +81,7 @@ StepOutcome RunOne(const Experiment& experiment,
     StepResult result;
     nlohmann::json inputs = nlohmann::json::object();
     const cv::Mat* overlay_base = nullptr;
+    std::optional<GradientOperator> g2_operator;  // what made the grains' G^2, if known
     if (step.images) {
       StepImages& im = worker->images;
       std::string first;
@@ -108,13 +109,21 @@ StepOutcome RunOne(const Experiment& experiment,
       load(step.images->uv, "uv", &im.uv);
       result = DetectStep(im, options.detect);
       overlay_base = &im.white;
+      g2_operator = options.detect.g2.gradient_operator;
     } else {
       const std::string path = ResolveExperimentPath(experiment, step.grains);
-      result.grains = GrainsFromJson(LoadJsonFile(path), path);
+      const nlohmann::json grains = LoadJsonFile(path);
+      result.grains = GrainsFromJson(grains, path);
+      g2_operator = G2OperatorFromGrainsJson(grains, path);
       inputs["grains"] = path;
     }
-    if (options.calibration) ApplyCalibration(*options.calibration, &result.grains);
+    if (options.calibration) {
+      const std::string mismatch = G2OperatorMismatch(*options.calibration, g2_operator);
+      if (!mismatch.empty()) throw std::runtime_error("--calibration: " + mismatch);
+      ApplyCalibration(*options.calibration, g2_operator, &result.grains);
+    }
     nlohmann::json j = GrainsToJson(result, options.detect, inputs);
+    if (g2_operator && !result.g2_summary) j["g2_operator"] = ToString(*g2_operator);
     j["step"] = {{"index", step.index}, {"strain", step.strain}, {"direction", step.direction}};
     j["provenance"] = {{"hash", hash}, {"fringe_version", FRINGE_VERSION}};
     fs::create_directories(dir);

@@ -1005,8 +1005,16 @@ Calibration CalibrationClasses(std::vector<Calibration> curves, nlohmann::json d
     }
   }
   Calibration set;
+  for (const Calibration& c : curves) {
+    if (c.g2_operator != curves.front().g2_operator) {
+      throw std::invalid_argument(
+          "CalibrationClasses: the curves were fitted to G2 of different "
+          "operators");
+    }
+  }
   set.classes = std::move(curves);
   set.options = set.classes.front().options;
+  set.g2_operator = set.classes.front().g2_operator;
   set.data_summary = std::move(data_summary);
   return set;
 }
@@ -1064,6 +1072,7 @@ nlohmann::json CalibrationToJson(const Calibration& c) {
     return j;
   }
   if (c.radius_px) j["radius_px"] = *c.radius_px;
+  if (c.g2_operator) j["g2_operator"] = ToString(*c.g2_operator);
   j["model"] = ToString(c.model);
   j["units"] = {{"g2", c.options.g2_unit},
                 {"pressure", c.options.pressure_unit},
@@ -1141,6 +1150,21 @@ Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& s
   }
   Calibration c;
   c.radius_px = r.OptionalNumber("radius_px", Bounds::Positive());
+  if (r.Get("g2_operator")) {
+    c.g2_operator = GradientOperatorFromString(
+        r.Choice("g2_operator", "", {"four_direction", "central", "sobel", "scharr"}));
+  } else if (json.contains("data") && json["data"].is_object() &&
+             json["data"].contains("g2_options") && json["data"]["g2_options"].is_object()) {
+    // A file from before "g2_operator": the G2Options it was measured with name the operator.
+    const nlohmann::json& g2 = json["data"]["g2_options"];
+    if (g2.contains("gradient_operator") && g2["gradient_operator"].is_string()) {
+      try {
+        c.g2_operator = GradientOperatorFromString(g2["gradient_operator"].get<std::string>());
+      } catch (const std::invalid_argument& e) {
+        ThrowJsonError(source, "/data/g2_options/gradient_operator", e.what());
+      }
+    }
+  }
   c.model = CalibrationModelFromString(
       r.Choice("model", "linear", {"linear", "affine", "power", "monotone"}));
   if (auto o = r.Object("options")) c.options = ReadCalibrationOptions(*o);
@@ -1271,7 +1295,29 @@ Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& s
   return c;
 }
 
-int ApplyCalibration(const Calibration& calibration, std::vector<GrainRecord>* grains) {
+std::string G2OperatorMismatch(const Calibration& calibration,
+                               std::optional<GradientOperator> g2_operator) {
+  if (!g2_operator) return "";
+  std::vector<const Calibration*> curves;
+  if (calibration.classes.empty()) curves.push_back(&calibration);
+  for (const Calibration& k : calibration.classes) curves.push_back(&k);
+  for (const Calibration* k : curves) {
+    if (!k->g2_operator || *k->g2_operator == *g2_operator) continue;
+    const std::string fitted = ToString(*k->g2_operator), measured = ToString(*g2_operator);
+    return "the calibration was fitted to G2 of the " + fitted +
+           " operator, this G2 was measured with " + measured +
+           ": measure with \"g2\": "
+           "{\"gradient_operator\": \"" +
+           fitted + "\"} or calibrate with " + measured;
+  }
+  return "";
+}
+
+int ApplyCalibration(const Calibration& calibration,
+                     std::optional<GradientOperator> g2_operator,
+                     std::vector<GrainRecord>* grains) {
+  const std::string mismatch = G2OperatorMismatch(calibration, g2_operator);
+  if (!mismatch.empty()) throw std::invalid_argument("ApplyCalibration: " + mismatch);
   int out = 0;
   for (GrainRecord& g : *grains) {
     if (!g.g2) continue;

@@ -134,6 +134,10 @@ struct Calibration {
   CalibrationOptions options;
   nlohmann::json data_summary;      // provenance: source, counts, ranges (set by the caller or fit)
   std::optional<double> radius_px;  // the grain radius (px) the curve was made for, if known
+  // The operator whose G^2 the curve was fitted to (imaging/gradient_squared.h): a calibration
+  // belongs to its operator (physics.md §4), so ApplyCalibration refuses G^2 of another. Absent
+  // when not known (`fringe calibrate --pairs` without --g2-operator): then any G^2 is accepted.
+  std::optional<GradientOperator> g2_operator;
 
   // One curve per grain size: a calibration made for several radii holds each complete curve
   // here (every one with its radius_px, ascending) and no curve of its own; a grain takes the
@@ -156,17 +160,31 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
                            const CalibrationOptions& options);
 
 // "schema": "fringe.calibration/1". FromJson is strict and errors name `source` and the path.
-// With classes: {"schema", "classes": [each class as a calibration of its own], "data"}.
+// With classes: {"schema", "classes": [each class as a calibration of its own], "data"}. The
+// operator is "g2_operator" (of each class); a file without it that records the G2Options it
+// was measured with (data.g2_options.gradient_operator, as every `fringe calibrate --images` and
+// `--synthetic` file has since G2Options had an operator) takes the operator from there.
 nlohmann::json CalibrationToJson(const Calibration& calibration);
 // Combines single-curve calibrations, each with radius_px, into one with classes (sorted by
 // radius; throws std::invalid_argument for a missing or repeated radius).
 Calibration CalibrationClasses(std::vector<Calibration> curves, nlohmann::json data_summary);
 Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& source);
 
+// Empty when G^2 measured with `g2_operator` may go through the calibration: the operators are
+// the same, or either is unknown (nullopt). Otherwise the message naming both, e.g. "the
+// calibration was fitted to G2 of the sobel operator, this G2 was measured with four_direction:
+// measure with \"g2\": {\"gradient_operator\": \"sobel\"} or calibrate with four_direction".
+std::string G2OperatorMismatch(const Calibration& calibration,
+                               std::optional<GradientOperator> g2_operator);
+
 // Sets pressure, pressure_sigma, energy (P^2) and out_of_range on every grain that has G^2 (the
 // curve of its radius when the calibration has classes); grains without G^2 are left unchanged.
-// Returns the number flagged out of range.
-int ApplyCalibration(const Calibration& calibration, std::vector<GrainRecord>* grains);
+// `g2_operator` made the grains' G^2 (nullopt: not known). Returns the number flagged out of
+// range. Throws std::invalid_argument with G2OperatorMismatch's message, before changing any
+// grain, when the operators differ.
+int ApplyCalibration(const Calibration& calibration,
+                     std::optional<GradientOperator> g2_operator,
+                     std::vector<GrainRecord>* grains);
 
 // The Student-t quantile t such that P(T <= t) = p for `dof` > 0 degrees of freedom.
 double StudentTQuantile(double p, double dof);

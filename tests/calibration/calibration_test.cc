@@ -217,7 +217,7 @@ TEST(Calibration, SaturationEndsTheValidRange) {
   std::vector<GrainRecord> grains(3);
   grains[0].g2 = 0.5;
   grains[1].g2 = 1.5;  // beyond the valid range
-  const int out = ApplyCalibration(c, &grains);
+  const int out = ApplyCalibration(c, std::nullopt, &grains);
   EXPECT_EQ(out, 1);
   EXPECT_NEAR(*grains[0].pressure, 50.0, 1.0);
   EXPECT_NEAR(*grains[0].energy, *grains[0].pressure * *grains[0].pressure, 1e-9);
@@ -297,6 +297,59 @@ TEST(Calibration, JsonRoundTripPredictsTheSame) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("cal.json: /parameters"), std::string::npos) << e.what();
   }
+}
+
+// A calibration belongs to its operator (physics.md §4): one fitted to Sobel G^2 refuses G^2 of
+// the four-direction stencil, naming both, before touching any grain; the operator survives the
+// JSON round trip, and a file from before "g2_operator" takes it from its recorded G2Options.
+TEST(Calibration, RefusesG2OfAnotherOperator) {
+  const auto pts = NoisyPairs([](double g) { return 3.0 * g; }, 20, 1, 20, 0.01, 3);
+  Calibration c = FitCalibration(pts, Options(CalibrationModel::kLinear));
+  c.g2_operator = GradientOperator::kSobel;
+  const Calibration back = CalibrationFromJson(CalibrationToJson(c), "cal.json");
+  ASSERT_TRUE(back.g2_operator.has_value());
+  EXPECT_EQ(*back.g2_operator, GradientOperator::kSobel);
+  EXPECT_EQ(CalibrationToJson(c)["g2_operator"], "sobel");
+  std::vector<GrainRecord> grains(1);
+  grains[0].radius_px = 30;
+  grains[0].g2 = 5.0;
+  try {
+    ApplyCalibration(back, GradientOperator::kFourDirection, &grains);
+    ADD_FAILURE() << "applied a sobel calibration to four_direction G2";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("sobel"), std::string::npos) << m;
+    EXPECT_NE(m.find("four_direction"), std::string::npos) << m;
+  }
+  EXPECT_FALSE(grains[0].pressure.has_value());  // nothing changed
+  EXPECT_EQ(G2OperatorMismatch(back, GradientOperator::kSobel), "");
+  EXPECT_EQ(ApplyCalibration(back, GradientOperator::kSobel, &grains), 0);
+  EXPECT_NEAR(*grains[0].pressure, 15.0, 0.05);  // P = 3 G2; the pairs carry noise 0.01 in P
+  // Unknown on either side: nothing to compare, accepted.
+  EXPECT_EQ(G2OperatorMismatch(back, std::nullopt), "");
+  Calibration unknown = c;
+  unknown.g2_operator.reset();
+  EXPECT_EQ(G2OperatorMismatch(unknown, GradientOperator::kScharr), "");
+  EXPECT_FALSE(CalibrationToJson(unknown).contains("g2_operator"));
+  // A file without "g2_operator" but with the G2Options it was measured with.
+  nlohmann::json old = CalibrationToJson(unknown);
+  old["data"] = {{"source", "images"}, {"g2_options", {{"gradient_operator", "four_direction"}}}};
+  const Calibration from_old = CalibrationFromJson(old, "old.json");
+  ASSERT_TRUE(from_old.g2_operator.has_value());
+  EXPECT_EQ(*from_old.g2_operator, GradientOperator::kFourDirection);
+  EXPECT_NE(G2OperatorMismatch(from_old, GradientOperator::kSobel), "");
+  old["g2_operator"] = "prewitt";
+  EXPECT_THROW(CalibrationFromJson(old, "old.json"), std::runtime_error);
+  // Classes: every curve keeps its operator; curves of different operators do not combine.
+  Calibration small = c, large = c;
+  small.radius_px = 30;
+  large.radius_px = 40;
+  const Calibration set = CalibrationClasses({small, large}, {});
+  const Calibration set_back = CalibrationFromJson(CalibrationToJson(set), "set.json");
+  EXPECT_NE(G2OperatorMismatch(set_back, GradientOperator::kCentral), "");
+  EXPECT_EQ(G2OperatorMismatch(set_back, GradientOperator::kSobel), "");
+  large.g2_operator = GradientOperator::kScharr;
+  EXPECT_THROW(CalibrationClasses({small, large}, {}), std::invalid_argument);
 }
 
 TEST(Calibration, OptionsCheckNamesTheField) {
@@ -451,7 +504,7 @@ TEST(Calibration, ClassesPickTheCurveOfTheGrainsRadius) {
   grains[0].g2 = 3.0;
   grains[1].radius_px = 41;
   grains[1].g2 = 3.0;
-  EXPECT_EQ(ApplyCalibration(back, &grains), 0);
+  EXPECT_EQ(ApplyCalibration(back, std::nullopt, &grains), 0);
   EXPECT_NEAR(*grains[0].pressure, 6.0, 1e-9);
   EXPECT_NEAR(*grains[1].pressure, 15.0, 1e-9);
   EXPECT_NEAR(*grains[1].energy, 225.0, 1e-6);
