@@ -38,7 +38,8 @@ std::vector<double> ParseRadii(const std::string& text) {
 
 int RunDetect(int argc, char** argv) {
   CLI::App app(
-      "Find grain centres (white image), G2 (polarized) and orientation (UV) of one step. "
+      "Find grain centres (white image, or a dark-field polarized image alone), G2 (polarized) and "
+      "orientation (UV) of one step. "
       "Images accept file:channel (red, green, blue, gray).",
       argv[0]);
   std::string white, polarized, uv, positions, config, out, csv, overlay, radii, calibration;
@@ -59,8 +60,8 @@ int RunDetect(int argc, char** argv) {
       ->check(CLI::Range(64, 65535));
 
   return RunCommand(app, argc, argv, [&] {
-    if (white.empty() && positions.empty()) {
-      throw std::runtime_error("centres need --white or --positions");
+    if (white.empty() && positions.empty() && polarized.empty()) {
+      throw std::runtime_error("centres need --white, --polarized or --positions");
     }
     StepOptions options = StepOptionsFromConfig(config);
     if (!radii.empty()) {
@@ -105,6 +106,8 @@ int RunDetect(int argc, char** argv) {
     std::optional<Calibration> cal;
     if (!calibration.empty()) {
       cal = CalibrationFromJson(LoadJsonFile(calibration), calibration);
+      const std::string mismatch = G2OperatorMismatch(*cal, options.g2.gradient_operator);
+      if (!mismatch.empty()) throw std::runtime_error(calibration + ": " + mismatch);
       if (images.polarized.empty()) {
         throw std::runtime_error("--calibration needs --polarized (pressure comes from G2)");
       }
@@ -112,7 +115,7 @@ int RunDetect(int argc, char** argv) {
     }
     StepResult result = DetectStep(images, options, positions.empty() ? nullptr : &given);
     int out_of_range = 0;
-    if (cal) out_of_range = ApplyCalibration(*cal, &result.grains);
+    if (cal) out_of_range = ApplyCalibration(*cal, options.g2.gradient_operator, &result.grains);
     const double total_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -135,6 +138,13 @@ int RunDetect(int argc, char** argv) {
     std::printf("grains     %zu (%d cut by the edge), size classes", result.grains.size(), edge);
     for (double r : result.class_radii_px) std::printf(" %.2f", r);
     std::printf(" px%s\n", result.radii_estimated ? " (estimated)" : "");
+    if (result.detection) {
+      const DetectionResult& d = *result.detection;
+      std::printf(
+          "centres    %s mode, %s grains, explained %.3f, purity %.3f, rim support %.3f%s\n",
+          ToString(d.mode).c_str(), d.polarity.c_str(), d.quality.explained, d.quality.purity,
+          d.quality.rim_support, d.quality.Poor() ? ": poor_detection" : "");
+    }
     std::printf("measured   G2 for %d, theta for %d grains\n", with_g2, with_theta);
     if (cal) {
       std::printf("pressure   for %d grains (%s model), %d out of the calibrated G2 range\n",

@@ -2,6 +2,7 @@
 // step in parallel, resumable (apps/step_runner.h), then tracking, then avalanches, then
 // DIR/report.html. A step that fails is listed in DIR/failed_steps.json and the rest goes on;
 // the exit code is then kExitPartial (3).
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -136,6 +137,14 @@ int RunProcess(int argc, char** argv) {
       run.calibration_text = ReadFileToString(calibration_path);
       run.calibration =
           CalibrationFromJson(ParseJson(run.calibration_text, calibration_path), calibration_path);
+      // Steps measured from images use the config's operator: refuse a mismatch before any step.
+      const bool images = std::any_of(experiment.steps.begin(), experiment.steps.end(),
+                                      [](const auto& s) { return s.images.has_value(); });
+      const std::string mismatch =
+          G2OperatorMismatch(*run.calibration, config.detect.g2.gradient_operator);
+      if (images && !mismatch.empty()) {
+        throw std::runtime_error(calibration_path + ": " + mismatch);
+      }
     }
     json track_json = config.track;
     track_json["detect"] = StepOptionsToJson(config.detect);
@@ -192,12 +201,22 @@ int RunProcess(int argc, char** argv) {
     // 2. Tracking.
     const auto track_start = std::chrono::steady_clock::now();
     Tracker tracker(experiment.px_per_mm, track);
+    std::vector<int> poor_steps;  // steps.csv poor_detection = 1
     {
       TrackTableFiles files(out);
+      PoorDetectionGate gate;
+      auto write = [&](const StepTables& t) {
+        if (t.step.poor_detection) poor_steps.push_back(t.step.step);
+        files.Write(t, experiment.px_per_mm);
+      };
       for (size_t k = 0; k < tracked.steps.size(); ++k) {
         const LoadedStep loaded = LoadStep(tracked, k, track);
-        files.Write(tracker.Add(tracked.steps[k], loaded.grains), experiment.px_per_mm);
+        if (auto done =
+                gate.Push(tracker.Add(tracked.steps[k], loaded.grains), loaded.poor_detection)) {
+          write(*done);
+        }
       }
+      if (auto last = gate.Flush()) write(*last);
       files.Commit();
     }
     json track_summary = TrackSummaryToJson(tracker.totals(), track, experiment.px_per_mm);
@@ -221,12 +240,23 @@ int RunProcess(int argc, char** argv) {
     const double total_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
+    if (!poor_steps.empty()) {
+      std::string list;
+      for (size_t i = 0; i < poor_steps.size() && i < 20; ++i)
+        list += (i ? ", " : "") + std::to_string(poor_steps[i]);
+      if (poor_steps.size() > 20) list += ", ...";
+      warnings.push_back(std::to_string(poor_steps.size()) +
+                         " step(s) with poor_detection (the detection's self-check failed, or "
+                         "the step's grains do not continue its neighbours' tracks): " +
+                         list + "; see steps.csv and each step's grains.json \"quality\"");
+    }
     const TrackTotals& t = tracker.totals();
     const double mean_z = t.z_steps > 0 ? t.z_sum / t.z_steps : 0.0;
     json headline = {{"steps", which.size()},
                      {"computed", computed},
                      {"resumed", resumed},
                      {"failed", failed},
+                     {"poor_detection", poor_steps.size()},
                      {"grain_rows", t.grain_rows},
                      {"tracks", t.tracks},
                      {"mean_z", mean_z},
@@ -237,16 +267,19 @@ int RunProcess(int argc, char** argv) {
                      {"total_s", total_s},
                      {"threads", threads},
                      {"avalanches", aval.headline}};
-    WriteFileAtomic(out + "/process.json", json{{"headline", headline},
-                                                {"experiment", manifest},
-                                                {"calibration", calibration_path},
-                                                {"options",
-                                                 {{"detect", StepOptionsToJson(config.detect)},
-                                                  {"track", TrackOptionsToJson(track)},
-                                                  {"avalanche", config.avalanche}}},
-                                                {"warnings", warnings}}
-                                                   .dump(1) +
-                                               "\n");
+    WriteFileAtomic(out + "/process.json",
+                    json{{"headline", headline},
+                         {"experiment", manifest},
+                         {"calibration", calibration_path},
+                         // The operator of tracks.csv's G2 columns (steps from images).
+                         {"g2_operator", ToString(config.detect.g2.gradient_operator)},
+                         {"options",
+                          {{"detect", StepOptionsToJson(config.detect)},
+                           {"track", TrackOptionsToJson(track)},
+                           {"avalanche", config.avalanche}}},
+                         {"warnings", warnings}}
+                            .dump(1) +
+                        "\n");
 
     // 4. Report.
     if (!no_report) {
@@ -256,6 +289,9 @@ int RunProcess(int argc, char** argv) {
                     {"steps", std::to_string(which.size()) + " (" + std::to_string(computed) +
                                   " computed, " + std::to_string(resumed) + " resumed, " +
                                   std::to_string(failed) + " failed)"},
+                    {"steps with poor_detection",
+                     std::to_string(poor_steps.size()) +
+                         (poor_steps.empty() ? "" : " (see Warnings and steps.csv)")},
                     {"grain rows", std::to_string(t.grain_rows)},
                     {"tracks", std::to_string(t.tracks)},
                     {"links matched / new / lost", std::to_string(t.matched) + " / " +
@@ -336,6 +372,9 @@ int RunProcess(int argc, char** argv) {
 
     std::printf("steps      %zu: %d computed, %d resumed, %d failed%s\n", which.size(), computed,
                 resumed, failed, failed > 0 ? " (see failed_steps.json)" : "");
+    if (!poor_steps.empty()) {
+      std::printf("detection  %zu step(s) with poor_detection: see steps.csv\n", poor_steps.size());
+    }
     std::printf("detect     %.2f s wall, %.3f s per step per worker, %d threads\n", detect_s,
                 computed > 0 ? compute_s / computed : 0.0, threads);
     std::printf("tracks     %d over %lld grain rows, mean Z %.3f (%.2f s)\n", t.tracks,

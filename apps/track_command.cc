@@ -65,6 +65,13 @@ int RunTrack(int argc, char** argv) {
     try {
       Tracker tracker(experiment.px_per_mm, options);
       TrackTableFiles files(out);
+      PoorDetectionGate gate;
+      auto write = [&](const StepTables& t) {
+        if (!quiet && t.step.poor_detection) {
+          std::printf("warning    step %d: poor_detection (see steps.csv)\n", t.step.step);
+        }
+        files.Write(t, experiment.px_per_mm);
+      };
       for (size_t k = 0; k < experiment.steps.size(); ++k) {
         LoadedStep loaded;
         try {
@@ -84,8 +91,9 @@ int RunTrack(int argc, char** argv) {
         } catch (const std::runtime_error& e) {
           throw std::runtime_error(manifest + ": " + e.what());
         }
-        files.Write(tables, experiment.px_per_mm);
+        if (auto done = gate.Push(std::move(tables), loaded.poor_detection)) write(*done);
       }
+      if (auto last = gate.Flush()) write(*last);
       files.Commit();
       const double seconds =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -3,8 +3,15 @@
 // in memory: decoding is not counted (issue 3, §6).
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "apps/accuracy_baselines.h"
 #include "bench/bench_scenes.h"
+#include "imaging/image_io.h"
 #include "imaging/step_detector.h"
+#include "imaging/synthetic/crowded_frame.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {
@@ -35,6 +42,79 @@ void BM_FindGrains(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(FindGrains(FullFrameStep().white, options));
 }
 BENCHMARK(BM_FindGrains)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+
+// Issue 13 §7: one-shot detection of an 18 MP crowded triplet (grains cut by all four edges,
+// phi 0.8 in view, +-40 % illumination, blur 1 px, noise 0.02, radii 59.69 / 74.61 px), decode
+// included, against decoding its white image and running the tuned cv::HoughCircles (centres
+// only) in the same run. Files: 8-bit RGB white, 16-bit polarized and 8-bit UV TIFF in a
+// temporary folder, written once.
+struct CrowdedTriplet {
+  std::string dir, white, polarized, uv;
+};
+
+const CrowdedTriplet& CrowdedFiles() {
+  static const CrowdedTriplet files = [] {
+    CrowdedFrameOptions o;
+    o.width_px = 5184;
+    o.height_px = 3456;
+    o.small_radius_px = 59.69;
+    o.large_radius_px = 74.61;
+    o.small_per_large = 3.3;
+    o.phi_in_view = 0.8;
+    o.seed = 3;
+    o.uv = true;
+    o.background = {0.78, 0.75, 0.47};
+    o.grain = {0.35, 0.24, 0.24};
+    o.illumination_amplitude = 0.4;
+    o.blur_sigma_px = 1.0;
+    o.noise_sigma = 0.02;
+    Scene scene = CrowdedFrameScene(o);
+    scene.polarized->bit_depth = 16;
+    const RenderedScene r = RenderScene(scene);
+    CrowdedTriplet t;
+    t.dir = (std::filesystem::temp_directory_path() / "fringe_bench_crowded").string();
+    std::filesystem::create_directories(t.dir);
+    t.white = t.dir + "/white.tiff";
+    t.polarized = t.dir + "/polarized.tiff";
+    t.uv = t.dir + "/uv.tiff";
+    WriteImage(t.white, r.white);
+    WriteImage(t.polarized, r.polarized);
+    WriteImage(t.uv, r.uv);
+    return t;
+  }();
+  return files;
+}
+
+void BM_DetectCrowdedTripletFromFiles(benchmark::State& state) {
+  const CrowdedTriplet& f = CrowdedFiles();
+  size_t grains = 0;
+  bool poor = true;
+  for (auto _ : state) {
+    StepImages images{ReadImage(f.white), ReadImage(f.polarized), ReadImage(f.uv)};
+    const StepResult r = DetectStep(images, StepOptions{});
+    grains = r.grains.size();
+    poor = r.detection->quality.Poor();
+  }
+  state.counters["grains"] = static_cast<double>(grains);
+  state.counters["poor_detection"] = poor ? 1.0 : 0.0;
+}
+BENCHMARK(BM_DetectCrowdedTripletFromFiles)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+
+void BM_DecodeWhiteAndHoughCircles(benchmark::State& state) {
+  const CrowdedTriplet& f = CrowdedFiles();
+  HoughCirclesSettings s;  // the best of fringe bench accuracy's grid (README)
+  s.dp = 1.0;
+  s.min_dist_px = 59.69;
+  s.param1 = 50.0;
+  s.param2 = 15.0;
+  s.min_radius_px = 53;
+  s.max_radius_px = 83;
+  s.blur_sigma_px = 2.0;
+  size_t found = 0;
+  for (auto _ : state) found = RunHoughCircles(ReadImage(f.white), s).size();
+  state.counters["circles"] = static_cast<double>(found);
+}
+BENCHMARK(BM_DecodeWhiteAndHoughCircles)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
 }  // namespace
 }  // namespace fringe

@@ -4,6 +4,7 @@ fringe_library(imaging
     atomic_file.cc
     circle_coverage.cc
     csv_table.cc
+    detection_stages.cc
     disk_finder.cc
     image_buffer.cc
     image_io.cc
@@ -15,5 +16,7 @@ fringe_library(imaging
     orientation.cc
   LINKS
     opencv_core opencv_imgproc opencv_imgcodecs TIFF::TIFF nlohmann_json::nlohmann_json)
+# Camera raw decoding is an implementation detail of image_io.cc: no header exposes LibRaw.
+target_link_libraries(fringe_imaging PRIVATE PkgConfig::LIBRAW)
 
 add_subdirectory(synthetic)

@@ -2,13 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
-#include <mutex>
+#include <functional>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
-#include "imaging/circle_coverage.h"
+#include "imaging/detection_stages.h"
 #include "imaging/image_buffer.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
@@ -17,7 +16,28 @@
 namespace fringe {
 namespace {
 
+using detection::Candidate;
+using detection::CircleFit;
+using detection::Median;
+using detection::OtsuSplit;
+
 constexpr double kPi = 3.14159265358979323846;
+
+// Self-check bounds (docs/detect.md "Self-check" has the measurements behind them): good frames
+// of every kind tested give explained and purity >= 0.9 and rim support >= 0.7; the failure
+// cases (noise, blank, wrong background, gaps taken for grains) give explained or purity
+// below 0.6.
+constexpr double kPoorExplained = 0.75;
+constexpr double kPoorPurity = 0.75;
+constexpr double kPoorRimSupport = 0.5;
+constexpr double kPoorRadiusSpread = 0.1;
+// Rim mode: the found circles must cover this share of the frame (a packing covers 0.5 and
+// more; noise and clutter give a few scattered circles).
+constexpr double kPoorRimCoverage = 0.25;
+// Of full scale: two colour classes closer than this are no contrast.
+constexpr double kMinContrast = 0.02;
+// A grain with less of its rim inside the image than this is not fitted (nor reported).
+constexpr double kMinVisibleRim = 0.3;
 
 [[noreturn]] void Fail(const std::string& field,
                        const std::string& value,
@@ -31,29 +51,23 @@ std::string List(const std::vector<double>& v) {
   return s + "]";
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
-}
-
 // Per-channel median of a frame along the image border (BGR order for colour), as fractions of
-// full scale.
-template <typename T>
-std::vector<double> BorderMedian(const cv::Mat& image, double full_scale) {
+// full scale: the legacy `foreground: distance` background.
+std::vector<double> BorderMedian(const cv::Mat& image) {
   const int w = image.cols, h = image.rows, ch = image.channels();
   const int band = std::max(1, std::min(w, h) / 100);
+  cv::Mat unit;
+  image.convertTo(unit, CV_MAKETYPE(CV_32F, ch), 1.0 / FullScale(image));
   std::vector<std::vector<double>> values(ch);
   for (int y = 0; y < h; ++y) {
-    const T* row = image.ptr<T>(y);
+    const float* row = unit.ptr<float>(y);
     const bool full_row = y < band || y >= h - band;
     for (int x = 0; x < w; ++x) {
       if (!full_row && x >= band && x < w - band) {
         x = w - band - 1;
         continue;
       }
-      for (int c = 0; c < ch; ++c) values[c].push_back(row[x * ch + c] / full_scale);
+      for (int c = 0; c < ch; ++c) values[c].push_back(row[x * ch + c]);
     }
   }
   std::vector<double> out;
@@ -61,596 +75,775 @@ std::vector<double> BorderMedian(const cv::Mat& image, double full_scale) {
   return out;
 }
 
-// The foreground map straight from the input's depth (no full-frame float copy of the input).
-template <typename T>
-void ForegroundMapOf(const cv::Mat& image,
-                     double full_scale,
+// |colour - background| of every pixel (the legacy distance map), and the mean colours of the
+// two classes Otsu finds on it.
+void DistanceClasses(const cv::Mat& image,
                      const std::vector<double>& bg,
-                     ForegroundMode mode,
-                     cv::Mat* f) {
+                     std::vector<double>* low,
+                     std::vector<double>* high) {
   const int ch = image.channels();
-  const float inv = static_cast<float>(1.0 / full_scale);
-  const float b0 = static_cast<float>(bg[0]);
-  const float b1 = static_cast<float>(ch == 3 ? bg[1] : 0.0);
-  const float b2 = static_cast<float>(ch == 3 ? bg[2] : 0.0);
+  cv::Mat unit;
+  image.convertTo(unit, CV_MAKETYPE(CV_32F, ch), 1.0 / FullScale(image));
+  cv::Mat d(image.size(), CV_32F);
   for (int y = 0; y < image.rows; ++y) {
-    const T* p = image.ptr<T>(y);
-    float* o = f->ptr<float>(y);
+    const float* p = unit.ptr<float>(y);
+    float* o = d.ptr<float>(y);
     for (int x = 0; x < image.cols; ++x) {
-      float d;
-      if (ch == 1) {
-        d = p[x] * inv - b0;
-      } else {
-        const float d0 = p[3 * x] * inv - b0, d1 = p[3 * x + 1] * inv - b1,
-                    d2 = p[3 * x + 2] * inv - b2;
-        d = mode == ForegroundMode::kDistance ? std::sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                                              : (d0 + d1 + d2) / 3.0f;
-      }
-      switch (mode) {
-        case ForegroundMode::kDistance:
-          o[x] = std::abs(d);
-          break;
-        case ForegroundMode::kBright:
-          o[x] = std::max(0.0f, d);
-          break;
-        case ForegroundMode::kDark:
-          o[x] = std::max(0.0f, -d);
-          break;
-      }
+      double s = 0;
+      for (int c = 0; c < ch; ++c) s += (p[x * ch + c] - bg[c]) * (p[x * ch + c] - bg[c]);
+      o[x] = static_cast<float>(std::sqrt(s));
     }
   }
-}
-
-// Mean colour (fractions of full scale) of the pixels whose map value is below and above
-// `threshold`, on a subsample of about 1e6 pixels.
-template <typename T>
-void ClassColours(const cv::Mat& image,
-                  double full_scale,
-                  const cv::Mat& map,
-                  double threshold,
-                  std::vector<double>* low,
-                  std::vector<double>* high) {
-  const int ch = image.channels();
-  const int step = std::max(1, static_cast<int>(std::sqrt(image.total() / 1e6)));
-  std::vector<double> sl(ch, 0.0), sh(ch, 0.0);
-  double nl = 0, nh = 0;
-  for (int y = 0; y < image.rows; y += step) {
-    const T* p = image.ptr<T>(y);
-    const float* m = map.ptr<float>(y);
-    for (int x = 0; x < image.cols; x += step) {
-      const bool is_high = m[x] > threshold;
-      for (int c = 0; c < ch; ++c) (is_high ? sh : sl)[c] += p[x * ch + c];
-      (is_high ? nh : nl) += 1.0;
-    }
-  }
+  const OtsuSplit split = detection::Otsu(d);
+  const cv::Mat above = d > split.threshold;
+  const cv::Scalar lo = cv::mean(unit, ~above), hi = cv::mean(unit, above);
   low->assign(ch, 0.0);
   high->assign(ch, 0.0);
   for (int c = 0; c < ch; ++c) {
-    (*low)[c] = nl > 0 ? sl[c] / nl / full_scale : 0.0;
-    (*high)[c] = nh > 0 ? sh[c] / nh / full_scale : 0.0;
+    (*low)[c] = lo[c];
+    (*high)[c] = hi[c];
   }
 }
 
-// The colour coordinate along the background-to-grain axis: 0 at the background colour, 1 at
-// the grain colour, linear in between, so an edge blurred between the two crosses 1/2 at the
-// edge whatever the local gain of the illumination (which |c - background| does not do).
-template <typename T>
-void ProjectionMapOf(const cv::Mat& image,
-                     double full_scale,
-                     const std::vector<double>& bg,
-                     const std::vector<double>& grain,
-                     cv::Mat* f) {
-  const int ch = image.channels();
-  double d[3] = {0, 0, 0}, norm2 = 0.0;
-  for (int c = 0; c < ch; ++c) {
-    d[c] = grain[c] - bg[c];
-    norm2 += d[c] * d[c];
+// The region grains may occupy (pixel centres) and its mask (empty: the whole image).
+void RegionOf(const cv::Mat& image,
+              const DetectOptions& options,
+              cv::Rect2d* region,
+              cv::Mat* inside_region) {
+  *region = cv::Rect2d(0.0, 0.0, image.cols - 1.0, image.rows - 1.0);
+  inside_region->release();
+  if (options.walls.empty()) return;
+  const double x0 = std::max(0.0, options.walls[0]),
+               x1 = std::min(image.cols - 1.0, options.walls[1]);
+  const double y0 = std::max(0.0, options.walls[2]),
+               y1 = std::min(image.rows - 1.0, options.walls[3]);
+  if (!(x1 > x0 && y1 > y0)) {
+    throw std::invalid_argument("DetectOptions.walls = " + List(options.walls) +
+                                ": the cell lies outside the " + std::to_string(image.cols) +
+                                " x " + std::to_string(image.rows) + " image");
   }
-  float w[3], offset = 0.0f;
-  for (int c = 0; c < ch; ++c) {
-    w[c] = static_cast<float>(d[c] / norm2 / full_scale);
-    offset += static_cast<float>(bg[c] * d[c] / norm2);
+  *region = cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
+  *inside_region = cv::Mat::zeros(image.rows, image.cols, CV_8U);
+  (*inside_region)(cv::Rect(static_cast<int>(std::ceil(x0)), static_cast<int>(std::ceil(y0)),
+                            static_cast<int>(std::floor(x1)) - static_cast<int>(std::ceil(x0)) + 1,
+                            static_cast<int>(std::floor(y1)) - static_cast<int>(std::ceil(y0)) + 1))
+      .setTo(255);
+}
+
+int ClassOfRadius(double r, const std::vector<double>& radii) {
+  size_t best = 0;
+  for (size_t k = 1; k < radii.size(); ++k) {
+    if (std::abs(std::log(r / radii[k])) < std::abs(std::log(r / radii[best]))) best = k;
   }
-  for (int y = 0; y < image.rows; ++y) {
-    const T* p = image.ptr<T>(y);
-    float* o = f->ptr<float>(y);
-    if (ch == 1) {
-      for (int x = 0; x < image.cols; ++x) o[x] = p[x] * w[0] - offset;
+  return static_cast<int>(best);
+}
+
+// A grain at a candidate, with its class radius.
+DetectedGrain GrainAt(const Candidate& c, const std::vector<double>& radii) {
+  DetectedGrain g;
+  g.x_px = c.x;
+  g.y_px = c.y;
+  g.size_class = c.size_class;
+  g.radius_px = radii[c.size_class];
+  g.score = c.score;
+  return g;
+}
+
+// A fitted circle becomes the grain's: centre, radius, the class nearest that radius.
+void AdoptFit(const CircleFit& fit, const std::vector<double>& radii, DetectedGrain* g) {
+  g->x_px = fit.x;
+  g->y_px = fit.y;
+  g->radius_px = fit.r;
+  g->edge_points = fit.points;
+  g->fit_rms_px = fit.rms;
+  g->size_class = ClassOfRadius(fit.r, radii);
+}
+
+double MaxRadius(const DetectOptions& options, const cv::Mat& image) {
+  return options.max_radius_px > 0 ? options.max_radius_px
+                                   : 0.25 * std::min(image.cols, image.rows);
+}
+
+// ---- Foreground model ------------------------------------------------------------------------
+// The normalised map (background 0, grain 1) of the white image, with the background colour and
+// polarity chosen. False when the frame has no contrast (a warning says so).
+bool ModelForeground(const cv::Mat& white,
+                     const DetectOptions& options,
+                     DetectionResult* result,
+                     cv::Mat* map) {
+  const int channels = white.channels();
+  auto to_bgr = [&](const std::vector<double>& rgb) {
+    return channels == 3 ? std::vector<double>{rgb[2], rgb[1], rgb[0]} : rgb;
+  };
+  std::vector<double> bg, grain;
+  if (!options.background.empty() || options.foreground == ForegroundMode::kDistance) {
+    // A given background (or the legacy border median): the classes by distance from it.
+    if (!options.background.empty()) {
+      if (static_cast<int>(options.background.size()) != channels) {
+        throw std::invalid_argument(
+            "DetectOptions.background has " + std::to_string(options.background.size()) +
+            " values but the white image has " + std::to_string(channels) + " channels");
+      }
+      bg = to_bgr(options.background);
+      result->background_source = "given";
     } else {
-      for (int x = 0; x < image.cols; ++x) {
-        o[x] = p[3 * x] * w[0] + p[3 * x + 1] * w[1] + p[3 * x + 2] * w[2] - offset;
-      }
+      bg = BorderMedian(white);
+      result->background_source = "border";
     }
+    std::vector<double> low, high;
+    DistanceClasses(white, bg, &low, &high);
+    double d2 = 0;
+    for (int c = 0; c < channels; ++c) d2 += (high[c] - bg[c]) * (high[c] - bg[c]);
+    if (!(std::sqrt(d2) > kMinContrast)) {
+      result->warnings.push_back("no grains found: the white image has no contrast (" +
+                                 FormatValue(std::sqrt(d2)) + " of full scale)");
+      return false;
+    }
+    // Grain colour: the class far from the background; the background: the near class.
+    grain = high;
+    bg = low;
+    double sum_g = 0, sum_b = 0;
+    for (int c = 0; c < channels; ++c) {
+      sum_g += grain[c];
+      sum_b += bg[c];
+    }
+    result->polarity = options.foreground == ForegroundMode::kDistance
+                           ? "distance"
+                           : (sum_g < sum_b ? "dark" : "bright");
+  } else {
+    // On a noisy frame (pixel noise above 0.1 of the class separation: pepe's test images) the
+    // model works on a smoothed copy, as the edge fit does.
+    cv::Mat frame = white;
+    detection::ColourClasses classes = detection::SplitColourClasses(white);
+    const double noise = detection::PixelNoiseSigma(white);
+    if (classes.separation > 0.0 && noise > 0.1 * classes.separation) {
+      const double sigma = std::clamp(10.0 * noise / classes.separation, 1.0, 3.0);
+      cv::GaussianBlur(white, frame, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
+      classes = detection::SplitColourClasses(frame);
+      result->warnings.push_back("noisy frame: pixel noise " + FormatValue(noise) +
+                                 " of full scale; the foreground model used a copy smoothed by " +
+                                 FormatValue(std::round(sigma * 100) / 100) + " px");
+    }
+    if (!(classes.separation > kMinContrast)) {
+      result->warnings.push_back("no grains found: the white image has no contrast (" +
+                                 FormatValue(classes.separation) + " of full scale)");
+      return false;
+    }
+    bool dark = options.foreground == ForegroundMode::kDark;
+    if (options.foreground == ForegroundMode::kAuto) {
+      // Each class in turn as the grain class, on a copy of about 0.3 MP: the one whose regions
+      // disks explain is the grain class.
+      const int f = std::max(1, static_cast<int>(std::sqrt(white.total() / 0.3e6)));
+      // A regular subsample (reads only what it keeps); a noisy frame was smoothed above.
+      cv::Mat small = frame;
+      if (f > 1) {
+        cv::resize(frame, small, cv::Size(frame.cols / f, frame.rows / f), 0, 0, cv::INTER_NEAREST);
+      }
+      std::vector<double> given;
+      for (double r : GivenRadii(options)) given.push_back(r / f);
+      for (int k = 0; k < 2; ++k) {
+        const cv::Mat m = detection::ProjectionMap(small, k == 0 ? classes.high : classes.low,
+                                                   k == 0 ? classes.low : classes.high);
+        const detection::DiskEvidence e = detection::MeasureDiskEvidence(m > 0.5f, given);
+        result->polarity_evidence[k] = e.Score();
+      }
+      dark = result->polarity_evidence[0] >= result->polarity_evidence[1];
+    }
+    grain = dark ? classes.low : classes.high;
+    bg = dark ? classes.high : classes.low;
+    result->polarity = dark ? "dark" : "bright";
+    result->background_source = "model";
   }
+  result->background = channels == 3 ? std::vector<double>{bg[2], bg[1], bg[0]} : bg;
+  *map = detection::ProjectionMap(white, bg, grain);
+  const OtsuSplit split = detection::Otsu(*map);
+  const double contrast = split.high_mean - split.low_mean;
+  if (!(contrast > 0.1)) {  // the projection is in units of the class separation (~1)
+    result->warnings.push_back("no grains found: the two colour classes do not separate");
+    return false;
+  }
+  map->convertTo(*map, CV_32F, 1.0 / contrast, -split.low_mean / contrast);
+  result->threshold = split.threshold;
+  return true;
 }
 
-template <typename F>
-void WithDepth(const cv::Mat& image, F&& f) {
-  switch (image.depth()) {
-    case CV_8U:
-      f(uint8_t{});
-      break;
-    case CV_16U:
-      f(uint16_t{});
-      break;
-    case CV_32F:
-      f(float{});
-      break;
-    default:
-      throw std::invalid_argument(
-          "FindGrains: unsupported image depth (expected 8-bit, 16-bit or "
-          "float)");
-  }
-}
-
-struct OtsuSplit {
-  double threshold = 0.0;
-  double low_mean = 0.0;   // mean of the values below the threshold
-  double high_mean = 0.0;  // and above
-};
-
-// Otsu's threshold of a float map over 1024 bins between its minimum and maximum.
-OtsuSplit Otsu(const cv::Mat& f) {
+// Flattens a background trend (illumination gradient, vignette) of the normalised map: the
+// opening with a square larger than any grain (every such square holds some background),
+// smoothed; subtracted where it varies by more than 0.15 of the contrast. Returns the new Otsu
+// level, or a negative value when the map was uniform enough and left alone.
+double FlattenBackground(double r_max, cv::Mat* fn, std::vector<std::string>* warnings) {
+  const int f = std::max(1, static_cast<int>(r_max / 8.0));
+  cv::Mat small, opened, trend;
+  cv::resize(*fn, small, cv::Size(std::max(1, fn->cols / f), std::max(1, fn->rows / f)), 0, 0,
+             cv::INTER_AREA);
+  const int k = 2 * static_cast<int>(1.5 * r_max / f) + 1;
+  cv::morphologyEx(small, opened, cv::MORPH_OPEN,
+                   cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+  cv::GaussianBlur(opened, opened, cv::Size(0, 0), 0.5 * k, 0.5 * k, cv::BORDER_REFLECT);
   double lo, hi;
-  cv::minMaxLoc(f, &lo, &hi);
-  OtsuSplit out;
-  if (!(hi > lo)) {
-    out.threshold = out.low_mean = out.high_mean = lo;
-    return out;
-  }
-  constexpr int kBins = 1024;
-  std::vector<double> hist(kBins, 0.0), sums(kBins, 0.0);
-  const double scale = (kBins - 1) / (hi - lo);
-  // Every pixel of images up to 1 MP; a regular subsample of larger ones (~1e6 values).
-  const int step = std::max(1, static_cast<int>(std::sqrt(f.total() / 1e6)));
-  double total = 0.0;
-  for (int y = 0; y < f.rows; y += step) {
-    const float* p = f.ptr<float>(y);
-    for (int x = (y / step) % step; x < f.cols; x += step) {
-      const int b = static_cast<int>((p[x] - lo) * scale);
-      hist[b] += 1.0;
-      sums[b] += p[x];
-      total += 1.0;
-    }
-  }
-  const double total_sum = std::accumulate(sums.begin(), sums.end(), 0.0);
-  double w0 = 0.0, s0 = 0.0, best = -1.0;
-  for (int b = 0; b + 1 < kBins; ++b) {
-    w0 += hist[b];
-    s0 += sums[b];
-    const double w1 = total - w0;
-    if (w0 <= 0.0 || w1 <= 0.0) continue;
-    const double m0 = s0 / w0, m1 = (total_sum - s0) / w1;
-    const double between = w0 * w1 * (m0 - m1) * (m0 - m1);
-    if (between > best) {
-      best = between;
-      out.threshold = lo + (b + 1) / scale;
-      out.low_mean = m0;
-      out.high_mean = m1;
-    }
-  }
-  return out;
+  cv::minMaxLoc(opened, &lo, &hi);
+  if (!(hi - lo > 0.15)) return -1.0;
+  cv::resize(opened, trend, fn->size(), 0, 0, cv::INTER_LINEAR);
+  *fn -= trend;
+  const OtsuSplit flat = detection::Otsu(*fn);
+  const double c = flat.high_mean - flat.low_mean;
+  fn->convertTo(*fn, CV_32F, 1.0 / c, -flat.low_mean / c);
+  warnings->push_back("uneven illumination: the background level varied by " +
+                      FormatValue(std::round(100 * (hi - lo)) / 100) +
+                      " of the contrast and was flattened");
+  return (flat.threshold - flat.low_mean) / c;
 }
 
-float Bilinear(const cv::Mat& f, double x, double y, bool* inside);
-
-template <typename RegionMap>
-float Bilinear(const RegionMap& m, double x, double y, bool* inside) {
-  if (x < m.region.x || y < m.region.y || x > m.region.x + m.region.width ||
-      y > m.region.y + m.region.height) {
-    *inside = false;
-    return 0.0f;
-  }
-  return Bilinear(m.map, x, y, inside);
-}
-
-float Bilinear(const cv::Mat& f, double x, double y, bool* inside) {
-  if (x < 0.0 || y < 0.0 || x > f.cols - 1.0 || y > f.rows - 1.0) {
-    *inside = false;
-    return 0.0f;
-  }
-  const int x0 = std::min(static_cast<int>(x), f.cols - 2 < 0 ? 0 : f.cols - 2);
-  const int y0 = std::min(static_cast<int>(y), f.rows - 2 < 0 ? 0 : f.rows - 2);
-  const double ax = x - x0, ay = y - y0;
-  const int x1 = std::min(x0 + 1, f.cols - 1), y1 = std::min(y0 + 1, f.rows - 1);
-  const float* r0 = f.ptr<float>(y0);
-  const float* r1 = f.ptr<float>(y1);
-  return static_cast<float>((1 - ay) * ((1 - ax) * r0[x0] + ax * r0[x1]) +
-                            ay * ((1 - ax) * r1[x0] + ax * r1[x1]));
-}
-
-// Kernel of the coverage of a disk of radius `r` (px of the coarse level), centred.
-cv::Mat DiskKernel(double r, int half) {
-  cv::Mat k(2 * half + 1, 2 * half + 1, CV_32F);
-  for (int y = 0; y < k.rows; ++y) {
-    for (int x = 0; x < k.cols; ++x) {
-      k.at<float>(y, x) = static_cast<float>(PixelCoverage(half, half, r, x, y));
-    }
-  }
-  return k;
-}
-
-struct Candidate {
-  double x = 0.0, y = 0.0;  // full-resolution px
-  int size_class = 0;
-  double score = 0.0;
-};
-
-// Fraction of foreground (non-zero) pixels of an 8-bit binary image in each s x s block; blocks
-// past the image edge count only their pixels inside, and `valid` gets the fraction inside.
-void BlockFractions(const cv::Mat& binary, int s, cv::Mat* fill, cv::Mat* valid) {
-  const int w = (binary.cols + s - 1) / s, h = (binary.rows + s - 1) / s;
-  *fill = cv::Mat::zeros(h, w, CV_32F);
-  *valid = cv::Mat::zeros(h, w, CV_32F);
-  const float inv = 1.0f / static_cast<float>(s * s);
-  for (int y = 0; y < binary.rows; ++y) {
-    const uchar* b = binary.ptr<uchar>(y);
-    float* f = fill->ptr<float>(y / s);
-    for (int x = 0; x < binary.cols; ++x) {
-      if (b[x]) f[x / s] += inv;
-    }
-  }
-  for (int y = 0; y < h; ++y) {
-    const int rows_in = std::min(s, binary.rows - y * s);
-    for (int x = 0; x < w; ++x) {
-      valid->at<float>(y, x) = rows_in * std::min(s, binary.cols - x * s) * inv;
-    }
-  }
-}
-
-// Convolution of one coarse map with several centred, symmetric kernels by DFT: the map's
-// spectrum is computed once, each kernel's spectrum once per DFT size and kept (a batch over many
-// steps of one camera never recomputes it), then one product and one inverse DFT per kernel.
-class SpectralConvolver {
- public:
-  SpectralConvolver(const cv::Mat& map, int max_half) : rows_(map.rows), cols_(map.cols) {
-    const int h = cv::getOptimalDFTSize(map.rows + max_half),
-              w = cv::getOptimalDFTSize(map.cols + max_half);
-    cv::Mat padded = cv::Mat::zeros(h, w, CV_32F);
-    map.copyTo(padded(cv::Rect(0, 0, map.cols, map.rows)));
-    cv::dft(padded, spectrum_, 0);
-  }
-
-  cv::Mat Convolve(const cv::Mat& kernel, const std::string& kernel_key) const {
-    const cv::Mat& k = KernelSpectrum(kernel, kernel_key);
-    cv::Mat product, out;
-    cv::mulSpectrums(spectrum_, k, product, 0);
-    cv::idft(product, out, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
-    return out(cv::Rect(0, 0, cols_, rows_)).clone();
-  }
-
- private:
-  const cv::Mat& KernelSpectrum(const cv::Mat& kernel, const std::string& kernel_key) const {
-    static std::mutex mutex;
-    static std::map<std::string, cv::Mat> cache;
-    const std::string key =
-        std::to_string(spectrum_.rows) + "x" + std::to_string(spectrum_.cols) + "/" + kernel_key;
-    std::lock_guard<std::mutex> lock(mutex);
-    auto it = cache.find(key);
-    if (it != cache.end()) return it->second;
-    if (cache.size() >= 64) cache.clear();
-    // The kernel centred on the origin, wrapped around the edges.
-    cv::Mat wrapped = cv::Mat::zeros(spectrum_.rows, spectrum_.cols, CV_32F);
-    const int half = kernel.rows / 2;
-    for (int y = 0; y < kernel.rows; ++y) {
-      for (int x = 0; x < kernel.cols; ++x) {
-        wrapped.at<float>((y - half + spectrum_.rows) % spectrum_.rows,
-                          (x - half + spectrum_.cols) % spectrum_.cols) = kernel.at<float>(y, x);
+// Background plateau pixels: the binary calls background the pixel and its eight neighbours
+// at 2 px (tested per sample, no full-frame erosion; grain edges are smooth at this scale).
+struct Plateau {
+  const cv::Mat& binary;
+  bool operator()(int x, int y) const {
+    for (int dy = -2; dy <= 2; dy += 2) {
+      const int yy = std::clamp(y + dy, 0, binary.rows - 1);
+      const uchar* b = binary.ptr<uchar>(yy);
+      for (int dx = -2; dx <= 2; dx += 2) {
+        if (b[std::clamp(x + dx, 0, binary.cols - 1)]) return false;
       }
     }
-    cv::Mat spectrum;
-    cv::dft(wrapped, spectrum, 0);
-    return cache.emplace(key, spectrum).first->second;  // std::map nodes are stable
+    return true;
   }
-
-  int rows_, cols_;
-  cv::Mat spectrum_;
 };
 
-// How much of the disk and of the ring around each coarse pixel lies inside the image: the
-// normalisers that let grains cut by the image edge score like whole ones. They depend only on
-// the image size and the kernels, so a batch over many steps of one camera computes them once.
-std::pair<cv::Mat, cv::Mat> ValidityWeights(const cv::Mat& valid,
-                                            cv::Size image,
-                                            const std::string& walls,
-                                            int s,
-                                            double rho,
-                                            double rho_out,
-                                            const cv::Mat& disk,
-                                            const cv::Mat& ring) {
-  static std::mutex mutex;
-  static std::map<std::string, std::pair<cv::Mat, cv::Mat>> cache;
-  const std::string key = std::to_string(image.width) + "x" + std::to_string(image.height) + "/" +
-                          walls + "/" + std::to_string(s) + "/" + FormatValue(rho) + "/" +
-                          FormatValue(rho_out);
-  {
-    std::lock_guard<std::mutex> lock(mutex);
-    auto it = cache.find(key);
-    if (it != cache.end()) return it->second;
-  }
-  std::pair<cv::Mat, cv::Mat> w;
-  cv::filter2D(valid, w.first, CV_32F, disk, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
-  cv::filter2D(valid, w.second, CV_32F, ring, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
-  std::lock_guard<std::mutex> lock(mutex);
-  if (cache.size() >= 16) cache.clear();  // a few cameras and size classes at a time
-  cache.emplace(key, w);
-  return w;
-}
-
-std::vector<double> EstimateRadii(const cv::Mat& full_binary,
-                                  const cv::Rect2d& region,
-                                  double max_radius) {
-  // On a copy of about 2 MP at most: grains of a few tens of px stay well resolved, and the edge
-  // fit refines the radii at full resolution afterwards.
-  const int f = std::max(1, static_cast<int>(std::sqrt(full_binary.total() / 2e6)));
-  cv::Mat binary = full_binary;
-  if (f > 1) {
-    cv::resize(full_binary, binary, cv::Size(full_binary.cols / f, full_binary.rows / f), 0, 0,
-               cv::INTER_AREA);
-    binary = binary > 127;
-    max_radius /= f;
-  }
-  cv::Mat opened, dist;
-  cv::morphologyEx(binary, opened, cv::MORPH_OPEN,
-                   cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3)));
-  cv::distanceTransform(opened, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-  cv::Mat dilated;
-  cv::dilate(dist, dilated, cv::Mat());
-  struct Peak {
-    float value;
-    int x, y;
+// The map's robust background spread and, above 0.05 of the contrast, a smoothed copy for the
+// edge fit (a symmetric blur moves no edge of a disk; it shrinks the radius by ~sigma^2 / 2R).
+cv::Mat EdgeMap(const cv::Mat& fn, const Plateau& plateau, double* background_level) {
+  auto background_values = [&](const cv::Mat& m) {
+    std::vector<double> v;
+    for (int y = 0; y < m.rows; y += 3) {
+      const float* p = m.ptr<float>(y);
+      for (int x = y % 7; x < m.cols; x += 7) {
+        if (plateau(x, y)) v.push_back(p[x]);
+      }
+    }
+    return v;
   };
-  std::vector<Peak> peaks;
-  const float kMinRadius = 4.0f / f;
-  for (int y = 0; y < dist.rows; ++y) {
-    const float* d = dist.ptr<float>(y);
-    const float* m = dilated.ptr<float>(y);
-    for (int x = 0; x < dist.cols; ++x) {
-      // A peak whose inscribed circle reaches the image border or a wall belongs to a cut
-      // grain: its value is not a radius.
-      const double cx = (x + 0.5) * f - 0.5, cy = (y + 0.5) * f - 0.5, r = f * (d[x] + 1.5);
-      const bool whole = cx - r >= region.x && cy - r >= region.y &&
-                         cx + r <= region.x + region.width && cy + r <= region.y + region.height;
-      if (whole && d[x] >= kMinRadius && d[x] >= m[x] && d[x] <= max_radius) {
-        peaks.push_back({d[x], x, y});
-      }
-    }
+  std::vector<double> values = background_values(fn);
+  const double centre = Median(values);
+  for (double& v : values) v = std::abs(v - centre);
+  const double spread = 1.4826 * Median(values);
+  cv::Mat edge_map = fn;
+  if (spread > 0.05) {
+    const double sigma = std::min(3.0, 10.0 * spread);
+    cv::GaussianBlur(fn, edge_map, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
   }
-  std::sort(peaks.begin(), peaks.end(),
-            [](const Peak& a, const Peak& b) { return a.value > b.value; });
-  // One peak per grain: a peak within 0.8 of an accepted one's value of it is the same grain.
-  std::vector<Peak> kept;
-  for (const Peak& p : peaks) {
-    bool near = false;
-    for (const Peak& k : kept) {
-      const double dx = p.x - k.x, dy = p.y - k.y;
-      if (dx * dx + dy * dy < 0.64 * k.value * k.value) {
-        near = true;
-        break;
-      }
-    }
-    if (!near) kept.push_back(p);
-    if (kept.size() > 20000) break;
-  }
-  std::vector<double> v;
-  // The distance transform reaches the nearest background pixel centre: +0.5 px.
-  for (const Peak& k : kept) v.push_back(f * (k.value + 0.5));
-  if (v.empty()) return {};
-  // Ignore fragments (edge-cut grains, specks): keep values above half the largest cluster.
-  std::sort(v.begin(), v.end());
-  const double top = v[static_cast<size_t>(0.9 * (v.size() - 1))];
-  v.erase(v.begin(), std::lower_bound(v.begin(), v.end(), 0.55 * top));
-  // One or two size classes: the best split of the sorted values (2-means in 1-D).
-  const size_t n = v.size();
-  std::vector<double> prefix(n + 1, 0.0), prefix2(n + 1, 0.0);
-  for (size_t i = 0; i < n; ++i) {
-    prefix[i + 1] = prefix[i] + v[i];
-    prefix2[i + 1] = prefix2[i] + v[i] * v[i];
-  }
-  auto sse = [&](size_t a, size_t b) {  // [a, b)
-    const double m = (prefix[b] - prefix[a]) / (b - a);
-    return prefix2[b] - prefix2[a] - m * m * (b - a);
-  };
-  const double one = sse(0, n);
-  double best = one;
-  size_t split = 0;
-  const size_t min_count = std::max<size_t>(2, n / 10);
-  for (size_t k = min_count; k + min_count <= n; ++k) {
-    const double s = sse(0, k) + sse(k, n);
-    if (s < best) {
-      best = s;
-      split = k;
-    }
-  }
-  if (split > 0) {
-    const double a = Median(std::vector<double>(v.begin(), v.begin() + split));
-    const double b = Median(std::vector<double>(v.begin() + split, v.end()));
-    if (b / a >= 1.1 && best < 0.5 * one) return {a, b};
-  }
-  return {Median(v)};
+  *background_level = Median(background_values(edge_map));
+  return edge_map;
 }
 
-struct CircleFit {
-  double x = 0.0, y = 0.0, r = 0.0, rms = 0.0;
-  int points = 0;
-  bool ok = false;
-};
-
-// Least-squares circle through points: algebraic (Kasa) start, then Gauss-Newton on the
-// geometric distances, rejecting points beyond 3 robust sigmas twice.
-CircleFit FitCircle(std::vector<cv::Point2d> pts) {
-  CircleFit fit;
-  for (int round = 0; round < 3; ++round) {
-    if (pts.size() < 6) return fit;
-    double sx = 0, sy = 0;
-    for (const auto& p : pts) {
-      sx += p.x;
-      sy += p.y;
+// Median of the map over a grain's central disk (its inside level for the edge fit).
+double InsideLevel(const cv::Mat& map, double cx, double cy, double rr) {
+  std::vector<double> inside;
+  for (int y = std::max(0, static_cast<int>(cy - rr));
+       y <= std::min(map.rows - 1, static_cast<int>(cy + rr)); y += 2) {
+    for (int x = std::max(0, static_cast<int>(cx - rr));
+         x <= std::min(map.cols - 1, static_cast<int>(cx + rr)); x += 2) {
+      if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= rr * rr)
+        inside.push_back(map.at<float>(y, x));
     }
-    const double mx = sx / pts.size(), my = sy / pts.size();
-    cv::Mat a(static_cast<int>(pts.size()), 3, CV_64F), b(static_cast<int>(pts.size()), 1, CV_64F);
-    for (size_t i = 0; i < pts.size(); ++i) {
-      const double u = pts[i].x - mx, v = pts[i].y - my;
-      a.at<double>(static_cast<int>(i), 0) = u;
-      a.at<double>(static_cast<int>(i), 1) = v;
-      a.at<double>(static_cast<int>(i), 2) = 1.0;
-      b.at<double>(static_cast<int>(i), 0) = -(u * u + v * v);
-    }
-    cv::Mat sol;
-    if (!cv::solve(a, b, sol, cv::DECOMP_SVD)) return fit;
-    double cx = -0.5 * sol.at<double>(0), cy = -0.5 * sol.at<double>(1);
-    double r = std::sqrt(std::max(0.0, cx * cx + cy * cy - sol.at<double>(2)));
-    for (int it = 0; it < 5; ++it) {  // Gauss-Newton on sum (|p - c| - r)^2
-      double jtj[3][3] = {{0}}, jtr[3] = {0};
-      for (const auto& p : pts) {
-        const double dx = p.x - mx - cx, dy = p.y - my - cy, d = std::hypot(dx, dy);
-        if (d < 1e-9) continue;
-        const double res = d - r;
-        const double j[3] = {-dx / d, -dy / d, -1.0};
-        for (int i = 0; i < 3; ++i) {
-          jtr[i] += j[i] * res;
-          for (int k = 0; k < 3; ++k) jtj[i][k] += j[i] * j[k];
-        }
-      }
-      cv::Matx33d m(jtj[0][0], jtj[0][1], jtj[0][2], jtj[1][0], jtj[1][1], jtj[1][2], jtj[2][0],
-                    jtj[2][1], jtj[2][2]);
-      cv::Vec3d step;
-      if (!cv::solve(m, cv::Vec3d(-jtr[0], -jtr[1], -jtr[2]), step, cv::DECOMP_SVD)) break;
-      cx += step[0];
-      cy += step[1];
-      r += step[2];
-      if (std::abs(step[0]) + std::abs(step[1]) + std::abs(step[2]) < 1e-6) break;
-    }
-    std::vector<double> res;
-    for (const auto& p : pts) res.push_back(std::abs(std::hypot(p.x - mx - cx, p.y - my - cy) - r));
-    const double mad = Median(res);
-    const double limit = std::max(0.5, 3.0 * 1.4826 * mad);
-    std::vector<cv::Point2d> kept;
-    double ss = 0;
-    for (size_t i = 0; i < pts.size(); ++i) {
-      if (res[i] <= limit) {
-        kept.push_back(pts[i]);
-        ss += res[i] * res[i];
-      }
-    }
-    fit = {cx + mx,
-           cy + my,
-           r,
-           std::sqrt(ss / std::max<size_t>(1, kept.size())),
-           static_cast<int>(kept.size()),
-           true};
-    if (kept.size() == pts.size()) break;
-    pts = std::move(kept);
   }
-  return fit;
+  return inside.empty() ? 1.0 : Median(inside);
 }
 
-// Sub-pixel edge crossings along rays from (cx, cy) between radii r_lo and r_hi of the
-// normalised foreground map (grain ~1, background ~0), crossing the level half-way between the
-// grain's inside and the background.
-CircleFit EdgeFit(const cv::Mat& image_map,
+// Median background level just outside a fitted circle, on background plateau pixels (2 px or
+// more from any grain pixel: in a dense packing the rest of a gap is raised by the blurred
+// edges around it, which would pull every edge crossing inwards).
+bool OutsideLevel(const cv::Mat& edge_map,
+                  const Plateau& plateau,
                   const cv::Rect2d& region,
-                  double cx,
-                  double cy,
-                  double r_lo,
-                  double r_hi,
-                  double inside_level,
-                  double background_level,
-                  int rays,
-                  bool* touches_border,
-                  double level_radius = 0.0) {
-  // Samples of the map inside `region` (the image, or the cell inside the walls) only.
-  struct RegionMap {
-    const cv::Mat& map;
-    const cv::Rect2d& region;
-  } fn{image_map, region};
-  const double global_level = 0.5 * (inside_level + background_level);
-  std::vector<cv::Point2d> points;
-  constexpr double kCoarseStep = 1.0, kFineStep = 0.25, kTangential = 0.75;
-  for (int k = 0; k < rays; ++k) {
-    const double phi = 2.0 * kPi * k / rays;
-    const double ux = std::cos(phi), uy = std::sin(phi);
-    bool inside = true;
-    double level = global_level;
-    if (level_radius > 0.0) {
-      // This ray's own plateaus, 3 to 6 px either side of the previous fit's edge (12 samples
-      // each): the level follows an illumination gain that changes across the grain. A ray whose
-      // outside is not clearly background (a neighbour near a contact) is skipped.
-      float in_sum = 0.0f, out_sum = 0.0f;
-      bool ok = true;
-      for (double dr : {3.0, 4.0, 5.0, 6.0}) {
-        for (double t : {-kTangential, 0.0, kTangential}) {
-          in_sum += Bilinear(fn, cx + (level_radius - dr) * ux - t * uy,
-                             cy + (level_radius - dr) * uy + t * ux, &ok);
-          out_sum += Bilinear(fn, cx + (level_radius + dr) * ux - t * uy,
-                              cy + (level_radius + dr) * uy + t * ux, &ok);
-        }
-      }
-      const double in = in_sum / 12.0, out = out_sum / 12.0;
-      if (!ok) {
-        *touches_border = true;
+                  const CircleFit& fit,
+                  double* level) {
+  std::vector<double> outside;
+  for (int k = 0; k < 256; ++k) {
+    const double phi = 2.0 * kPi * k / 256;
+    for (double dr : {4.5, 6.0, 8.0}) {
+      const int x = static_cast<int>(std::lround(fit.x + (fit.r + dr) * std::cos(phi)));
+      const int y = static_cast<int>(std::lround(fit.y + (fit.r + dr) * std::sin(phi)));
+      if (x < region.x || y < region.y || x > region.x + region.width ||
+          y > region.y + region.height || !plateau(x, y)) {
         continue;
       }
-      if (out > background_level + 0.2 * (inside_level - background_level)) continue;
-      level = 0.5 * (in + out);
+      outside.push_back(edge_map.at<float>(y, x));
     }
-    // Coarse scan: the first fall below the level that stays below for 2 px.
-    double found = -1.0;
-    float prev = Bilinear(fn, cx + r_lo * ux, cy + r_lo * uy, &inside);
-    if (!inside) {
-      *touches_border = true;
-      continue;
-    }
-    for (double r = r_lo + kCoarseStep; r <= r_hi; r += kCoarseStep) {
-      const float v = Bilinear(fn, cx + r * ux, cy + r * uy, &inside);
-      if (!inside) {
-        *touches_border = true;
-        break;
-      }
-      if (prev >= level && v < level) {
-        bool in2 = true;
-        const float after = 0.5f * (Bilinear(fn, cx + (r + 1) * ux, cy + (r + 1) * uy, &in2) +
-                                    Bilinear(fn, cx + (r + 2) * ux, cy + (r + 2) * uy, &in2));
-        if (in2 && after < level) {
-          found = r;
+  }
+  if (outside.size() < 32) return false;
+  *level = Median(outside);
+  return true;
+}
+
+// Per-grain boundary points for a refit: what the fill or rim mode measures at a circle.
+using PointSource =
+    std::function<std::vector<cv::Point2d>(double x, double y, double r, bool* cut)>;
+
+// The shared tail of both modes: grains whose refined circles overlap too much lose to the
+// better score; class radii from the uncut fits; cut grains refitted with their class radius on
+// their visible arc; grains with too little rim in view dropped; reading order.
+void FinishGrains(const std::vector<double>& radii,
+                  const cv::Rect2d& region,
+                  const DetectOptions& options,
+                  const PointSource& points_at,
+                  double min_cut_support,
+                  DetectionResult* result) {
+  std::vector<DetectedGrain>& grains = result->grains;
+  {
+    std::vector<size_t> order(grains.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(),
+              [&](size_t a, size_t b) { return grains[a].score > grains[b].score; });
+    std::vector<DetectedGrain> kept;
+    for (size_t i : order) {
+      const DetectedGrain& g = grains[i];
+      bool clash = false;
+      for (const DetectedGrain& k : kept) {
+        const double limit =
+            g.radius_px + k.radius_px - options.max_overlap * std::min(g.radius_px, k.radius_px);
+        if (std::hypot(g.x_px - k.x_px, g.y_px - k.y_px) < limit) {
+          clash = true;
           break;
         }
       }
-      prev = v;
+      if (!clash) kept.push_back(g);
     }
-    if (found < 0.0) continue;
-    // Fine scan over +-1.5 px, averaging three samples across the ray.
-    auto sample = [&](double r, bool* ok) {
-      float s = 0.0f;
-      for (double t : {-kTangential, 0.0, kTangential}) {
-        s += Bilinear(fn, cx + r * ux - t * uy, cy + r * uy + t * ux, ok);
-      }
-      return s / 3.0f;
-    };
-    bool ok = true;
-    double edge = -1.0;
-    float a = sample(found - 1.5, &ok);
-    for (double r = found - 1.5 + kFineStep; r <= found + 1.5 && ok; r += kFineStep) {
-      const float b = sample(r, &ok);
-      if (a >= level && b < level) {
-        edge = r - kFineStep + kFineStep * (a - level) / (a - b);
-        break;
-      }
-      a = b;
+    grains = std::move(kept);
+  }
+  // Refitted radii refine the class radii (reported); a class keeps its given or estimated
+  // radius when it has no uncut refined grain.
+  result->class_radii_px = radii;
+  result->quality.radius_spread.assign(radii.size(), 0.0);
+  for (size_t k = 0; k < radii.size(); ++k) {
+    std::vector<double> fitted;
+    for (const DetectedGrain& g : grains) {
+      if (g.size_class == static_cast<int>(k) && g.edge_points > 0 && !g.edge)
+        fitted.push_back(g.radius_px);
     }
-    if (!ok) {
-      *touches_border = true;
+    if (fitted.empty()) continue;
+    const double m = Median(fitted);
+    result->class_radii_px[k] = m;
+    for (double& v : fitted) v = std::abs(v - m);
+    result->quality.radius_spread[k] = 1.4826 * Median(fitted) / m;
+  }
+  // Cut grains: the centre alone on the visible arc, with the radius of the class whose fixed
+  // fit leaves the smaller residual. A free fit of a short arc trades centre against radius.
+  std::vector<DetectedGrain> kept;
+  for (DetectedGrain g : grains) {
+    if (g.edge && points_at) {
+      CircleFit best;
+      int best_class = g.size_class;
+      // The free fit's class when it had one (on 40 % of a rim the free radius is good to a few
+      // per cent, classes differ by 25 %); otherwise every class is tried.
+      for (size_t k = 0; k < result->class_radii_px.size(); ++k) {
+        if (g.edge_points > 0 && static_cast<int>(k) != g.size_class) continue;
+        const double r = result->class_radii_px[k];
+        bool cut = false;
+        CircleFit f = detection::FitCircle(points_at(g.x_px, g.y_px, r, &cut), r);
+        if (f.ok && std::hypot(f.x - g.x_px, f.y - g.y_px) < 0.5 * r) {
+          // Once more from the refined centre: the rays are then radial.
+          const CircleFit again = detection::FitCircle(points_at(f.x, f.y, r, &cut), r);
+          if (again.ok && again.points >= f.points / 2) f = again;
+        }
+        // The class whose radius keeps the most edge points (a wrong radius fits only part of
+        // the arc), the smaller residual between near-equals.
+        const bool better = !best.ok || f.points > 1.1 * best.points ||
+                            (f.points >= best.points / 1.1 && f.rms < best.rms);
+        if (f.ok && better) {
+          best = f;
+          best_class = static_cast<int>(k);
+        }
+      }
+      if (best.ok && best.points >= 8) {
+        g.x_px = best.x;
+        g.y_px = best.y;
+        g.radius_px = best.r;
+        g.size_class = best_class;
+        g.edge_points = best.points;
+        g.fit_rms_px = best.rms;
+        g.radius_fixed = true;
+      }
+    }
+    g.visible_rim = detection::VisibleRimFraction(g.x_px, g.y_px, g.radius_px, region);
+    const bool centre_inside = region.contains(cv::Point2d(g.x_px, g.y_px));
+    if (g.visible_rim < kMinVisibleRim || (!centre_inside && g.edge_points == 0)) continue;
+    // A cut grain's refit must find its edge on this share of the rays in view (4x the rays).
+    if (g.radius_fixed && g.edge_points < min_cut_support * 4 * options.edge_rays * g.visible_rim)
+      continue;
+    if (g.edge && options.drop_edge) continue;
+    kept.push_back(g);
+  }
+  grains = std::move(kept);
+  const double r_min = radii.front();
+  std::sort(grains.begin(), grains.end(), [&](const DetectedGrain& a, const DetectedGrain& b) {
+    const int ra = static_cast<int>(std::floor(a.y_px / r_min)),
+              rb = static_cast<int>(std::floor(b.y_px / r_min));
+    return ra != rb ? ra < rb : a.x_px < b.x_px;
+  });
+}
+
+bool IsCut(const DetectedGrain& g, const cv::Rect2d& region) {
+  return g.x_px - g.radius_px < region.x - 0.5 || g.y_px - g.radius_px < region.y - 0.5 ||
+         g.x_px + g.radius_px > region.x + region.width + 0.5 ||
+         g.y_px + g.radius_px > region.y + region.height + 0.5;
+}
+
+// ---- Fill mode -------------------------------------------------------------------------------
+DetectionResult DetectFill(const cv::Mat& white,
+                           const DetectOptions& options,
+                           const cv::Rect2d& region,
+                           const cv::Mat& inside_region) {
+  DetectionResult result;
+  result.mode = DetectionMode::kFill;
+  cv::Mat fn;
+  if (!ModelForeground(white, options, &result, &fn)) {
+    result.class_radii_px = GivenRadii(options);
+    return result;
+  }
+  std::vector<double> radii = GivenRadii(options);
+  const bool adaptive = options.threshold == ThresholdMethod::kAdaptive;
+  auto binarize = [&](double lvl) {
+    const bool local = adaptive && !radii.empty();
+    result.threshold_method = local ? ThresholdMethod::kAdaptive : ThresholdMethod::kOtsu;
+    return detection::Binarize(fn, lvl, local, radii.empty() ? 0.0 : radii.back(), inside_region);
+  };
+  const OtsuSplit split = detection::Otsu(fn);
+  double otsu_level = split.threshold;
+  cv::Mat binary = binarize(otsu_level);
+  if (radii.empty()) {
+    radii = detection::EstimateRadii(binary, region, MaxRadius(options, white));
+    result.radii_estimated = true;
+    if (radii.empty()) {
+      result.warnings.push_back("no grains found: no particle region is 4 px or more across");
+      return result;
+    }
+    if (adaptive) binary = binarize(otsu_level);
+  }
+  const double flat_level = FlattenBackground(radii.back(), &fn, &result.warnings);
+  if (flat_level >= 0.0) {
+    otsu_level = flat_level;
+    binary = binarize(otsu_level);
+    if (result.radii_estimated) {
+      const std::vector<double> again =
+          detection::EstimateRadii(binary, region, MaxRadius(options, white));
+      if (!again.empty()) radii = again;
+    }
+  }
+  const double r_min = radii.front(), r_max = radii.back();
+
+  int s = options.coarse_scale;
+  if (s == 0) {
+    s = 1;
+    while (s < 8 && r_min / (2 * s) >= 8.0) s *= 2;
+  }
+  result.coarse_scale = s;
+  const std::vector<detection::ScoreMap> scores =
+      detection::DiskScores(binary, inside_region, radii, s, options.ring_width,
+                            // The edge fit can place a grain whose centre lies beyond the image
+                            // edge (a quarter of its disk in view); the others cannot.
+                            options.subpixel == SubpixelMethod::kEdgeFit ? 0.25 : 0.5);
+  const std::vector<Candidate> accepted =
+      detection::PickPeaks(scores, radii, options.min_score, options.max_overlap);
+
+  double background_level = 0.0;
+  const Plateau plateau{binary};
+  const cv::Mat edge_map =
+      options.subpixel == SubpixelMethod::kEdgeFit ? EdgeMap(fn, plateau, &background_level) : fn;
+  // Cut grains are refitted on 4x the rays: their visible arc is short and neighbours take
+  // some of it.
+  auto fill_points = [&](double x, double y, double r, bool* cut) {
+    detection::EdgeScan scan;
+    scan.r_lo = 0.85 * r;
+    scan.r_hi = 1.15 * r + 2.0;
+    scan.inside_level = InsideLevel(edge_map, x, y, 0.5 * r_min);
+    scan.background_level = background_level;
+    scan.rays = 4 * options.edge_rays;
+    scan.level_radius = r;
+    double outside = 0.0;
+    CircleFit at{x, y, r, 0, 0, true};
+    if (OutsideLevel(edge_map, plateau, region, at, &outside)) scan.background_level = outside;
+    return detection::EdgePoints(edge_map, region, x, y, scan, cut);
+  };
+  for (const Candidate& c : accepted) {
+    DetectedGrain g = GrainAt(c, radii);
+    bool cut = false;
+    if (options.subpixel == SubpixelMethod::kEdgeFit) {
+      detection::EdgeScan scan;
+      scan.r_lo = 0.7 * r_min;
+      scan.r_hi = 1.3 * r_max + s;
+      scan.inside_level = InsideLevel(edge_map, c.x, c.y, 0.5 * r_min);
+      scan.background_level = background_level;
+      scan.rays = options.edge_rays;
+      CircleFit fit =
+          detection::FitCircle(detection::EdgePoints(edge_map, region, c.x, c.y, scan, &cut));
+      // Second pass with the background level measured just outside this grain: unbiased under
+      // illumination gradients and vignetting.
+      double outside = 0.0;
+      if (fit.ok && OutsideLevel(edge_map, plateau, region, fit, &outside)) {
+        bool cut2 = false;
+        scan.r_lo = 0.85 * fit.r;
+        scan.r_hi = 1.15 * fit.r + 2.0;
+        scan.background_level = outside;
+        scan.level_radius = fit.r;
+        const CircleFit second = detection::FitCircle(
+            detection::EdgePoints(edge_map, region, fit.x, fit.y, scan, &cut2));
+        if (second.ok && second.points >= fit.points / 2) {
+          fit = second;
+          cut = cut2;
+        }
+      }
+      if (fit.ok && fit.points >= std::max(8, options.edge_rays / 8) &&
+          std::hypot(fit.x - c.x, fit.y - c.y) < 0.5 * r_min) {
+        AdoptFit(fit, radii, &g);
+      }
+    } else if (options.subpixel == SubpixelMethod::kCentroid) {
+      for (int it = 0; it < 3; ++it) {
+        const double r = radii[g.size_class];
+        double sw = 0, sx = 0, sy = 0;
+        for (int y = std::max(0, static_cast<int>(g.y_px - r));
+             y <= std::min(fn.rows - 1, static_cast<int>(g.y_px + r) + 1); ++y) {
+          for (int x = std::max(0, static_cast<int>(g.x_px - r));
+               x <= std::min(fn.cols - 1, static_cast<int>(g.x_px + r) + 1); ++x) {
+            if ((x - g.x_px) * (x - g.x_px) + (y - g.y_px) * (y - g.y_px) > r * r) continue;
+            const double w = std::clamp(static_cast<double>(fn.at<float>(y, x)), 0.0, 1.0);
+            sw += w;
+            sx += w * x;
+            sy += w * y;
+          }
+        }
+        if (sw > 0) {
+          g.x_px = sx / sw;
+          g.y_px = sy / sw;
+        }
+      }
+    }
+    g.edge = cut || IsCut(g, region);
+    result.grains.push_back(g);
+  }
+  FinishGrains(
+      radii, region, options,
+      options.subpixel == SubpixelMethod::kEdgeFit ? PointSource(fill_points) : PointSource(), 0.0,
+      &result);
+  std::vector<detection::Circle> circles;
+  for (const DetectedGrain& g : result.grains) circles.push_back({g.x_px, g.y_px, g.radius_px});
+  detection::ExplainedAndPurity(binary, inside_region, circles, &result.quality.explained,
+                                &result.quality.purity);
+  std::vector<double> support;
+  for (const DetectedGrain& g : result.grains) {
+    if (g.edge_points > 0) support.push_back(g.edge_points / (options.edge_rays * g.visible_rim));
+  }
+  result.quality.rim_support = std::min(1.0, Median(support));
+  return result;
+}
+
+// ---- Rim mode --------------------------------------------------------------------------------
+cv::Mat GrayUnit(const cv::Mat& image) {
+  cv::Mat gray = image;
+  if (image.channels() == 3) cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  cv::Mat unit;
+  gray.convertTo(unit, CV_32F, 1.0 / FullScale(image));
+  return unit;
+}
+
+// Radii of rim-only grains when none are given: the rim score on a copy of about 0.5 MP over a
+// geometric ladder of radii (6 % apart); the radius whose strongest peaks score best, and a
+// second class where another local maximum of that curve comes within 80 % of it.
+std::vector<double> EstimateRimRadii(const cv::Mat& gray, double max_radius) {
+  const int f = std::max(1, static_cast<int>(std::sqrt(gray.total() / 0.5e6)));
+  cv::Mat small = gray;
+  if (f > 1) cv::resize(gray, small, cv::Size(gray.cols / f, gray.rows / f), 0, 0, cv::INTER_AREA);
+  std::vector<double> ladder;
+  for (double r = 6.0; r <= max_radius / f; r *= 1.06) ladder.push_back(r);
+  if (ladder.empty()) return {};
+  // The strength of a radius: the mean score of as many peaks as grains of that radius would
+  // fill 40 % of the frame (missing peaks count 0). Fringes draw circles too (isochromatics are
+  // circles tangent to the rim at a contact), but a few per loaded grain: they cannot supply the
+  // peaks a whole frame of grains of their radius would.
+  std::vector<std::vector<Candidate>> peaks_at;
+  for (double r : ladder) {
+    const std::vector<detection::ScoreMap> m = detection::RimScores(small, cv::Mat(), {r}, 1);
+    peaks_at.push_back(detection::PickPeaks(m, {r}, 0.05, 0.15));
+  }
+  auto strength_of = [&](size_t i, size_t k) {
+    double sum = 0;
+    for (size_t j = 0; j < std::min(k, peaks_at[i].size()); ++j) sum += peaks_at[i][j].score;
+    return sum / static_cast<double>(k);
+  };
+  auto count_for = [&](double r) {
+    return std::max<size_t>(3, static_cast<size_t>(0.4 * small.total() / (kPi * r * r)));
+  };
+  std::vector<double> strength;
+  for (size_t i = 0; i < ladder.size(); ++i)
+    strength.push_back(strength_of(i, count_for(ladder[i])));
+  const size_t best = std::max_element(strength.begin(), strength.end()) - strength.begin();
+  if (!(strength[best] > 0.05)) return {};
+  std::vector<double> radii{ladder[best] * f};
+  // A second class: a local maximum, 10 % or more away in radius, of the strength over a
+  // minority's count of peaks (a quarter of the first class's), within 80 % of the first's.
+  const size_t minority = std::max<size_t>(3, count_for(ladder[best]) / 4);
+  std::vector<double> minor;
+  for (size_t i = 0; i < ladder.size(); ++i) minor.push_back(strength_of(i, minority));
+  size_t second = best;
+  for (size_t i = 1; i + 1 < ladder.size(); ++i) {
+    const bool local = minor[i] >= minor[i - 1] && minor[i] >= minor[i + 1];
+    const double ratio = ladder[i] / ladder[best];
+    if (local && (ratio >= 1.1 || ratio <= 1 / 1.1) && minor[i] >= 0.8 * minor[best] &&
+        (second == best || minor[i] > minor[second]))
+      second = i;
+  }
+  if (second != best) radii.push_back(ladder[second] * f);
+  std::sort(radii.begin(), radii.end());
+  return radii;
+}
+
+DetectionResult DetectRim(const cv::Mat& image,
+                          const DetectOptions& options,
+                          const cv::Rect2d& region,
+                          const cv::Mat& inside_region) {
+  DetectionResult result;
+  result.mode = DetectionMode::kRim;
+  result.polarity = "rim";
+  result.background_source = "none";
+  const cv::Mat gray = GrayUnit(image);
+  std::vector<double> radii = GivenRadii(options);
+  if (radii.empty()) {
+    radii = EstimateRimRadii(gray, MaxRadius(options, image));
+    result.radii_estimated = true;
+    if (radii.empty()) {
+      result.warnings.push_back("no grains found: no circular rims in the image");
+      return result;
+    }
+  }
+  const double r_min = radii.front();
+  int s = options.coarse_scale;
+  if (s == 0) {
+    s = 1;
+    while (s < 8 && r_min / (2 * s) >= 8.0) s *= 2;
+  }
+  result.coarse_scale = s;
+  const std::vector<detection::ScoreMap> scores =
+      detection::RimScores(gray, inside_region, radii, s);
+  // Rim scores are edge fills of a thin ring (a perfect rim ~0.2-0.5 at the coarse level):
+  // candidates from a quarter of the options' min_score, the fits sort out the rest.
+  const std::vector<Candidate> accepted =
+      detection::PickPeaks(scores, radii, 0.25 * options.min_score, options.max_overlap);
+  cv::Mat smooth;
+  cv::GaussianBlur(gray, smooth, cv::Size(0, 0), 1.0, 1.0, cv::BORDER_REFLECT);
+  const double noise = detection::PixelNoiseSigma(gray);
+  auto rim_points = [&](double x, double y, double r, bool* cut) {
+    return detection::RimPoints(smooth, region, x, y, r, options.edge_rays, noise, cut);
+  };
+  auto rim_points_cut = [&](double x, double y, double r, bool* cut) {
+    return detection::RimPoints(smooth, region, x, y, r, 4 * options.edge_rays, noise, cut);
+  };
+  for (const Candidate& c : accepted) {
+    DetectedGrain g = GrainAt(c, radii);
+    bool cut = false;
+    CircleFit fit = detection::FitCircle(rim_points(c.x, c.y, g.radius_px, &cut));
+    if (fit.ok && std::hypot(fit.x - c.x, fit.y - c.y) < 0.5 * r_min) {
+      bool cut2 = false;
+      const CircleFit again = detection::FitCircle(rim_points(fit.x, fit.y, fit.r, &cut2));
+      if (again.ok && again.points >= fit.points / 2) {
+        fit = again;
+        cut = cut2;
+      }
+    }
+    const double visible = detection::VisibleRimFraction(c.x, c.y, g.radius_px, region);
+    // A rim found on fewer than half of its visible rays is not a grain's rim.
+    if (!fit.ok || std::hypot(fit.x - c.x, fit.y - c.y) >= 0.5 * r_min ||
+        fit.points < 0.5 * options.edge_rays * visible || fit.r < 0.7 * radii.front() ||
+        fit.r > 1.3 * radii.back()) {
       continue;
     }
-    if (edge > 0.0) points.emplace_back(cx + edge * ux, cy + edge * uy);
+    AdoptFit(fit, radii, &g);
+    g.edge = cut || IsCut(g, region);
+    result.grains.push_back(g);
   }
-  return FitCircle(std::move(points));
+  // Rim mode: a cut candidate's rim must show on three quarters of its rays in view (gaps between
+  // the rims of its neighbours at the border make short arcs too); fill mode's rays meet
+  // neighbours by design, so there the fit's own checks decide.
+  FinishGrains(radii, region, options, rim_points_cut, 0.75, &result);
+  {
+    std::vector<detection::Circle> circles;
+    for (const DetectedGrain& g : result.grains) circles.push_back({g.x_px, g.y_px, g.radius_px});
+    const cv::Mat all(image.size(), CV_8U, cv::Scalar(255));
+    double unused = 0.0;
+    detection::ExplainedAndPurity(all, inside_region, circles, &result.quality.coverage, &unused);
+  }
+  std::vector<double> support;
+  for (const DetectedGrain& g : result.grains) {
+    support.push_back(g.edge_points / (options.edge_rays * std::max(0.05, g.visible_rim)));
+  }
+  result.quality.rim_support = std::min(1.0, Median(support));
+  return result;
+}
+
+void FlagQuality(DetectionResult* r) {
+  DetectionQuality& q = r->quality;
+  q.flags.clear();
+  std::vector<std::string> why;
+  if (r->grains.empty()) {
+    q.flags.push_back("no_grains");
+  } else {
+    if (r->mode == DetectionMode::kFill) {
+      if (q.explained < kPoorExplained)
+        why.push_back("the disks explain " + FormatValue(std::round(q.explained * 100) / 100) +
+                      " of the foreground (bound " + FormatValue(kPoorExplained) + ")");
+      if (q.purity < kPoorPurity)
+        why.push_back(FormatValue(std::round(q.purity * 100) / 100) +
+                      " of the disks' pixels are foreground (bound " + FormatValue(kPoorPurity) +
+                      ")");
+    }
+    // In fill mode rays that meet a neighbour are skipped by design (a dense packing leaves
+    // fewer than half of them), so rim support speaks only for the rim mode.
+    if (r->mode == DetectionMode::kRim && q.coverage < kPoorRimCoverage)
+      why.push_back("the rims found cover " + FormatValue(std::round(q.coverage * 100) / 100) +
+                    " of the frame (bound " + FormatValue(kPoorRimCoverage) + ")");
+    if (r->mode == DetectionMode::kRim && q.rim_support < kPoorRimSupport)
+      why.push_back("the median grain's edge was found on " +
+                    FormatValue(std::round(q.rim_support * 100) / 100) + " of its rays (bound " +
+                    FormatValue(kPoorRimSupport) + ")");
+    for (size_t k = 0; k < q.radius_spread.size(); ++k) {
+      if (q.radius_spread[k] > kPoorRadiusSpread)
+        why.push_back("the fitted radii of class " + std::to_string(k) + " spread by " +
+                      FormatValue(std::round(q.radius_spread[k] * 1000) / 1000) + " (bound " +
+                      FormatValue(kPoorRadiusSpread) + ")");
+    }
+  }
+  if (!why.empty() || r->grains.empty()) q.flags.push_back("poor_detection");
+  if (!why.empty()) {
+    std::string w = "poor_detection: ";
+    for (size_t i = 0; i < why.size(); ++i) w += (i ? "; " : "") + why[i];
+    r->warnings.push_back(w);
+  }
 }
 
 }  // namespace
 
+bool DetectionQuality::Poor() const {
+  return std::find(flags.begin(), flags.end(), "poor_detection") != flags.end();
+}
+
+nlohmann::json DetectionQualityToJson(const DetectionQuality& q) {
+  return {{"explained", q.explained},
+          {"purity", q.purity},
+          {"rim_support", q.rim_support},
+          {"coverage", q.coverage},
+          {"radius_spread", q.radius_spread},
+          {"flags", q.flags},
+          {"bounds",
+           {{"explained", kPoorExplained},
+            {"purity", kPoorPurity},
+            {"rim_support", kPoorRimSupport},
+            {"coverage", kPoorRimCoverage},
+            {"radius_spread", kPoorRadiusSpread}}}};
+}
+
 std::string ToString(ForegroundMode mode) {
   switch (mode) {
+    case ForegroundMode::kAuto:
+      return "auto";
     case ForegroundMode::kDistance:
       return "distance";
     case ForegroundMode::kBright:
@@ -658,12 +851,28 @@ std::string ToString(ForegroundMode mode) {
     case ForegroundMode::kDark:
       return "dark";
   }
-  return "distance";
+  return "auto";
 }
 ForegroundMode ForegroundModeFromString(const std::string& name) {
   return EnumFromName(name,
-                      {ForegroundMode::kDistance, ForegroundMode::kBright, ForegroundMode::kDark},
+                      {ForegroundMode::kAuto, ForegroundMode::kDistance, ForegroundMode::kBright,
+                       ForegroundMode::kDark},
                       "foreground mode");
+}
+std::string ToString(DetectionMode mode) {
+  switch (mode) {
+    case DetectionMode::kAuto:
+      return "auto";
+    case DetectionMode::kFill:
+      return "fill";
+    case DetectionMode::kRim:
+      return "rim";
+  }
+  return "auto";
+}
+DetectionMode DetectionModeFromString(const std::string& name) {
+  return EnumFromName(name, {DetectionMode::kAuto, DetectionMode::kFill, DetectionMode::kRim},
+                      "detection mode");
 }
 std::string ToString(ThresholdMethod method) {
   return method == ThresholdMethod::kOtsu ? "otsu" : "adaptive";
@@ -735,13 +944,21 @@ void DetectOptions::Check() const {
 }
 
 nlohmann::json DetectOptionsToJson(const DetectOptions& o) {
-  return {{"radii_px", o.radii_px},           {"diameters_mm", o.diameters_mm},
-          {"px_per_mm", o.px_per_mm},         {"foreground", ToString(o.foreground)},
-          {"background", o.background},       {"threshold", ToString(o.threshold)},
-          {"coarse_scale", o.coarse_scale},   {"ring_width", o.ring_width},
-          {"min_score", o.min_score},         {"max_overlap", o.max_overlap},
-          {"subpixel", ToString(o.subpixel)}, {"edge_rays", o.edge_rays},
-          {"drop_edge", o.drop_edge},         {"max_radius_px", o.max_radius_px}};
+  return {{"radii_px", o.radii_px},
+          {"diameters_mm", o.diameters_mm},
+          {"px_per_mm", o.px_per_mm},
+          {"mode", ToString(o.mode)},
+          {"foreground", ToString(o.foreground)},
+          {"background", o.background},
+          {"threshold", ToString(o.threshold)},
+          {"coarse_scale", o.coarse_scale},
+          {"ring_width", o.ring_width},
+          {"min_score", o.min_score},
+          {"max_overlap", o.max_overlap},
+          {"subpixel", ToString(o.subpixel)},
+          {"edge_rays", o.edge_rays},
+          {"drop_edge", o.drop_edge},
+          {"max_radius_px", o.max_radius_px}};
 }
 
 DetectOptions DetectOptionsFromJson(const nlohmann::json& json, const std::string& source) {
@@ -750,8 +967,9 @@ DetectOptions DetectOptionsFromJson(const nlohmann::json& json, const std::strin
   o.radii_px = r.Numbers("radii_px", o.radii_px, Bounds::Any(), 0, 16);
   o.diameters_mm = r.Numbers("diameters_mm", o.diameters_mm, Bounds::Any(), 0, 16);
   o.px_per_mm = r.Number("px_per_mm", o.px_per_mm, Bounds::Any());
+  o.mode = DetectionModeFromString(r.Choice("mode", ToString(o.mode), {"auto", "fill", "rim"}));
   o.foreground = ForegroundModeFromString(
-      r.Choice("foreground", ToString(o.foreground), {"distance", "bright", "dark"}));
+      r.Choice("foreground", ToString(o.foreground), {"auto", "distance", "bright", "dark"}));
   o.background = r.Numbers("background", o.background, Bounds::Any(), 0, 3);
   o.threshold =
       ThresholdMethodFromString(r.Choice("threshold", ToString(o.threshold), {"otsu", "adaptive"}));
@@ -788,399 +1006,40 @@ DetectionResult FindGrains(const cv::Mat& white, const DetectOptions& options) {
     throw std::invalid_argument("FindGrains: the white image has " +
                                 std::to_string(white.channels()) + " channels (expected 1 or 3)");
   }
-  DetectionResult result;
-  const int channels = white.channels();
-  const double full_scale = FullScale(white);
-
-  // 1. Foreground map, normalised so that background ~ 0 and grains ~ 1.
-  std::vector<double> bg_bgr;
-  if (options.background.empty()) {
-    WithDepth(white, [&](auto t) { bg_bgr = BorderMedian<decltype(t)>(white, full_scale); });
-  } else if (channels == 3 && options.background.size() == 3) {
-    bg_bgr = {options.background[2], options.background[1], options.background[0]};
-  } else if (channels == 1 && options.background.size() == 1) {
-    bg_bgr = options.background;
-  } else {
+  if (white.depth() != CV_8U && white.depth() != CV_16U && white.depth() != CV_32F) {
     throw std::invalid_argument(
-        "DetectOptions.background has " + std::to_string(options.background.size()) +
-        " values but the white image has " + std::to_string(channels) + " channels");
+        "FindGrains: unsupported image depth (expected 8-bit, 16-bit or float)");
   }
-  result.background = channels == 3 ? std::vector<double>{bg_bgr[2], bg_bgr[1], bg_bgr[0]} : bg_bgr;
-  cv::Mat fn = AllocateImage(white.rows, white.cols, CV_32F);
-  WithDepth(white, [&](auto t) {
-    ForegroundMapOf<decltype(t)>(white, full_scale, bg_bgr, options.foreground, &fn);
-  });
-  OtsuSplit split = Otsu(fn);
-  double contrast = split.high_mean - split.low_mean;
-  constexpr double kMinContrast = 0.02;  // of full scale: below it there is nothing to find
-  if (!(contrast > kMinContrast)) {
-    result.warnings.push_back("no grains found: the white image has no contrast (" +
-                              FormatValue(contrast) + " of full scale)");
-    result.class_radii_px = GivenRadii(options);
+  cv::Rect2d region;
+  cv::Mat inside_region;
+  RegionOf(white, options, &region, &inside_region);
+  DetectionResult result;
+  if (options.mode == DetectionMode::kRim) {
+    result = DetectRim(white, options, region, inside_region);
+  } else {
+    result = DetectFill(white, options, region, inside_region);
+    FlagQuality(&result);
+    // A background or polarity the user gave is their model of the frame: it is kept, and the
+    // self-check speaks for it.
+    const bool model_given =
+        !options.background.empty() || options.foreground != ForegroundMode::kAuto;
+    if (options.mode == DetectionMode::kAuto && !model_given && result.quality.Poor()) {
+      // The fill failed its self-check: grains seen only by their edges? The rim result
+      // replaces it when it passes its own.
+      DetectionResult rim = DetectRim(white, options, region, inside_region);
+      FlagQuality(&rim);
+      if (!rim.quality.Poor()) {
+        rim.warnings.insert(rim.warnings.begin(),
+                            "rim mode: interior contrast does not separate the grains (" +
+                                (result.warnings.empty() ? std::string("fill found none")
+                                                         : result.warnings.back()) +
+                                ")");
+        return rim;
+      }
+    }
     return result;
   }
-  if (options.foreground == ForegroundMode::kDistance && channels == 3) {
-    // The distance found the two classes; their mean colours give the axis to project on.
-    std::vector<double> low, high;
-    WithDepth(white, [&](auto t) {
-      ClassColours<decltype(t)>(white, full_scale, fn, split.threshold, &low, &high);
-    });
-    WithDepth(white,
-              [&](auto t) { ProjectionMapOf<decltype(t)>(white, full_scale, low, high, &fn); });
-    split = Otsu(fn);
-    contrast = split.high_mean - split.low_mean;
-    if (!(contrast > 0.1)) {  // the projection is in units of the class separation (~1)
-      result.warnings.push_back("no grains found: the two colour classes do not separate");
-      result.class_radii_px = GivenRadii(options);
-      return result;
-    }
-  }
-  fn.convertTo(fn, CV_32F, 1.0 / contrast, -split.low_mean / contrast);
-  result.threshold = split.threshold;
-  const double level = (split.threshold - split.low_mean) / contrast;
-
-  // 2. The region grains may occupy: the image, or the cell inside the walls (pixel centres).
-  cv::Rect2d region(0.0, 0.0, white.cols - 1.0, white.rows - 1.0);
-  cv::Mat inside_region(white.rows, white.cols, CV_8U, cv::Scalar(255));
-  if (!options.walls.empty()) {
-    const double x0 = std::max(0.0, options.walls[0]),
-                 x1 = std::min(white.cols - 1.0, options.walls[1]);
-    const double y0 = std::max(0.0, options.walls[2]),
-                 y1 = std::min(white.rows - 1.0, options.walls[3]);
-    if (!(x1 > x0 && y1 > y0)) {
-      throw std::invalid_argument("DetectOptions.walls = " + List(options.walls) +
-                                  ": the cell lies outside the " + std::to_string(white.cols) +
-                                  " x " + std::to_string(white.rows) + " image");
-    }
-    region = cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
-    inside_region.setTo(0);
-    inside_region(cv::Rect(static_cast<int>(std::ceil(x0)), static_cast<int>(std::ceil(y0)),
-                           static_cast<int>(std::floor(x1)) - static_cast<int>(std::ceil(x0)) + 1,
-                           static_cast<int>(std::floor(y1)) - static_cast<int>(std::ceil(y0)) + 1))
-        .setTo(255);
-  }
-
-  // Binary particle / background image of the normalised map: the global (Otsu) level, or the
-  // local mean over a window of 4 large radii (clamped to [0.2, 0.8] of the contrast). The
-  // adaptive window needs a radius: when none is given, the Otsu binary estimates the radii first
-  // and the adaptive binary replaces it below.
-  std::vector<double> radii = GivenRadii(options);
-  auto binarize = [&](const cv::Mat& map, double global_level) {
-    cv::Mat b;
-    if (options.threshold == ThresholdMethod::kAdaptive && !radii.empty()) {
-      const int block = 2 * static_cast<int>(4.0 * radii.back()) + 1;
-      cv::Mat local;
-      cv::blur(map, local, cv::Size(block, block), cv::Point(-1, -1), cv::BORDER_REFLECT);
-      cv::max(local, 0.2, local);
-      cv::min(local, 0.8, local);
-      b = map > local;
-      result.threshold_method = ThresholdMethod::kAdaptive;
-    } else {
-      b = map > global_level;
-      result.threshold_method = ThresholdMethod::kOtsu;
-    }
-    if (!options.walls.empty()) b &= inside_region;
-    return b;
-  };
-  cv::Mat binary = binarize(fn, level);
-
-  // 3. Radii: given, or estimated from the distance transform of the particles.
-  if (radii.empty()) {
-    const double max_radius =
-        options.max_radius_px > 0 ? options.max_radius_px : 0.25 * std::min(white.cols, white.rows);
-    radii = EstimateRadii(binary, region, max_radius);
-    result.radii_estimated = true;
-    if (radii.empty()) {
-      result.warnings.push_back("no grains found: no particle region is 4 px or more across");
-      return result;
-    }
-  }
-  if (options.threshold == ThresholdMethod::kAdaptive && result.radii_estimated) {
-    binary = binarize(fn, level);
-  }
-  // 3b. Uneven illumination (a gradient, a vignette) shifts the background level of the map
-  // across the image. Its trend is the opening of the map with a square larger than any grain
-  // (every such square holds some background between grains), smoothed; where it varies by more
-  // than 0.15 of the contrast it is subtracted and the threshold, the binary image and (when
-  // estimated) the radii are redone. Uniform images are left exactly as they are.
-  {
-    const int f = std::max(1, static_cast<int>(radii.back() / 8.0));
-    cv::Mat small, opened, trend;
-    cv::resize(fn, small, cv::Size(std::max(1, fn.cols / f), std::max(1, fn.rows / f)), 0, 0,
-               cv::INTER_AREA);
-    const int k = 2 * static_cast<int>(1.5 * radii.back() / f) + 1;
-    cv::morphologyEx(small, opened, cv::MORPH_OPEN,
-                     cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
-    cv::GaussianBlur(opened, opened, cv::Size(0, 0), 0.5 * k, 0.5 * k, cv::BORDER_REFLECT);
-    double lo, hi;
-    cv::minMaxLoc(opened, &lo, &hi);
-    if (hi - lo > 0.15) {
-      cv::resize(opened, trend, fn.size(), 0, 0, cv::INTER_LINEAR);
-      fn -= trend;
-      const OtsuSplit flat = Otsu(fn);
-      const double c = flat.high_mean - flat.low_mean;
-      fn.convertTo(fn, CV_32F, 1.0 / c, -flat.low_mean / c);
-      binary = binarize(fn, (flat.threshold - flat.low_mean) / c);
-      result.warnings.push_back("uneven illumination: the background level varied by " +
-                                FormatValue(std::round(100 * (hi - lo)) / 100) +
-                                " of the contrast and was flattened");
-      if (result.radii_estimated) {
-        const double max_radius = options.max_radius_px > 0
-                                      ? options.max_radius_px
-                                      : 0.25 * std::min(white.cols, white.rows);
-        const std::vector<double> again = EstimateRadii(binary, region, max_radius);
-        if (!again.empty()) radii = again;
-      }
-    }
-  }
-  const double r_min = radii.front(), r_max = radii.back();
-
-  // 4. Coarse level and the disk-minus-ring score per size class.
-  int s = options.coarse_scale;
-  if (s == 0) {
-    s = 1;
-    while (s < 8 && r_min / (2 * s) >= 8.0) s *= 2;
-  }
-  result.coarse_scale = s;
-  cv::Mat coarse, valid, unused;
-  BlockFractions(binary, s, &coarse, &unused);
-  BlockFractions(inside_region, s, &valid, &unused);
-  std::vector<Candidate> candidates;
-  const int max_half =
-      static_cast<int>(std::ceil(radii.back() / s * (1.0 + options.ring_width) + 0.5)) + 1;
-  const SpectralConvolver convolver(coarse, max_half);
-  for (size_t c = 0; c < radii.size(); ++c) {
-    const double rho = radii[c] / s, rho_out = rho * (1.0 + options.ring_width) + 0.5;
-    const int half = static_cast<int>(std::ceil(rho_out)) + 1;
-    const cv::Mat disk = DiskKernel(rho, half);
-    cv::Mat ring = DiskKernel(rho_out, half) - disk;
-    const std::string key = FormatValue(rho) + "/" + FormatValue(rho_out);
-    const cv::Mat disk_fill = convolver.Convolve(disk, "disk/" + key);
-    const cv::Mat ring_fill = convolver.Convolve(ring, "ring/" + key);
-    const auto [disk_norm, ring_norm] =
-        ValidityWeights(valid, binary.size(), List(options.walls), s, rho, rho_out, disk, ring);
-    const double disk_area = cv::sum(disk)[0], ring_area = cv::sum(ring)[0];
-    cv::Mat score(coarse.size(), CV_32F);
-    for (int y = 0; y < score.rows; ++y) {
-      for (int x = 0; x < score.cols; ++x) {
-        const float dn = disk_norm.at<float>(y, x), rn = ring_norm.at<float>(y, x);
-        // Centres need half the disk in the image; the ring a quarter of itself.
-        score.at<float>(y, x) =
-            dn < 0.5 * disk_area || rn < 0.25 * ring_area
-                ? -1.0f
-                : disk_fill.at<float>(y, x) / dn - ring_fill.at<float>(y, x) / rn;
-      }
-    }
-    cv::Mat dilated;
-    cv::dilate(score, dilated, cv::Mat());
-    for (int y = 0; y < score.rows; ++y) {
-      for (int x = 0; x < score.cols; ++x) {
-        const float v = score.at<float>(y, x);
-        if (v < options.min_score || v < dilated.at<float>(y, x)) continue;
-        double dx = 0.0, dy = 0.0;
-        if (options.subpixel != SubpixelMethod::kNone && x > 0 && y > 0 && x + 1 < score.cols &&
-            y + 1 < score.rows) {
-          const float l = score.at<float>(y, x - 1), r = score.at<float>(y, x + 1);
-          const float u = score.at<float>(y - 1, x), d = score.at<float>(y + 1, x);
-          const double cx = l - 2.0 * v + r, cy = u - 2.0 * v + d;
-          if (cx < 0) dx = std::clamp(0.5 * (l - r) / cx, -0.5, 0.5);
-          if (cy < 0) dy = std::clamp(0.5 * (u - d) / cy, -0.5, 0.5);
-        }
-        candidates.push_back(
-            {s * (x + dx) + 0.5 * (s - 1), s * (y + dy) + 0.5 * (s - 1), static_cast<int>(c), v});
-      }
-    }
-  }
-
-  // 5. Greedy suppression across sizes, best score first.
-  std::sort(candidates.begin(), candidates.end(),
-            [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
-  std::vector<Candidate> accepted;
-  for (const Candidate& c : candidates) {
-    const double rc = radii[c.size_class];
-    bool clash = false;
-    for (const Candidate& a : accepted) {
-      const double ra = radii[a.size_class];
-      // Coarse positions are good to about a coarse pixel: allow that much more here; the
-      // refined circles are held to max_overlap exactly below.
-      const double limit = rc + ra - options.max_overlap * std::min(rc, ra) - s;
-      const double dx = c.x - a.x, dy = c.y - a.y;
-      if (dx * dx + dy * dy < limit * limit) {
-        clash = true;
-        break;
-      }
-    }
-    if (!clash) accepted.push_back(c);
-  }
-
-  // 6. Sub-pixel refinement at full resolution. On a noisy map (background spread above 0.05 of
-  // the contrast, e.g. pepe's test images) the edge crossings are taken on a smoothed copy:
-  // a symmetric blur moves no edge of a disk (it only shrinks the radius by ~sigma^2 / 2R).
-  cv::Mat edge_map = fn;
-  double background_level = 0.0;  // of edge_map, where the binary image is background
-  if (options.subpixel == SubpixelMethod::kEdgeFit) {
-    std::vector<double> background;
-    for (int y = 0; y < fn.rows; y += 3) {
-      const float* p = fn.ptr<float>(y);
-      const uchar* b = binary.ptr<uchar>(y);
-      for (int x = y % 7; x < fn.cols; x += 7) {
-        if (!b[x]) background.push_back(p[x]);
-      }
-    }
-    const double centre = Median(background);
-    for (double& v : background) v = std::abs(v - centre);
-    const double spread = 1.4826 * Median(background);
-    if (spread > 0.05) {
-      const double sigma = std::min(3.0, 10.0 * spread);
-      cv::GaussianBlur(fn, edge_map, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
-    }
-    background.clear();
-    for (int y = 0; y < fn.rows; y += 3) {
-      const float* p = edge_map.ptr<float>(y);
-      const uchar* b = binary.ptr<uchar>(y);
-      for (int x = y % 7; x < fn.cols; x += 7) {
-        if (!b[x]) background.push_back(p[x]);
-      }
-    }
-    background_level = Median(background);
-  }
-  std::vector<double> inside;
-  for (const Candidate& c : accepted) {
-    DetectedGrain g;
-    g.x_px = c.x;
-    g.y_px = c.y;
-    g.size_class = c.size_class;
-    g.radius_px = radii[c.size_class];
-    g.score = c.score;
-    bool touches_border = false;
-    if (options.subpixel == SubpixelMethod::kEdgeFit) {
-      // The grain's inside level: the median of the map over its central disk.
-      inside.clear();
-      const int rr = static_cast<int>(0.5 * r_min);
-      for (int y = std::max(0, static_cast<int>(c.y) - rr);
-           y <= std::min(fn.rows - 1, static_cast<int>(c.y) + rr); y += 2) {
-        for (int x = std::max(0, static_cast<int>(c.x) - rr);
-             x <= std::min(fn.cols - 1, static_cast<int>(c.x) + rr); x += 2) {
-          if ((x - c.x) * (x - c.x) + (y - c.y) * (y - c.y) <= rr * rr) {
-            inside.push_back(edge_map.at<float>(y, x));
-          }
-        }
-      }
-      const double inside_level = inside.empty() ? 1.0 : Median(inside);
-      CircleFit fit = EdgeFit(edge_map, region, c.x, c.y, 0.7 * r_min, 1.3 * r_max + s,
-                              inside_level, background_level, options.edge_rays, &touches_border);
-      // Second pass with the background level measured just outside this grain (on pixels the
-      // threshold calls background): unbiased under illumination gradients and vignetting.
-      if (fit.ok) {
-        std::vector<double> outside;
-        for (int k = 0; k < 256; ++k) {
-          const double phi = 2.0 * kPi * k / 256;
-          for (double dr : {3.0, 4.5, 6.0}) {
-            const int x = static_cast<int>(std::lround(fit.x + (fit.r + dr) * std::cos(phi)));
-            const int y = static_cast<int>(std::lround(fit.y + (fit.r + dr) * std::sin(phi)));
-            if (x < region.x || y < region.y || x > region.x + region.width ||
-                y > region.y + region.height || binary.at<uchar>(y, x)) {
-              continue;
-            }
-            outside.push_back(edge_map.at<float>(y, x));
-          }
-        }
-        if (outside.size() >= 32) {
-          bool border2 = false;
-          const CircleFit second =
-              EdgeFit(edge_map, region, fit.x, fit.y, 0.85 * fit.r, 1.15 * fit.r + 2.0,
-                      inside_level, Median(outside), options.edge_rays, &border2, fit.r);
-          if (second.ok && second.points >= fit.points / 2) {
-            fit = second;
-            touches_border = border2;
-          }
-        }
-      }
-      if (fit.ok && fit.points >= std::max(8, options.edge_rays / 8) &&
-          std::hypot(fit.x - c.x, fit.y - c.y) < 0.5 * r_min) {
-        g.x_px = fit.x;
-        g.y_px = fit.y;
-        g.radius_px = fit.r;
-        g.edge_points = fit.points;
-        g.fit_rms_px = fit.rms;
-        size_t best = 0;
-        for (size_t k = 1; k < radii.size(); ++k) {
-          if (std::abs(std::log(fit.r / radii[k])) < std::abs(std::log(fit.r / radii[best])))
-            best = k;
-        }
-        g.size_class = static_cast<int>(best);
-      }
-    } else if (options.subpixel == SubpixelMethod::kCentroid) {
-      for (int it = 0; it < 3; ++it) {
-        const double r = radii[g.size_class];
-        double sw = 0, sx = 0, sy = 0;
-        for (int y = std::max(0, static_cast<int>(g.y_px - r));
-             y <= std::min(fn.rows - 1, static_cast<int>(g.y_px + r) + 1); ++y) {
-          for (int x = std::max(0, static_cast<int>(g.x_px - r));
-               x <= std::min(fn.cols - 1, static_cast<int>(g.x_px + r) + 1); ++x) {
-            if ((x - g.x_px) * (x - g.x_px) + (y - g.y_px) * (y - g.y_px) > r * r) continue;
-            const double w = std::clamp(static_cast<double>(fn.at<float>(y, x)), 0.0, 1.0);
-            sw += w;
-            sx += w * x;
-            sy += w * y;
-          }
-        }
-        if (sw > 0) {
-          g.x_px = sx / sw;
-          g.y_px = sy / sw;
-        }
-      }
-    }
-    g.edge = touches_border || g.x_px - g.radius_px < region.x - 0.5 ||
-             g.y_px - g.radius_px < region.y - 0.5 ||
-             g.x_px + g.radius_px > region.x + region.width + 0.5 ||
-             g.y_px + g.radius_px > region.y + region.height + 0.5;
-    if (g.edge && options.drop_edge) continue;
-    result.grains.push_back(g);
-  }
-  // No two refined grains may overlap by more than max_overlap of the smaller radius: of such a
-  // pair (two candidates refined onto one grain, or a spurious candidate) the better score stays.
-  {
-    std::vector<size_t> order(result.grains.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(),
-              [&](size_t a, size_t b) { return result.grains[a].score > result.grains[b].score; });
-    std::vector<DetectedGrain> kept;
-    for (size_t i : order) {
-      const DetectedGrain& g = result.grains[i];
-      bool clash = false;
-      for (const DetectedGrain& k : kept) {
-        const double limit =
-            g.radius_px + k.radius_px - options.max_overlap * std::min(g.radius_px, k.radius_px);
-        if (std::hypot(g.x_px - k.x_px, g.y_px - k.y_px) < limit) {
-          clash = true;
-          break;
-        }
-      }
-      if (!clash) kept.push_back(g);
-    }
-    result.grains = std::move(kept);
-  }
-  // Refitted edge-fit radii refine the class radii (reported); a class keeps its given or
-  // estimated radius when it has no refined grain.
-  result.class_radii_px = radii;
-  if (options.subpixel == SubpixelMethod::kEdgeFit) {
-    for (size_t k = 0; k < radii.size(); ++k) {
-      std::vector<double> fitted;
-      for (const DetectedGrain& g : result.grains) {
-        if (g.size_class == static_cast<int>(k) && g.edge_points > 0 && !g.edge)
-          fitted.push_back(g.radius_px);
-      }
-      if (!fitted.empty()) result.class_radii_px[k] = Median(fitted);
-    }
-  }
-  std::sort(result.grains.begin(), result.grains.end(),
-            [&](const DetectedGrain& a, const DetectedGrain& b) {
-              const int ra = static_cast<int>(std::floor(a.y_px / r_min)),
-                        rb = static_cast<int>(std::floor(b.y_px / r_min));
-              return ra != rb ? ra < rb : a.x_px < b.x_px;
-            });
-  if (result.grains.empty()) result.warnings.push_back("no grains found");
+  FlagQuality(&result);
   return result;
 }
 

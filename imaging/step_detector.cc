@@ -131,8 +131,16 @@ StepResult DetectStep(const StepImages& images,
       r.edge = p.edge;
       result.grains.push_back(r);
     }
-  } else if (!images.white.empty()) {
-    DetectionResult d = FindGrains(images.white, options.centres);
+  } else if (!images.white.empty() || !images.polarized.empty()) {
+    // Without a white image the centres come from the polarized frame alone (PeGS-style
+    // dark-field frames: grains seen by their rims; the mode is chosen as always).
+    const bool from_polarized = images.white.empty();
+    DetectionResult d =
+        FindGrains(from_polarized ? images.polarized : images.white, options.centres);
+    if (from_polarized) {
+      d.warnings.insert(d.warnings.begin(), "centres from the polarized image (no white image), " +
+                                                ToString(d.mode) + " mode");
+    }
     for (size_t i = 0; i < d.grains.size(); ++i) {
       const DetectedGrain& g = d.grains[i];
       GrainRecord r;
@@ -149,7 +157,8 @@ StepResult DetectStep(const StepImages& images,
     result.warnings = d.warnings;
     result.detection = std::move(d);
   } else {
-    throw std::invalid_argument("no centres: give a white image or existing positions");
+    throw std::invalid_argument(
+        "no centres: give a white image, a polarized image or existing positions");
   }
   std::vector<GrainCircle> circles;
   for (const GrainRecord& g : result.grains) circles.push_back({g.x_px, g.y_px, g.radius_px});
@@ -190,12 +199,20 @@ nlohmann::json GrainsToJson(const StepResult& result,
   if (!result.class_radii_px.empty()) j["class_radii_px"] = result.class_radii_px;
   j["radii_estimated"] = result.radii_estimated;
   if (result.detection) {
-    j["centres"] = {{"background", result.detection->background},
-                    {"threshold", result.detection->threshold},
-                    {"threshold_method", ToString(result.detection->threshold_method)},
-                    {"coarse_scale", result.detection->coarse_scale}};
+    const DetectionResult& d = *result.detection;
+    j["centres"] = {{"mode", ToString(d.mode)},
+                    {"polarity", d.polarity},
+                    {"background_source", d.background_source},
+                    {"polarity_evidence",
+                     {{"dark", d.polarity_evidence[0]}, {"bright", d.polarity_evidence[1]}}},
+                    {"background", d.background},
+                    {"threshold", d.threshold},
+                    {"threshold_method", ToString(d.threshold_method)},
+                    {"coarse_scale", d.coarse_scale}};
+    j["quality"] = DetectionQualityToJson(d.quality);
   }
   if (result.g2_summary) {
+    j["g2_operator"] = ToString(options.g2.gradient_operator);
     j["g2_noise"] = {{"sigma", result.g2_summary->noise_sigma},
                      {"estimated", result.g2_summary->noise_sigma_estimated},
                      {"bias_per_pixel", result.g2_summary->bias_per_pixel}};
@@ -282,6 +299,38 @@ std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::s
     out.push_back(g);
   }
   return out;
+}
+
+std::optional<GradientOperator> G2OperatorFromGrainsJson(const nlohmann::json& json,
+                                                         const std::string& source) {
+  const nlohmann::json* name = nullptr;
+  std::string path = "/g2_operator";
+  if (json.is_object() && json.contains("g2_operator")) {
+    name = &json["g2_operator"];
+  } else if (json.is_object() && json.contains("options") && json["options"].is_object() &&
+             json["options"].contains("g2") && json["options"]["g2"].is_object() &&
+             json["options"]["g2"].contains("gradient_operator")) {
+    name = &json["options"]["g2"]["gradient_operator"];
+    path = "/options/g2/gradient_operator";
+  }
+  if (name == nullptr) return std::nullopt;
+  if (!name->is_string()) ThrowJsonError(source, path, "must be a string");
+  try {
+    return GradientOperatorFromString(name->get<std::string>());
+  } catch (const std::invalid_argument& e) {
+    ThrowJsonError(source, path, e.what());
+  }
+}
+
+bool GrainsJsonPoorDetection(const nlohmann::json& json) {
+  const auto q = json.find("quality");
+  if (q == json.end() || !q->is_object()) return false;
+  const auto flags = q->find("flags");
+  if (flags == q->end() || !flags->is_array()) return false;
+  for (const auto& f : *flags) {
+    if (f.is_string() && f.get<std::string>() == "poor_detection") return true;
+  }
+  return false;
 }
 
 std::string GrainsToCsv(const std::vector<GrainRecord>& grains) {

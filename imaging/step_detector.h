@@ -96,6 +96,13 @@ nlohmann::json GrainsToJson(const StepResult& result,
                             const nlohmann::json& inputs);
 // Reads every field back, measurements and flags included (g4 is derived from g2, not stored).
 std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::string& source);
+// The operator that made a grains.json's G^2: its "g2_operator" (written whenever G^2 was
+// measured), else, in a file from before that key, its options' g2.gradient_operator; nullopt
+// when neither is there. Throws std::runtime_error naming `source` for an unknown name.
+std::optional<GradientOperator> G2OperatorFromGrainsJson(const nlohmann::json& json,
+                                                         const std::string& source);
+// True when a grains.json's detection self-check ("quality": {"flags"}) says poor_detection.
+bool GrainsJsonPoorDetection(const nlohmann::json& json);
 // The CSV of grains.csv: one header line, one grain a row; unmeasured fields empty.
 std::string GrainsToCsv(const std::vector<GrainRecord>& grains);
 

@@ -20,9 +20,12 @@ endfunction()
 fringe_test(imaging_test
   imaging/atomic_file_test.cc
   imaging/circle_coverage_test.cc
+  imaging/detection_stages_test.cc
   imaging/disk_finder_test.cc
+  imaging/disk_finder_frames_test.cc
   imaging/image_io_test.cc
   imaging/json_reader_test.cc
+  imaging/raw_image_test.cc
   imaging/step_detector_test.cc
   imaging/step_presets_test.cc
   imaging/gradient_squared_test.cc
@@ -35,7 +38,8 @@ fringe_test(synthetic_test
   imaging/synthetic/effects_test.cc
   imaging/synthetic/renderer_test.cc
   imaging/synthetic/packing_test.cc
-  imaging/synthetic/sequence_test.cc)
+  imaging/synthetic/sequence_test.cc
+  imaging/synthetic/crowded_frame_test.cc)
 
 fringe_test(calibration_test calibration/calibration_test.cc)
 target_link_libraries(calibration_test PRIVATE fringe::calibration)
@@ -60,6 +64,7 @@ fringe_test(tracking_test
 target_link_libraries(tracking_test PRIVATE fringe::tracking)
 
 fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.cc
+  apps/g2_operator_sweep_test.cc
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
   apps/track_cli_test.cc apps/avalanches_cli_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche)

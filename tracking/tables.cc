@@ -47,7 +47,7 @@ std::string ContactsCsvHeader() { return "step,grain_a,grain_b,wall,confirmed,ga
 std::string StepsCsvHeader() {
   return "step,strain,strain_accumulated,direction,reversal,z,matched,new,lost,max_residual_px,"
          "grains,bridged,ended,pair_contacts,wall_contacts,rattlers,rms_residual_px,affine_source,"
-         "gate_px,confirmed_contacts,z_confirmed\n";
+         "gate_px,confirmed_contacts,z_confirmed,poor_detection\n";
 }
 
 void AppendTracksCsv(const std::vector<TrackRow>& rows, double px_per_mm, std::string* out) {
@@ -190,6 +190,8 @@ void AppendStepsCsv(const StepRow& r, std::string* out) {
   if (r.confirmed_contacts) Integer(*r.confirmed_contacts, out);
   Comma(out);
   Optional(r.z_confirmed, out);
+  Comma(out);
+  out->push_back(r.poor_detection ? '1' : '0');
   out->push_back('\n');
 }
 

@@ -149,6 +149,14 @@ StepTables Tracker::Add(const ExperimentStep& step,
   s.rattlers = coordination.rattlers;
   s.max_residual_px = link.stats.max_residual_px;
   s.rms_residual_px = link.stats.rms_residual_px;
+  // A frame of another scene: few grains continue a track, or the links that the gate (a grain
+  // radius) lets through land far from their predictions (a quasi-static step moves grains
+  // by a small share of a radius; random neighbours lie half a gate away on average).
+  s.poor_detection =
+      totals_.steps > 0 && !grains.empty() &&
+      (s.matched + s.bridged < kMinLinkedShare * static_cast<double>(grains.size()) ||
+       (s.rms_residual_px && link.stats.gate_px > 0 &&
+        *s.rms_residual_px > kMaxResidualShareOfGate * link.stats.gate_px));
   s.affine_source = link.stats.affine_source;
   s.gate_px = link.stats.gate_px;
   for (const GrainContact& c : contacts) (c.b >= 0 ? s.pair_contacts : s.wall_contacts)++;
@@ -232,13 +240,37 @@ StepTables Tracker::Add(const ExperimentStep& step,
   return out;
 }
 
+std::optional<StepTables> PoorDetectionGate::Push(StepTables tables, bool detection_poor) {
+  const bool links_disagree = tables.step.poor_detection;  // the tracker's link check
+  std::optional<StepTables> out;
+  if (pending_) {
+    pending_->step.poor_detection =
+        pending_detection_poor_ || (pending_links_disagree_ && links_disagree);
+    out = std::move(pending_);
+  }
+  pending_ = std::move(tables);
+  pending_links_disagree_ = links_disagree;
+  pending_detection_poor_ = detection_poor;
+  return out;
+}
+
+std::optional<StepTables> PoorDetectionGate::Flush() {
+  if (!pending_) return std::nullopt;
+  pending_->step.poor_detection = pending_detection_poor_ || pending_links_disagree_;
+  std::optional<StepTables> out = std::move(pending_);
+  pending_.reset();
+  return out;
+}
+
 LoadedStep LoadStep(const Experiment& experiment, size_t k, const TrackOptions& options) {
   const ExperimentStep& step = experiment.steps.at(k);
   const std::string what = "step " + std::to_string(step.index);
   LoadedStep out;
   if (!step.grains.empty()) {
     const std::string path = ResolveExperimentPath(experiment, step.grains);
-    out.grains = GrainsFromJson(LoadJsonFile(path), path);
+    const nlohmann::json j = LoadJsonFile(path);
+    out.grains = GrainsFromJson(j, path);
+    out.poor_detection = GrainsJsonPoorDetection(j);
     return out;
   }
   const StepImageRefs& refs = *step.images;
@@ -268,6 +300,7 @@ LoadedStep LoadStep(const Experiment& experiment, size_t k, const TrackOptions& 
   }
   out.grains = std::move(result.grains);
   out.warnings = std::move(result.warnings);
+  out.poor_detection = result.detection && result.detection->quality.Poor();
   if (options.contacts.confirm && !images.polarized.empty()) {
     out.g2_map = ContactG2Map(images.polarized);
   }

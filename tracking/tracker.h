@@ -73,12 +73,38 @@ struct StepRow {
   double gate_px = 0.0;
   std::optional<int> confirmed_contacts;  // when checked on G^2
   std::optional<double> z_confirmed;      // Z over the confirmed contacts only
+  // The step's detection failed its self-check (grains.json "quality"), or fewer than
+  // kMinLinkedShare of its grains continue a track, or their RMS link residual exceeds
+  // kMaxResidualShareOfGate of the gate (a frame of another scene than its neighbours): its
+  // measurements are not to be trusted.
+  bool poor_detection = false;
 };
+
+// Share of a step's grains that must continue a track (matched or bridged) once tracks exist,
+// and the largest RMS link residual, as a share of the gate, of a step of the same scene.
+inline constexpr double kMinLinkedShare = 0.5;
+inline constexpr double kMaxResidualShareOfGate = 0.25;
 
 struct StepTables {
   StepRow step;
   std::vector<TrackRow> tracks;      // in grain_id order
   std::vector<ContactRow> contacts;  // in (grain_a, grain_b) order, walls (grain_b = -1) first
+};
+
+// Decides steps.csv's poor_detection, holding each step back by one: a step is poor when its
+// detection failed its self-check, or when its links disagree with the step before AND the next
+// step's links disagree with it (a frame of another scene: the good step after it, whose links
+// to the odd one also disagree, is not blamed). The last step has no next one: its own links
+// decide. Push() returns the previous step, final; Flush() the last.
+class PoorDetectionGate {
+ public:
+  std::optional<StepTables> Push(StepTables tables, bool detection_poor);
+  std::optional<StepTables> Flush();
+
+ private:
+  std::optional<StepTables> pending_;
+  bool pending_links_disagree_ = false;
+  bool pending_detection_poor_ = false;
 };
 
 struct TrackTotals {
@@ -122,6 +148,7 @@ struct LoadedStep {
   std::vector<GrainRecord> grains;
   cv::Mat g2_map;  // empty unless the step has a polarized image and confirmation is on
   std::vector<std::string> warnings;
+  bool poor_detection = false;  // the detection's self-check flagged poor_detection
 };
 
 // Reads step k's grains.json, or detects its grains from its images (imaging/step_detector.h

@@ -180,9 +180,10 @@ TEST(CliDetect, BadInputsFailCleanly) {
   EXPECT_NE(r.err.find("b.png is 80 x 61 px"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(tmp.File("g.json")));
 
-  r = Fringe("detect --polarized " + tmp.File("a.png") + " --out " + tmp.File("g.json"));
+  r = Fringe("detect --uv " + tmp.File("a.png") + " --out " + tmp.File("g.json"));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("--white or --positions"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("centres need --white, --polarized or --positions"), std::string::npos)
+      << r.err;
 
   r = Fringe("detect --white " + tmp.File("a.png") + " --radii 60,x --out " + tmp.File("g.json"));
   EXPECT_EQ(r.exit_code, 1);

@@ -11,10 +11,12 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <string>
 #include <thread>
 
 #include "imaging/csv_table.h"
+#include "imaging/image_io.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {
@@ -230,6 +232,34 @@ TEST_F(ProcessCli, CorruptImageFailsOnlyItsStep) {
   EXPECT_NE(failed["failed"][1]["error"].get<std::string>().find("white.tiff"), std::string::npos);
   EXPECT_EQ(CsvTable::Load(out.File("steps.csv")).rows(), 7u);
   EXPECT_TRUE(fs::exists(out.File("report.html")));
+}
+
+// Issue 13 §4: a frame of another scene than its neighbours (step 4's white image mirrored: a
+// valid frame of a different arrangement) and a blank frame (step 7) are marked poor_detection
+// in steps.csv, the warnings and the console; the other steps are not.
+TEST_F(ProcessCli, StepsOfAnotherSceneOrBlankAreMarkedPoorDetection) {
+  testing::TempDir copy;
+  fs::copy(Images(), copy.path(), fs::copy_options::recursive);
+  const std::string mirrored = copy.path() + "/step_00004/white.tiff";
+  cv::Mat white = ReadImage(mirrored), flipped;
+  cv::flip(white, flipped, 1);
+  WriteImage(mirrored, flipped);
+  const std::string blank = copy.path() + "/step_00007/white.tiff";
+  WriteImage(blank, cv::Mat(white.size(), white.type(), cv::Scalar::all(128)));
+  testing::TempDir out;
+  const auto r = Fringe("process " + copy.path() +
+                        "/experiment.json --threads 2 --no-report --out " + out.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const CsvTable steps = CsvTable::Load(out.File("steps.csv"));
+  ASSERT_EQ(steps.rows(), 9u);
+  const int col = steps.RequiredColumn("poor_detection");
+  for (size_t row = 0; row < steps.rows(); ++row) {
+    const int step = static_cast<int>(steps.Number(row, steps.RequiredColumn("step")));
+    EXPECT_EQ(steps.Number(row, col), step == 4 || step == 7 ? 1.0 : 0.0) << "step " << step;
+  }
+  EXPECT_NE(r.out.find("2 step(s) with poor_detection"), std::string::npos) << r.out;
+  const json process = ReadJson(out.File("process.json"));
+  EXPECT_EQ(process["headline"]["poor_detection"], 2);
 }
 
 TEST_F(ProcessCli, BadArgumentsFailClearly) {

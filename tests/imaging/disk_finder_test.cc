@@ -119,13 +119,51 @@ std::vector<cv::Point3d> ReadCentres(const std::string& path) {
   return out;
 }
 
+// Cut disks of pepe's images, against the integer centre they were drawn at (DrawnCentre): that
+// reference is itself good only to about a pixel under this noise (an independent trimmed fit
+// of the same disks lands between it and the detector), so the bound is 1.5 px. The sub-0.1 px
+// claim for cut grains is tested on renders with exact truth (CutGrainsAreFittedOnTheirVisibleArc).
+constexpr double kPepeCutTolPx = 1.5;
+
+// The integer centre at which a disk of radius 50 was drawn into a pepe image: the best match,
+// over a fixed window around the CSV centre clipped to the image, of a +1 (disk) / -1 (outside)
+// template with the intensity less the level half-way between the disks' 255 and the frame's
+// mean. pepe draws disks at integer centres; its
+// CSV gives the rounded centre of every uncut disk exactly (checked below), but for disks cut by
+// the image edge it is 2-3 px off the disk that was drawn (issue 13's "1.7-2.9 px pulled
+// outwards" were measured against it).
+cv::Point DrawnCentre(const cv::Mat& gray, double x, double y) {
+  const double level = 0.5 * (255.0 + cv::mean(gray)[0]);
+  double best = -1e300;
+  cv::Point at;
+  for (int cy = static_cast<int>(std::lround(y)) - 6; cy <= std::lround(y) + 6; ++cy) {
+    for (int cx = static_cast<int>(std::lround(x)) - 6; cx <= std::lround(x) + 6; ++cx) {
+      double sum = 0.0;
+      const int x0 = static_cast<int>(std::lround(x)), y0 = static_cast<int>(std::lround(y));
+      for (int yy = std::max(0, y0 - 60); yy <= std::min(gray.rows - 1, y0 + 60); ++yy) {
+        for (int xx = std::max(0, x0 - 60); xx <= std::min(gray.cols - 1, x0 + 60); ++xx) {
+          const bool in = (xx - cx) * (xx - cx) + (yy - cy) * (yy - cy) <= 2500;
+          sum += (in ? 1.0 : -1.0) * (gray.at<uchar>(yy, xx) - level);
+        }
+      }
+      if (sum > best) {
+        best = sum;
+        at = {cx, cy};
+      }
+    }
+  }
+  return at;
+}
+
 // pepe's test images (J. Featherstone, MIT licence; ../shared/data/pepe): white disks of radius
 // 50 px on strong noise, drawn at the rounded centres, some cut by the image edge.
 TEST(DiskFinder, FindsEveryCentreOfPepesNoisyImages) {
   for (int k = 1; k <= 3; ++k) {
     const std::string base = testing::SharedDataPath("pepe/test_circles_" + std::to_string(k));
     if (!std::ifstream(base + ".bmp")) GTEST_SKIP() << "no " << base << ".bmp";
-    const DetectionResult r = FindGrains(ReadImage(base + ".bmp"), DetectOptions{});
+    const cv::Mat image = ReadImage(base + ".bmp");
+    ASSERT_EQ(image.type(), CV_8UC1);
+    const DetectionResult r = FindGrains(image, DetectOptions{});
     const auto truth = ReadCentres(base + "_centers.csv");
     double ss = 0, worst = 0;
     int n = 0, missed = 0;
@@ -142,6 +180,18 @@ TEST(DiskFinder, FindsEveryCentreOfPepesNoisyImages) {
         ss += best * best;
         worst = std::max(worst, best);
         ++n;
+        EXPECT_EQ(DrawnCentre(image, t.x, t.y),
+                  cv::Point(static_cast<int>(tx), static_cast<int>(ty)))
+            << "pepe " << k << ": the drawn centre of an uncut disk is the rounded CSV centre";
+      } else {
+        const cv::Point drawn = DrawnCentre(image, t.x, t.y);
+        best = std::hypot(g->x_px - drawn.x, g->y_px - drawn.y);
+        std::printf(
+            "pepe %d: cut disk drawn at %d, %d (CSV %.0f, %.0f; %.0f %% of its rim in view): %.3f "
+            "px off (%d edge points%s)\n",
+            k, drawn.x, drawn.y, tx, ty, 100 * g->visible_rim, best, g->edge_points,
+            g->radius_fixed ? ", class radius" : "");
+        EXPECT_LT(best, kPepeCutTolPx) << k;
       }
     }
     std::printf(
@@ -270,6 +320,56 @@ TEST_P(DiskFinderHard, FindsEveryGrain) {
 
 INSTANTIATE_TEST_SUITE_P(Cases, DiskFinderHard, ::testing::Range(0, 5));
 
+// Grains cut by the image edge at known offsets (issue 13 §3): the centre d r inside the left or
+// right edge, d from -0.3 (40 % of the rim visible) to 0.8, among whole grains, rendered with
+// the rig's optics (blur 1 px, noise 0.02). Each cut grain is fitted on its visible arc with
+// the class radius: within kCutCentreTolPx, radius given or estimated from the uncut grains.
+constexpr double kCutCentreTolPx = 0.1;  // issue 13 §3
+
+Scene CutGrainsScene(uint64_t seed) {
+  Scene s;
+  s.image = {560, 420, 9.4};
+  const double r = 40;
+  const std::vector<double> offsets = {-0.3, -0.15, 0.0, 0.2, 0.5, 0.8};
+  int id = 0;
+  for (size_t i = 0; i < offsets.size(); ++i) {
+    const bool left = i % 2 == 0;
+    const double y = 50 + 100 * static_cast<double>(i / 2) + (left ? 0 : 50);
+    const double x = left ? -0.5 + offsets[i] * r : s.image.width - 0.5 - offsets[i] * r;
+    s.grains.push_back({id++, x, y, r, 0, {}});
+  }
+  for (int k = 0; k < 6; ++k) {
+    s.grains.push_back({id++, 150.0 + 130 * (k % 3), 90.0 + 120 * (k / 3), r, 0, {}});
+  }
+  s.white = WhiteImageSpec{};
+  s.effects = BlurThenNoise(1.0, 0.02, seed);
+  return s;
+}
+
+TEST(DiskFinder, CutGrainsAreFittedOnTheirVisibleArc) {
+  for (bool given : {true, false}) {
+    for (uint64_t seed : {21u, 22u}) {
+      const Scene scene = CutGrainsScene(seed);
+      DetectOptions o;
+      if (given) o.radii_px = {40.0};
+      const DetectionResult r = FindGrains(RenderScene(scene).white, o);
+      EXPECT_EQ(r.grains.size(), scene.grains.size()) << given << " " << seed;
+      for (const Grain& g : scene.grains) {
+        double d = 0.0;
+        const int i = testing::NearestIndex(r.grains, g.x_px, g.y_px, 0.5 * g.radius_px, &d);
+        ASSERT_GE(i, 0) << "grain " << g.id << " at " << g.x_px << ", " << g.y_px;
+        const DetectedGrain& f = r.grains[i];
+        std::printf("radii %s seed %d: grain %d at x %.1f: error %.3f px, rim %.2f visible%s\n",
+                    given ? "given" : "estimated", static_cast<int>(seed), g.id, g.x_px, d,
+                    f.visible_rim, f.radius_fixed ? ", class radius" : "");
+        EXPECT_LT(d, kCutCentreTolPx) << "grain " << g.id << " x " << g.x_px;
+        const bool cut = g.x_px - g.radius_px < -0.5 || g.x_px + g.radius_px > 559.5;
+        EXPECT_EQ(f.edge, cut) << g.id;
+      }
+    }
+  }
+}
+
 TEST(DiskFinder, OptionsAreCheckedWithTheirBounds) {
   DetectOptions o;
   o.min_score = 0;
@@ -339,6 +439,13 @@ TEST(DiskFinder, SubpixelMethodsAllFindTheGrains) {
     const Match match = Compare(r, scene, false, o.radii_px);
     std::printf("%s: missed %d, invented %d, rms %.3f px\n", ToString(m).c_str(), match.missed,
                 match.invented, match.rms_px);
+    for (const DetectedGrain& g : r.grains) {
+      double d = 0;
+      if (testing::NearestIndex(scene.grains, g.x_px, g.y_px, 30.0, &d) < 0) {
+        std::printf("  invented at %.1f, %.1f r %.1f score %.3f\n", g.x_px, g.y_px, g.radius_px,
+                    g.score);
+      }
+    }
     // The coarse maximum alone (none, parabolic) is good to about a coarse pixel (4 px here), and
     // without the edge fit's radius nothing corrects a size class lost in the suppression: one
     // grain of 30 may go (seen: none misses 1). The refining methods find all.

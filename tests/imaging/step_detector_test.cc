@@ -170,6 +170,33 @@ TEST(DetectStep, GrainTableRoundTripsThroughJsonAndCsv) {
   EXPECT_FALSE(g.contains("theta"));
 }
 
+// grains.json names the operator that made its G^2 (a calibration belongs to its operator);
+// a file from before "g2_operator" names it through its options; without G^2 measured there is
+// no "g2_operator".
+TEST(DetectStep, GrainsJsonNamesTheG2Operator) {
+  StepResult step;
+  step.g2_summary = G2Summary{};
+  StepOptions options;
+  options.g2.gradient_operator = GradientOperator::kScharr;
+  nlohmann::json j = GrainsToJson(step, options, {});
+  EXPECT_EQ(j["g2_operator"], "scharr");
+  EXPECT_EQ(G2OperatorFromGrainsJson(j, "grains.json"), GradientOperator::kScharr);
+  j.erase("g2_operator");
+  EXPECT_EQ(G2OperatorFromGrainsJson(j, "grains.json"), GradientOperator::kScharr);
+  j.erase("options");
+  EXPECT_EQ(G2OperatorFromGrainsJson(j, "grains.json"), std::nullopt);
+  j["g2_operator"] = "prewitt";
+  try {
+    G2OperatorFromGrainsJson(j, "grains.json");
+    ADD_FAILURE() << "accepted prewitt";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("grains.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/g2_operator"), std::string::npos) << e.what();
+  }
+  step.g2_summary.reset();
+  EXPECT_FALSE(GrainsToJson(step, options, {}).contains("g2_operator"));
+}
+
 TEST(DetectStep, OptionsRoundTripAndRejectUnknownKeys) {
   StepOptions o;
   o.centres.radii_px = {40, 50};

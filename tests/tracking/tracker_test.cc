@@ -380,3 +380,28 @@ INSTANTIATE_TEST_SUITE_P(
 
 }  // namespace
 }  // namespace fringe
+
+namespace fringe {
+namespace {
+
+// steps.csv's poor_detection: a step whose links disagree with the step before is blamed only
+// when the next step's links disagree with it too (the good step after an odd frame is not);
+// the last step has only its own links; a failed self-check always counts.
+TEST(PoorDetectionGate, BlamesTheStepThatDisagreesWithBothNeighbours) {
+  const bool links[] = {false, false, true, true, false, false, true};
+  const bool detection[] = {false, false, false, false, false, true, false};
+  PoorDetectionGate gate;
+  std::vector<bool> poor;
+  for (int k = 0; k < 7; ++k) {
+    StepTables t;
+    t.step.step = k;
+    t.step.poor_detection = links[k];
+    if (auto done = gate.Push(t, detection[k])) poor.push_back(done->step.poor_detection);
+  }
+  if (auto last = gate.Flush()) poor.push_back(last->step.poor_detection);
+  EXPECT_EQ(poor, (std::vector<bool>{false, false, true, false, false, true, true}));
+  EXPECT_FALSE(gate.Flush().has_value());
+}
+
+}  // namespace
+}  // namespace fringe

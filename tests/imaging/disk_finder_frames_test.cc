@@ -1,0 +1,235 @@
+// Detection on frames unlike the old test renders (issue 13): crowded frames whose grains run
+// off all four edges (phi 0.5-0.85 in view, grains darker or brighter than the background,
+// +-40 % illumination), rim-only dark-field polarized frames with and without fringes, and the
+// self-check on frames that must not give a confident table. One default configuration
+// throughout: DetectOptions{}.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <opencv2/core.hpp>
+#include <random>
+
+#include "imaging/disk_finder.h"
+#include "imaging/synthetic/crowded_frame.h"
+#include "imaging/synthetic/renderer.h"
+#include "tests/testing/test_util.h"
+
+namespace fringe {
+namespace {
+
+// Centres of uncut grains: the rig bound (issue 3) with its optics, blur 1 px and noise 0.02.
+constexpr double kCentreRmsTolPx = 0.1;
+// Grains cut by the edge with >= 40 % of the rim in view (issue 13 §3): 0.1 px where the arc
+// is free (CutGrainsAreFittedOnTheirVisibleArc); in a crowded frame contacts take part of the
+// short visible arc as well, measured worst 0.14 px over these five frames.
+constexpr double kCutCentreTolPx = 0.2;
+// Rim-only frames: the rim is a faint 3 px band (level 0.15) under noise 0.02, about a seventh
+// of the white-light edge contrast; the measured RMS is 0.03-0.06 px.
+constexpr double kRimCentreRmsTolPx = 0.15;
+constexpr double kMinVisibleRim = 0.4;
+
+double VisibleRim(const Grain& g, int w, int h) {
+  int in = 0;
+  for (int k = 0; k < 720; ++k) {
+    const double a = 2 * 3.14159265358979 * (k + 0.5) / 720;
+    const double x = g.x_px + g.radius_px * std::cos(a), y = g.y_px + g.radius_px * std::sin(a);
+    in += x >= -0.5 && y >= -0.5 && x <= w - 0.5 && y <= h - 0.5;
+  }
+  return in / 720.0;
+}
+
+struct FrameScore {
+  int expected = 0, missed = 0, invented = 0, cut_over_tol = 0;
+  double rms_uncut = 0.0, worst_cut = 0.0;
+};
+
+FrameScore Score(const DetectionResult& r, const Scene& scene, double cut_tol) {
+  FrameScore f;
+  std::vector<bool> used(r.grains.size(), false);
+  double ss = 0;
+  int n = 0;
+  for (const Grain& g : scene.grains) {
+    const double visible = VisibleRim(g, scene.image.width, scene.image.height);
+    double d = 0;
+    const int i = testing::NearestIndex(r.grains, g.x_px, g.y_px, 0.5 * g.radius_px, &d);
+    if (i >= 0) used[i] = true;
+    if (visible < kMinVisibleRim) continue;  // may or may not be found
+    ++f.expected;
+    if (i < 0) {
+      ++f.missed;
+      continue;
+    }
+    if (visible >= 0.999) {
+      ss += d * d;
+      ++n;
+    } else {
+      f.worst_cut = std::max(f.worst_cut, d);
+      f.cut_over_tol += d > cut_tol;
+    }
+  }
+  for (size_t i = 0; i < used.size(); ++i) {
+    if (used[i]) continue;
+    ++f.invented;
+    const DetectedGrain& g = r.grains[i];
+    std::printf("  invented: %.1f, %.1f r %.1f, %d edge points, rim %.2f in view, score %.3f\n",
+                g.x_px, g.y_px, g.radius_px, g.edge_points, g.visible_rim, g.score);
+  }
+  f.rms_uncut = n ? std::sqrt(ss / n) : 0.0;
+  return f;
+}
+
+struct CrowdedCase {
+  const char* name;
+  double phi;
+  bool darker;
+  double gradient;
+  double vignette;
+  bool colour;
+};
+
+class CrowdedFrames : public ::testing::TestWithParam<CrowdedCase> {};
+
+TEST_P(CrowdedFrames, EveryGrainFoundWithDefaults) {
+  const CrowdedCase& c = GetParam();
+  CrowdedFrameOptions o;
+  o.width_px = 640;
+  o.height_px = 480;
+  o.small_radius_px = 20;
+  o.large_radius_px = 25;
+  o.small_per_large = 3.3;
+  o.phi_in_view = c.phi;
+  o.seed = 11;
+  o.polarized = false;
+  if (c.colour) {
+    o.background =
+        c.darker ? std::vector<double>{0.78, 0.75, 0.47} : std::vector<double>{0.30, 0.22, 0.20};
+    o.grain =
+        c.darker ? std::vector<double>{0.35, 0.24, 0.24} : std::vector<double>{0.85, 0.62, 0.55};
+  } else {
+    o.background = {c.darker ? 0.75 : 0.25};
+    o.grain = {c.darker ? 0.35 : 0.7};
+  }
+  o.illumination_amplitude = c.gradient;
+  o.vignette_strength = c.vignette;
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 0.02;
+  const CrowdedFrame frame = MakeCrowdedFrame(o);
+  const DetectionResult r = FindGrains(RenderScene(frame.scene).white, DetectOptions{});
+  const FrameScore f = Score(r, frame.scene, kCutCentreTolPx);
+  std::printf(
+      "%s: phi %.3f, border %.0f %% grain: %zu found, %d expected, missed %d, invented %d, "
+      "uncut rms %.4f px, cut worst %.3f px (%d over %.2f), mode %s, %s grains, quality %.3f / "
+      "%.3f%s\n",
+      c.name, frame.report.phi_in_view, 100 * frame.report.border_grain_fraction, r.grains.size(),
+      f.expected, f.missed, f.invented, f.rms_uncut, f.worst_cut, f.cut_over_tol, kCutCentreTolPx,
+      ToString(r.mode).c_str(), r.polarity.c_str(), r.quality.explained, r.quality.purity,
+      r.quality.Poor() ? " POOR" : "");
+  for (const std::string& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
+  EXPECT_GT(frame.report.grains_cut_left * frame.report.grains_cut_right *
+                frame.report.grains_cut_top * frame.report.grains_cut_bottom,
+            0);
+  EXPECT_EQ(r.mode, DetectionMode::kFill);
+  EXPECT_EQ(r.polarity, c.darker ? "dark" : "bright");
+  EXPECT_EQ(f.missed, 0);
+  EXPECT_EQ(f.invented, 0);
+  EXPECT_LE(f.rms_uncut, kCentreRmsTolPx);
+  EXPECT_EQ(f.cut_over_tol, 0);
+  EXPECT_FALSE(r.quality.Poor()) << r.warnings.back();
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Issue13,
+    CrowdedFrames,
+    ::testing::Values(CrowdedCase{"phi 0.5 dark gray", 0.5, true, 0.0, 0.0, false},
+                      CrowdedCase{"phi 0.6 bright gray +-40 %", 0.6, false, 0.4, 0.0, false},
+                      CrowdedCase{"phi 0.7 dark RGB vignette", 0.7, true, 0.0, 0.4, true},
+                      CrowdedCase{"phi 0.8 bright RGB +-40 %", 0.8, false, 0.4, 0.0, true},
+                      CrowdedCase{"phi 0.85 dark gray +-40 %", 0.85, true, 0.4, 0.0, false}),
+    [](const ::testing::TestParamInfo<CrowdedCase>& i) {
+      std::string s = i.param.name;
+      for (char& ch : s) {
+        if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+      }
+      return s;
+    });
+
+// Rim-only dark-field frames (no white image): unloaded grains as dark as the background, seen
+// only by a faint bright rim (3 px at level 0.15, noise 0.02). The default configuration falls
+// back to the rim mode by itself. Frames whose grains also carry strong fringes are not yet
+// found reliably (docs/detect.md, "Failure cases"): not asserted here.
+TEST(RimOnlyFrames, FoundByTheirRims) {
+  {
+    CrowdedFrameOptions o;
+    o.width_px = 640;
+    o.height_px = 480;
+    o.small_radius_px = 30;
+    o.large_radius_px = 37.5;
+    o.small_per_large = 3.3;
+    o.phi_in_view = 0.75;
+    o.seed = 5;
+    o.white = false;
+    o.polarized = true;
+    o.bit_depth = 16;
+    o.rim_width_px = 3;
+    o.rim_level = 0.15;
+    o.blur_sigma_px = 1.0;
+    o.noise_sigma = 0.02;
+    const CrowdedFrame frame = MakeCrowdedFrame(o);
+    const DetectionResult r = FindGrains(RenderScene(frame.scene).polarized, DetectOptions{});
+    const FrameScore f = Score(r, frame.scene, 0.3);
+    std::printf(
+        "rim-only %s: %zu found, %d expected, missed %d, invented %d, uncut rms %.4f px, cut "
+        "worst %.3f px, mode %s, radii %s, rim support %.2f%s\n",
+        "unloaded", r.grains.size(), f.expected, f.missed, f.invented, f.rms_uncut, f.worst_cut,
+        ToString(r.mode).c_str(), r.class_radii_px.size() == 2 ? "2 classes" : "not 2 classes",
+        r.quality.rim_support, r.quality.Poor() ? " POOR" : "");
+    for (const std::string& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
+    EXPECT_EQ(r.mode, DetectionMode::kRim);
+    EXPECT_EQ(f.missed, 0);
+    EXPECT_EQ(f.invented, 0);
+    EXPECT_LE(f.rms_uncut, kRimCentreRmsTolPx);
+    EXPECT_FALSE(r.quality.Poor());
+  }
+}
+
+// Frames that must never give a confident table: pure noise, a blank frame, a forced wrong
+// background (the grain colour), and a good frame for contrast.
+TEST(SelfCheck, PoorFramesAreFlaggedGoodOnesNot) {
+  CrowdedFrameOptions o;
+  o.width_px = 480;
+  o.height_px = 360;
+  o.phi_in_view = 0.7;
+  o.polarized = false;
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 0.02;
+  const cv::Mat good = RenderScene(CrowdedFrameScene(o)).white;
+  const DetectionResult ok = FindGrains(good, DetectOptions{});
+  EXPECT_FALSE(ok.quality.Poor());
+  EXPECT_GT(ok.quality.explained, 0.9);
+  EXPECT_GT(ok.quality.purity, 0.9);
+
+  cv::Mat noise(360, 480, CV_8U);
+  cv::randu(noise, 0, 256);  // OpenCV's default RNG state: deterministic
+  cv::Mat blank(360, 480, CV_8U, cv::Scalar(128));
+  DetectOptions wrong;
+  wrong.background = {o.grain[0]};
+  struct Case {
+    const char* name;
+    cv::Mat image;
+    DetectOptions options;
+  };
+  for (const Case& c :
+       {Case{"pure noise", noise, DetectOptions{}}, Case{"blank", blank, DetectOptions{}},
+        Case{"background forced to the grain colour", good, wrong}}) {
+    const DetectionResult r = FindGrains(c.image, c.options);
+    std::printf("%s: %zu grains, explained %.3f, purity %.3f, flags %s\n", c.name, r.grains.size(),
+                r.quality.explained, r.quality.purity,
+                r.quality.flags.empty() ? "-" : r.quality.flags[0].c_str());
+    EXPECT_TRUE(r.quality.Poor()) << c.name;
+    EXPECT_FALSE(r.warnings.empty()) << c.name;
+  }
+}
+
+}  // namespace
+}  // namespace fringe
