@@ -5,6 +5,7 @@
 
 #include <cstdint>
 
+#include "apps/accuracy_baselines.h"
 #include "imaging/synthetic/scene.h"
 
 namespace fringe {
@@ -14,6 +15,10 @@ const Scene& FullFramePacking();
 
 // The same scene with the rig's optics: blur 1 px, then Gaussian noise sigma 0.02 (seeded).
 Scene FullFrameWithRigEffects(uint64_t noise_seed);
+
+// cv::HoughCircles as tuned by fringe bench accuracy on the small scene (the best of its grid,
+// README "Accuracy and speed"): the baseline every full-frame Hough benchmark runs.
+HoughCirclesSettings TunedHoughCircles();
 
 }  // namespace fringe
 

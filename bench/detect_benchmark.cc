@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <string>
 
-#include "apps/accuracy_baselines.h"
 #include "bench/bench_scenes.h"
 #include "imaging/image_io.h"
 #include "imaging/step_detector.h"
@@ -102,14 +101,7 @@ BENCHMARK(BM_DetectCrowdedTripletFromFiles)->Unit(benchmark::kMillisecond)->MinT
 
 void BM_DecodeWhiteAndHoughCircles(benchmark::State& state) {
   const CrowdedTriplet& f = CrowdedFiles();
-  HoughCirclesSettings s;  // the best of fringe bench accuracy's grid (README)
-  s.dp = 1.0;
-  s.min_dist_px = 59.69;
-  s.param1 = 50.0;
-  s.param2 = 15.0;
-  s.min_radius_px = 53;
-  s.max_radius_px = 83;
-  s.blur_sigma_px = 2.0;
+  const HoughCirclesSettings s = TunedHoughCircles();
   size_t found = 0;
   for (auto _ : state) found = RunHoughCircles(ReadImage(f.white), s).size();
   state.counters["circles"] = static_cast<double>(found);

@@ -160,14 +160,7 @@ BENCHMARK(BM_HoughLinesPointSet)
     ->Unit(benchmark::kMicrosecond);
 
 void BM_HoughCirclesFullFrame(benchmark::State& state) {
-  HoughCirclesSettings s;  // the best of the small-scene grid (fringe bench accuracy)
-  s.dp = 1.0;
-  s.min_dist_px = 59.69;
-  s.param1 = 50.0;
-  s.param2 = 15.0;
-  s.min_radius_px = 53;
-  s.max_radius_px = 83;
-  s.blur_sigma_px = 2.0;
+  const HoughCirclesSettings s = TunedHoughCircles();
   size_t found = 0;
   for (auto _ : state) found = RunHoughCircles(FullFrameWhite(), s).size();
   state.counters["circles"] = static_cast<double>(found);
