@@ -166,11 +166,13 @@ double MaxRadius(const DetectOptions& options, const cv::Mat& image) {
 
 // ---- Foreground model ------------------------------------------------------------------------
 // The normalised map (background 0, grain 1) of the white image, with the background colour and
-// polarity chosen. False when the frame has no contrast (a warning says so).
+// polarity chosen, and Otsu's level on it. False when the frame has no contrast (a warning says
+// so).
 bool ModelForeground(const cv::Mat& white,
                      const DetectOptions& options,
                      DetectionResult* result,
-                     cv::Mat* map) {
+                     cv::Mat* map,
+                     double* level) {
   const int channels = white.channels();
   auto to_bgr = [&](const std::vector<double>& rgb) {
     return channels == 3 ? std::vector<double>{rgb[2], rgb[1], rgb[0]} : rgb;
@@ -264,6 +266,7 @@ bool ModelForeground(const cv::Mat& white,
   }
   map->convertTo(*map, CV_32F, 1.0 / contrast, -split.low_mean / contrast);
   result->threshold = split.threshold;
+  *level = (split.threshold - split.low_mean) / contrast;  // Otsu's level on the normalised map
   return true;
 }
 
@@ -497,7 +500,8 @@ DetectionResult DetectFill(const cv::Mat& white,
   DetectionResult result;
   result.mode = DetectionMode::kFill;
   cv::Mat fn;
-  if (!ModelForeground(white, options, &result, &fn)) {
+  double otsu_level = 0.5;
+  if (!ModelForeground(white, options, &result, &fn, &otsu_level)) {
     result.class_radii_px = GivenRadii(options);
     return result;
   }
@@ -508,8 +512,6 @@ DetectionResult DetectFill(const cv::Mat& white,
     result.threshold_method = local ? ThresholdMethod::kAdaptive : ThresholdMethod::kOtsu;
     return detection::Binarize(fn, lvl, local, radii.empty() ? 0.0 : radii.back(), inside_region);
   };
-  const OtsuSplit split = detection::Otsu(fn);
-  double otsu_level = split.threshold;
   cv::Mat binary = binarize(otsu_level);
   if (radii.empty()) {
     radii = detection::EstimateRadii(binary, region, MaxRadius(options, white));
