@@ -865,6 +865,141 @@ std::vector<cv::Point2d> EdgePoints(const cv::Mat& image_map,
   return points;
 }
 
+namespace {
+
+// Radial profiles of a smoothed gray image along `rays` rays from (cx, cy), from 0.8 r to 1.2 r
+// in 0.5 px steps, each sample the mean of three across the ray; a ray that leaves the region
+// is unusable. value[k][i + 1] is the value at the radius of deriv[k][i].
+struct RayProfiles {
+  static constexpr double kStep = 0.5, kTangential = 0.75;
+  double r0 = 0.0;
+  int n = 0;
+  std::vector<std::vector<float>> value, deriv;
+  std::vector<bool> usable;
+  int used = 0;
+
+  RayProfiles(const cv::Mat& gray,
+              const cv::Rect2d& region,
+              double cx,
+              double cy,
+              double radius,
+              int rays,
+              bool* cut)
+      : r0(0.8 * radius),
+        n(static_cast<int>(0.4 * radius / kStep) + 1),
+        value(rays, std::vector<float>(n + 2, 0.0f)),
+        deriv(rays, std::vector<float>(n, 0.0f)),
+        usable(rays, true) {
+    const RegionMap fn{gray, region};
+    for (int k = 0; k < rays; ++k) {
+      const double phi = 2.0 * kPi * k / rays;
+      const double ux = std::cos(phi), uy = std::sin(phi);
+      std::vector<float>& p = value[k];
+      bool ok = true;
+      for (int i = 0; i < n + 2 && ok; ++i) {
+        const double rr = r0 + (i - 1) * kStep;
+        float s = 0.0f;
+        for (double t : {-kTangential, 0.0, kTangential}) {
+          s += fn(cx + rr * ux - t * uy, cy + rr * uy + t * ux, &ok);
+        }
+        p[i] = s / 3.0f;
+      }
+      if (!ok) {
+        usable[k] = false;
+        *cut = true;
+        continue;
+      }
+      ++used;
+      for (int i = 0; i < n; ++i) deriv[k][i] = (p[i + 2] - p[i]) / (2.0f * kStep);
+    }
+  }
+  double Radius(double i) const { return r0 + i * kStep; }
+  // Median over the usable rays of f[k][i].
+  double MedianOverRays(const std::vector<std::vector<float>>& f, int i) const {
+    std::vector<double> v;
+    for (size_t k = 0; k < f.size(); ++k) {
+      if (usable[k]) v.push_back(f[k][i]);
+    }
+    return Median(v);
+  }
+  std::vector<double> MedianDerivative() const {
+    std::vector<double> m(n);
+    for (int i = 0; i < n; ++i) m[i] = MedianOverRays(deriv, i);
+    return m;
+  }
+};
+
+// The outermost local extremum of `m` (of sign `sign`, when non-zero) at least `floor`, or when
+// `floor` is 0 at least half the largest; -1 if none.
+int OutermostStrongExtremum(const std::vector<double>& m, int sign, double floor) {
+  double peak = 0.0;
+  for (double v : m) peak = std::max(peak, sign == 0 ? std::abs(v) : sign * v);
+  if (!(peak > 0.0)) return -1;
+  const double need = floor > 0.0 ? std::min(floor, peak) : 0.5 * peak;
+  const int n = static_cast<int>(m.size());
+  for (int i = n - 2; i >= 1; --i) {
+    const double v = sign == 0 ? std::abs(m[i]) : sign * m[i];
+    const double l = sign == 0 ? std::abs(m[i - 1]) : sign * m[i - 1];
+    const double r = sign == 0 ? std::abs(m[i + 1]) : sign * m[i + 1];
+    if (v >= need && v >= l && v >= r) return i;
+  }
+  return -1;
+}
+
+}  // namespace
+
+RimModel MeasureRimModel(const cv::Mat& gray,
+                         const cv::Rect2d& region,
+                         const std::vector<Circle>& circles,
+                         const std::vector<Circle>& all_grains,
+                         int rays) {
+  RimModel model;
+  // Per circle, its median profile over the rays: the level 1 px inside its edge, and the
+  // derivative there (the strongest within 1 px of r).
+  std::vector<double> rim, step;
+  for (const Circle& c : circles) {
+    bool cut = false;
+    const RayProfiles p(gray, region, c.x, c.y, c.r, rays, &cut);
+    if (p.used < rays / 2) continue;
+    const int at = static_cast<int>(std::lround((c.r - p.r0) / RayProfiles::kStep));
+    if (at < 2 || at + 2 >= p.n) continue;
+    rim.push_back(p.MedianOverRays(p.value, at + 1 - 2));
+    const std::vector<double> m = p.MedianDerivative();
+    double lo = m[at], hi = m[at];
+    for (int i = at - 2; i <= at + 2; ++i) {
+      lo = std::min(lo, m[i]);
+      hi = std::max(hi, m[i]);
+    }
+    step.push_back(std::abs(lo) > std::abs(hi) ? lo : hi);
+  }
+  // The gaps' level: the median of the pixels more than 1.05 r (and 2 px) from every grain.
+  const RegionMap fn{gray, region};
+  cv::Mat covered(gray.size(), CV_8U, cv::Scalar(0));
+  for (const Circle& c : all_grains) {
+    cv::circle(
+        covered, cv::Point(static_cast<int>(std::lround(c.x)), static_cast<int>(std::lround(c.y))),
+        static_cast<int>(std::ceil(std::max(1.05 * c.r, c.r + 2.0))), cv::Scalar(255), cv::FILLED);
+  }
+  std::vector<double> gap;
+  for (int y = 0; y < gray.rows; y += 2) {
+    const uchar* cov = covered.ptr<uchar>(y);
+    const float* g = gray.ptr<float>(y);
+    for (int x = y % 4 / 2; x < gray.cols; x += 2) {
+      if (!cov[x] && fn.Contains(x, y)) gap.push_back(g[x]);
+    }
+  }
+  if (rim.size() < 8 || gap.size() < 64) return model;
+  model.rim_level = Median(rim);
+  model.gap_level = Median(gap);
+  if (model.rim_level == model.gap_level) return model;
+  model.sign = model.gap_level > model.rim_level ? 1 : -1;
+  // The typical edge: the median step of that sign (circles whose edge steps the other way, or
+  // not at all, count as 0).
+  for (double& v : step) v = std::max(0.0, model.sign * v);
+  model.edge_strength = Median(step);
+  return model;
+}
+
 std::vector<cv::Point2d> RimPoints(const cv::Mat& gray,
                                    const cv::Rect2d& region,
                                    double cx,
@@ -872,84 +1007,76 @@ std::vector<cv::Point2d> RimPoints(const cv::Mat& gray,
                                    double radius,
                                    int rays,
                                    double pixel_noise,
+                                   const RimModel& model,
                                    bool* cut) {
-  const RegionMap fn{gray, region};
-  constexpr double kStep = 0.5, kTangential = 0.75;
-  const double r0 = 0.8 * radius, r1 = 1.2 * radius;
-  const int n = static_cast<int>((r1 - r0) / kStep) + 1;
-  // Radial derivative profiles, one per ray (NaN where a sample leaves the region).
-  std::vector<std::vector<float>> deriv(rays, std::vector<float>(n, 0.0f));
-  std::vector<bool> usable(rays, true);
-  for (int k = 0; k < rays; ++k) {
-    const double phi = 2.0 * kPi * k / rays;
-    const double ux = std::cos(phi), uy = std::sin(phi);
-    std::vector<float> p(n + 2);
-    bool ok = true;
-    for (int i = 0; i < n + 2 && ok; ++i) {
-      const double rr = r0 + (i - 1) * kStep;
-      float s = 0.0f;
-      for (double t : {-kTangential, 0.0, kTangential}) {
-        s += fn(cx + rr * ux - t * uy, cy + rr * uy + t * ux, &ok);
-      }
-      p[i] = s / 3.0f;
-    }
-    if (!ok) {
-      usable[k] = false;
-      *cut = true;
-      continue;
-    }
-    for (int i = 0; i < n; ++i) deriv[k][i] = (p[i + 2] - p[i]) / (2.0f * kStep);
-  }
-  // The grain's median derivative profile: its outermost strong extremum is the rim's outer
-  // boundary (the disk edge), its sign says whether the edge falls or rises outwards.
-  std::vector<double> mean(n, 0.0);
-  int used = 0;
-  for (int k = 0; k < rays; ++k) used += usable[k];
-  if (used < 8) return {};
-  for (int i = 0; i < n; ++i) {
-    std::vector<double> v;
-    for (int k = 0; k < rays; ++k) {
-      if (usable[k]) v.push_back(deriv[k][i]);
-    }
-    mean[i] = Median(v);
-  }
-  double peak = 0.0;
-  for (double m : mean) peak = std::max(peak, std::abs(m));
-  if (!(peak > 0.0)) return {};
-  int best = -1;
-  for (int i = n - 2; i >= 1; --i) {
-    const double m = std::abs(mean[i]);
-    if (m >= 0.5 * peak && m >= std::abs(mean[i - 1]) && m >= std::abs(mean[i + 1])) {
-      best = i;
-      break;
-    }
-  }
-  if (best < 0) return {};
+  const RayProfiles p(gray, region, cx, cy, radius, rays, cut);
+  if (p.used < 8) return {};
+  const int n = p.n;
   // The derivative's noise: for white pixel noise sigma, smoothed by the caller's 1 px Gaussian,
   // sampled bilinearly 0.5 px either side and averaged across the ray, about 0.17 sigma. An
-  // edge must stand 4 of it above zero.
+  // edge must stand 4 of it above zero. The smoothed values themselves: about 0.2 sigma.
   const double noise = 0.17 * pixel_noise;
-  const double sign = mean[best] > 0 ? 1.0 : -1.0;
-  // +-10 % of the radius, at least +-3 px: the coarse centre's error (a coarse pixel or two).
-  const int window = std::max(6, static_cast<int>(0.1 * radius / kStep));
-  std::vector<cv::Point2d> points;
-  for (int k = 0; k < rays; ++k) {
-    if (!usable[k]) continue;
-    int arg = -1;
-    double top = 0.0;
-    for (int i = std::max(1, best - window); i <= std::min(n - 2, best + window); ++i) {
-      const double v = sign * deriv[k][i];
-      if (v > top) {
-        top = v;
-        arg = i;
+  // An edge on a ray belongs to the rim when it steps the rim's way and the level 1 px inside it
+  // is the rim's: the inner boundary of a rim over a bright fringe is a stronger edge of the same
+  // sign, but with the fringe inside it.
+  constexpr int kLevelOffset = 2;  // samples, 1 px
+  int best = -1;                   // where the edge is expected, a sample index
+  double sign = 0.0, rim_level = 0.0, outside_level = 0.0, min_edge = 0.0;
+  if (model.sign != 0 && model.edge_strength > 0.0) {
+    // The frame's model: its sign and levels, the edge at the given radius. A grain's own median
+    // profile is no guide when fringes fill it: their bright interior runs into the rim.
+    best = static_cast<int>(std::lround((radius - p.r0) / RayProfiles::kStep));
+    sign = model.sign;
+    rim_level = model.rim_level;
+    outside_level = model.gap_level;
+    min_edge = std::max(0.3 * model.edge_strength, 4.0 * noise);
+  } else {
+    // The grain's median derivative profile: its outermost strong extremum is the rim's outer
+    // boundary, the disk edge. The levels 1 px either side of each ray's strongest edge of that
+    // sign near it, medians over the rays (a fringe or a neighbour changes them on a few rays
+    // only; an off-centre start moves the edge along the rays, not the levels).
+    const std::vector<double> mean = p.MedianDerivative();
+    best = OutermostStrongExtremum(mean, 0, 0.0);
+    if (best < 0) return {};
+    sign = mean[best] > 0 ? 1.0 : -1.0;
+    const int window = std::max(6, static_cast<int>(0.1 * radius / RayProfiles::kStep));
+    std::vector<double> in, out;
+    for (size_t k = 0; k < p.deriv.size(); ++k) {
+      if (!p.usable[k]) continue;
+      int arg = -1;
+      for (int i = std::max(1, best - window); i <= std::min(n - 2, best + window); ++i) {
+        if (arg < 0 || sign * p.deriv[k][i] > sign * p.deriv[k][arg]) arg = i;
       }
+      in.push_back(p.value[k][std::max(0, arg + 1 - kLevelOffset)]);
+      out.push_back(p.value[k][std::min(n + 1, arg + 1 + kLevelOffset)]);
     }
-    if (arg < 1 || top < std::max(0.3 * std::abs(mean[best]), 4.0 * noise)) continue;
-    const double l = sign * deriv[k][arg - 1], c = top, r = sign * deriv[k][arg + 1];
+    rim_level = Median(in);
+    outside_level = Median(out);
+    min_edge = std::max(0.3 * std::abs(mean[best]), 4.0 * noise);
+  }
+  const double level_tol = 0.5 * std::abs(rim_level - outside_level) + 3.0 * 0.2 * pixel_noise;
+  // +-10 % of the radius, at least +-3 px: the coarse centre's error (a coarse pixel or two).
+  const int window = std::max(6, static_cast<int>(0.1 * radius / RayProfiles::kStep));
+  std::vector<cv::Point2d> points;
+  for (size_t k = 0; k < p.deriv.size(); ++k) {
+    if (!p.usable[k]) continue;
+    const std::vector<float>& d = p.deriv[k];
+    // Of the edges of the rim's sign and level on this ray, the one nearest the grain's edge.
+    int arg = -1;
+    for (int i = std::max(1, best - window); i <= std::min(n - 2, best + window); ++i) {
+      const double v = sign * d[i];
+      if (v < min_edge || v < sign * d[i - 1] || v < sign * d[i + 1]) continue;
+      if (std::abs(p.value[k][std::max(0, i + 1 - kLevelOffset)] - rim_level) > level_tol) continue;
+      if (arg < 0 || std::abs(i - best) < std::abs(arg - best) ||
+          (std::abs(i - best) == std::abs(arg - best) && v > sign * d[arg]))
+        arg = i;
+    }
+    if (arg < 1) continue;
+    const double l = sign * d[arg - 1], c = sign * d[arg], r = sign * d[arg + 1];
     const double curv = l - 2 * c + r;
     const double off = curv < 0 ? std::clamp(0.5 * (l - r) / curv, -0.5, 0.5) : 0.0;
-    const double rr = r0 + (arg + off) * kStep;
-    const double phi = 2.0 * kPi * k / rays;
+    const double rr = p.Radius(arg + off);
+    const double phi = 2.0 * kPi * static_cast<double>(k) / static_cast<double>(p.deriv.size());
     points.emplace_back(cx + rr * std::cos(phi), cy + rr * std::sin(phi));
   }
   return points;

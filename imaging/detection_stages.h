@@ -162,11 +162,40 @@ std::vector<cv::Point2d> EdgePoints(const cv::Mat& map,
                                     const EdgeScan& scan,
                                     bool* cut);
 
-// Sub-pixel rim positions of a gray image along rays from (cx, cy) within +-20 % of `radius`:
-// the outermost strong radial edge of the grain's mean profile (a rim's outer boundary), then on
-// each ray the extremum of the radial derivative nearest to it (parabolic interpolation), where
-// it stands 4 noise levels above zero. `gray_unit` is smoothed by a 1 px Gaussian; `pixel_noise`
-// is the unsmoothed frame's (PixelNoiseSigma).
+struct Circle {
+  double x = 0.0, y = 0.0, r = 0.0;
+};
+
+// What a frame's rims look like, measured around fitted circles.
+struct RimModel {
+  // Outward step of a rim's outer boundary: +1 rising, -1 falling, 0 unknown (either sign).
+  int sign = 0;
+  double rim_level = 0.0;  // median over the circles of their median level 1 px inside the edge
+  double gap_level = 0.0;  // median of the pixels more than 1.05 r (and 2 px) from all grains
+  // The typical edge: the median over circles of their median radial derivative at r (the
+  // strongest within 1 px), per px; 0 unknown.
+  double edge_strength = 0.0;
+};
+// The sign comes from the two levels (gaps brighter than rims: rising): on one grain of a dense
+// packing the edges of its neighbours' rims can outweigh its own outer boundary, the frame's
+// levels cannot. `circles` are fitted rims; `all_grains` every grain there may be (candidates
+// will do), which the gaps avoid. Unknown with fewer than 8 circles or 64 gap samples in
+// `region`.
+RimModel MeasureRimModel(const cv::Mat& gray_unit,
+                         const cv::Rect2d& region,
+                         const std::vector<Circle>& circles,
+                         const std::vector<Circle>& all_grains,
+                         int rays);
+
+// Sub-pixel rim positions of a gray image along rays from (cx, cy) within +-20 % of `radius`.
+// The grain's edge is the outermost strong extremum of its median radial-derivative profile (a
+// rim's outer boundary): of the model's sign and at least half its edge strength, or with an
+// unknown model of either sign and at least half the profile's largest. On each ray
+// the edge taken is, of the derivative's extrema of that sign standing 4 noise levels above zero
+// and with the grain's rim level just inside them, the one nearest the grain's edge (parabolic
+// interpolation): the inner boundary of a rim over a bright fringe, or a neighbour's rim, is
+// not. `gray_unit` is smoothed by a 1 px Gaussian; `pixel_noise` is the unsmoothed frame's
+// (PixelNoiseSigma).
 std::vector<cv::Point2d> RimPoints(const cv::Mat& gray_unit,
                                    const cv::Rect2d& region,
                                    double cx,
@@ -174,15 +203,13 @@ std::vector<cv::Point2d> RimPoints(const cv::Mat& gray_unit,
                                    double radius,
                                    int rays,
                                    double pixel_noise,
+                                   const RimModel& model,
                                    bool* cut);
 
 // Share of a circle's rim (fraction of its length) that lies inside `region`.
 double VisibleRimFraction(double cx, double cy, double r, const cv::Rect2d& region);
 
 // ---- 7. Self-check -------------------------------------------------------------------------
-struct Circle {
-  double x = 0.0, y = 0.0, r = 0.0;
-};
 // Share of `binary`'s grain pixels inside the union of `circles` (explained) and share of the
 // union's pixels (inside `inside_region`) that are grain (purity), on a regular subsample.
 void ExplainedAndPurity(const cv::Mat& binary,

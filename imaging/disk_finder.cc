@@ -31,9 +31,23 @@ constexpr double kPoorExplained = 0.75;
 constexpr double kPoorPurity = 0.75;
 constexpr double kPoorRimSupport = 0.5;
 constexpr double kPoorRadiusSpread = 0.1;
-// Rim mode: the found circles must cover this share of the frame (a packing covers 0.5 and
-// more; noise and clutter give a few scattered circles).
-constexpr double kPoorRimCoverage = 0.25;
+// A grain's edge fit is not a circle above this rms / radius; a frame is poor when more than
+// kPoorNonCircular of its fitted grains are not. Good frames (every test frame, pepe, PeGS):
+// at most 1.8 % of grains above 0.02 r, the worst real one 0.013 r; the gaps of a rim-only frame
+// taken for grains in fill mode: 21 %; noise and a wrong background: 94-97 %.
+constexpr double kNonCircularRms = 0.02;
+constexpr double kPoorNonCircular = 0.1;
+// Rim mode: the found circles must cover this share of the frame. Rim-only frames are dense
+// packings (a dark-field frame alone is read for forces): good rendered ones, loaded or not, give
+// 0.74-0.81 at phi 0.75-0.86; a size class missed by the radius estimate, 0.37-0.50. A sparse
+// rim-only frame (phi below 0.6 in view) is flagged too.
+constexpr double kPoorRimCoverage = 0.6;
+// Rim mode: a rim must be found on this share of its rays in view. At phi 0.86 a grain's contacts
+// hide its outer boundary on about 45 % of them (a neighbour's rim lies against it), and bright
+// fringes at the rim on more: heavily loaded grains give 0.35-0.5.
+constexpr double kMinRimShare = 0.35;
+// Rim mode, a cut grain's refit (4x the rays): the same reasoning on a short arc.
+constexpr double kMinCutShare = 0.3;
 // Of full scale: two colour classes closer than this are no contrast.
 constexpr double kMinContrast = 0.02;
 // A grain with less of its rim inside the image than this is not fitted (nor reported).
@@ -649,14 +663,18 @@ cv::Mat GrayUnit(const cv::Mat& image) {
 }
 
 // Radii of rim-only grains when none are given: the rim score on a copy of about 0.5 MP over a
-// geometric ladder of radii (6 % apart); the radius whose strongest peaks score best, and a
-// second class where another local maximum of that curve comes within 80 % of it.
+// geometric ladder of radii (6 % apart); the radius whose strongest peaks stand highest above
+// the radii 18 % either side, and a second class where another radius stands out enough.
+constexpr double kLadderStep = 1.06;         // ratio of successive radii tried
+constexpr size_t kSpectrumSide = 3;          // ladder steps either side of a radius peak
+constexpr double kSecondClassExcess = 0.25;  // a second class's excess / the first's
+
 std::vector<double> EstimateRimRadii(const cv::Mat& gray, double max_radius) {
   const int f = std::max(1, static_cast<int>(std::sqrt(gray.total() / 0.5e6)));
   cv::Mat small = gray;
   if (f > 1) cv::resize(gray, small, cv::Size(gray.cols / f, gray.rows / f), 0, 0, cv::INTER_AREA);
   std::vector<double> ladder;
-  for (double r = 6.0; r <= max_radius / f; r *= 1.06) ladder.push_back(r);
+  for (double r = 6.0; r <= max_radius / f; r *= kLadderStep) ladder.push_back(r);
   if (ladder.empty()) return {};
   // The strength of a radius: the mean score of as many peaks as grains of that radius would
   // fill 40 % of the frame (missing peaks count 0). Fringes draw circles too (isochromatics are
@@ -678,23 +696,44 @@ std::vector<double> EstimateRimRadii(const cv::Mat& gray, double max_radius) {
   std::vector<double> strength;
   for (size_t i = 0; i < ladder.size(); ++i)
     strength.push_back(strength_of(i, count_for(ladder[i])));
-  const size_t best = std::max_element(strength.begin(), strength.end()) - strength.begin();
-  if (!(strength[best] > 0.05)) return {};
-  std::vector<double> radii{ladder[best] * f};
-  // A second class: a local maximum, 10 % or more away in radius, of the strength over a
-  // minority's count of peaks (a quarter of the first class's), within 80 % of the first's.
+  // Grains of one radius make a narrow peak in that spectrum (a ring 6 % off misses a thin rim);
+  // noise and fringes a broad rise towards small radii that can be higher. So a radius is judged
+  // by how far its strength stands above the mean of its neighbours 3 steps (18 %) either side.
+  auto excess = [&](const std::vector<double>& v, size_t i) {
+    if (i < kSpectrumSide || i + kSpectrumSide >= v.size()) return 0.0;
+    return v[i] - 0.5 * (v[i - kSpectrumSide] + v[i + kSpectrumSide]);
+  };
+  size_t best = 0;
+  for (size_t i = 0; i < ladder.size(); ++i) {
+    if (excess(strength, i) > excess(strength, best)) best = i;
+  }
+  if (!(strength[best] > 0.05) || !(excess(strength, best) > 0.0)) return {};
+  // Between ladder steps: the vertex of a parabola through the strengths either side, in log r.
+  auto refined = [&](const std::vector<double>& v, size_t i) {
+    if (i == 0 || i + 1 >= v.size()) return ladder[i] * f;
+    const double curv = v[i - 1] - 2 * v[i] + v[i + 1];
+    const double off = curv < 0 ? std::clamp(0.5 * (v[i - 1] - v[i + 1]) / curv, -0.5, 0.5) : 0.0;
+    return ladder[i] * std::pow(kLadderStep, off) * f;
+  };
+  std::vector<double> radii{refined(strength, best)};
+  // A second class: on the strength over a minority's count of peaks (a quarter of the first
+  // class's), the radius 10 % to a factor 2 away whose excess is a local maximum and the largest,
+  // at least a quarter of the first class's excess there (measured: 0.32 for the larger grains
+  // of a loaded frame, 0.07 for the best other radius of a one-size frame).
   const size_t minority = std::max<size_t>(3, count_for(ladder[best]) / 4);
   std::vector<double> minor;
   for (size_t i = 0; i < ladder.size(); ++i) minor.push_back(strength_of(i, minority));
   size_t second = best;
   for (size_t i = 1; i + 1 < ladder.size(); ++i) {
-    const bool local = minor[i] >= minor[i - 1] && minor[i] >= minor[i + 1];
+    const double e = excess(minor, i);
+    const bool local = e >= excess(minor, i - 1) && e >= excess(minor, i + 1);
     const double ratio = ladder[i] / ladder[best];
-    if (local && (ratio >= 1.1 || ratio <= 1 / 1.1) && minor[i] >= 0.8 * minor[best] &&
-        (second == best || minor[i] > minor[second]))
+    if (local && ((ratio >= 1.1 && ratio <= 2.0) || (ratio <= 1 / 1.1 && ratio >= 0.5)) &&
+        e >= kSecondClassExcess * excess(minor, best) && minor[i] >= 0.5 * minor[best] &&
+        (second == best || e > excess(minor, second)))
       second = i;
   }
-  if (second != best) radii.push_back(ladder[second] * f);
+  if (second != best) radii.push_back(refined(minor, second));
   std::sort(radii.begin(), radii.end());
   return radii;
 }
@@ -733,39 +772,58 @@ DetectionResult DetectRim(const cv::Mat& image,
   cv::Mat smooth;
   cv::GaussianBlur(gray, smooth, cv::Size(0, 0), 1.0, 1.0, cv::BORDER_REFLECT);
   const double noise = detection::PixelNoiseSigma(gray);
-  auto rim_points = [&](double x, double y, double r, bool* cut) {
-    return detection::RimPoints(smooth, region, x, y, r, options.edge_rays, noise, cut);
-  };
-  auto rim_points_cut = [&](double x, double y, double r, bool* cut) {
-    return detection::RimPoints(smooth, region, x, y, r, 4 * options.edge_rays, noise, cut);
-  };
-  for (const Candidate& c : accepted) {
+  auto fit_candidate = [&](const Candidate& c, const detection::RimModel& model, int rays,
+                           DetectedGrain* out) {
+    auto points = [&](double x, double y, double r, bool* cut) {
+      return detection::RimPoints(smooth, region, x, y, r, rays, noise, model, cut);
+    };
     DetectedGrain g = GrainAt(c, radii);
     bool cut = false;
-    CircleFit fit = detection::FitCircle(rim_points(c.x, c.y, g.radius_px, &cut));
+    CircleFit fit = detection::FitCircle(points(c.x, c.y, g.radius_px, &cut));
     if (fit.ok && std::hypot(fit.x - c.x, fit.y - c.y) < 0.5 * r_min) {
       bool cut2 = false;
-      const CircleFit again = detection::FitCircle(rim_points(fit.x, fit.y, fit.r, &cut2));
+      const CircleFit again = detection::FitCircle(points(fit.x, fit.y, fit.r, &cut2));
       if (again.ok && again.points >= fit.points / 2) {
         fit = again;
         cut = cut2;
       }
     }
     const double visible = detection::VisibleRimFraction(c.x, c.y, g.radius_px, region);
-    // A rim found on fewer than half of its visible rays is not a grain's rim.
+    // A rim found on too few of its visible rays is not a grain's rim.
     if (!fit.ok || std::hypot(fit.x - c.x, fit.y - c.y) >= 0.5 * r_min ||
-        fit.points < 0.5 * options.edge_rays * visible || fit.r < 0.7 * radii.front() ||
+        fit.points < kMinRimShare * rays * visible || fit.r < 0.7 * radii.front() ||
         fit.r > 1.3 * radii.back()) {
-      continue;
+      return false;
     }
     AdoptFit(fit, radii, &g);
     g.edge = cut || IsCut(g, region);
-    result.grains.push_back(g);
+    *out = g;
+    return true;
+  };
+  // The frame's rim model from the strongest candidates fitted without one (each on its own
+  // median profile): which way the rims step, their level and the gaps', a typical edge.
+  std::vector<detection::Circle> first;
+  for (const Candidate& c : accepted) {
+    if (first.size() >= 64) break;
+    DetectedGrain g;
+    if (region.contains(cv::Point2d(c.x, c.y)) && fit_candidate(c, {}, 32, &g) && !g.edge)
+      first.push_back({g.x_px, g.y_px, g.radius_px});
   }
-  // Rim mode: a cut candidate's rim must show on three quarters of its rays in view (gaps between
-  // the rims of its neighbours at the border make short arcs too); fill mode's rays meet
+  std::vector<detection::Circle> everywhere;
+  for (const Candidate& c : accepted) everywhere.push_back({c.x, c.y, radii[c.size_class]});
+  const detection::RimModel model =
+      detection::MeasureRimModel(smooth, region, first, everywhere, 32);
+  for (const Candidate& c : accepted) {
+    DetectedGrain g;
+    if (fit_candidate(c, model, options.edge_rays, &g)) result.grains.push_back(g);
+  }
+  auto rim_points_cut = [&](double x, double y, double r, bool* cut) {
+    return detection::RimPoints(smooth, region, x, y, r, 4 * options.edge_rays, noise, model, cut);
+  };
+  // Rim mode: a cut candidate's rim must show on kMinCutShare of its rays in view (its rays are
+  // read with the frame's rim model, which neighbours' rims do not pass); fill mode's rays meet
   // neighbours by design, so there the fit's own checks decide.
-  FinishGrains(radii, region, options, rim_points_cut, 0.75, &result);
+  FinishGrains(radii, region, options, rim_points_cut, kMinCutShare, &result);
   {
     std::vector<detection::Circle> circles;
     for (const DetectedGrain& g : result.grains) circles.push_back({g.x_px, g.y_px, g.radius_px});
@@ -783,6 +841,15 @@ DetectionResult DetectRim(const cv::Mat& image,
 
 void FlagQuality(DetectionResult* r) {
   DetectionQuality& q = r->quality;
+  {
+    int fitted = 0, off = 0;
+    for (const DetectedGrain& g : r->grains) {
+      if (g.edge_points <= 0) continue;
+      ++fitted;
+      off += g.fit_rms_px > kNonCircularRms * g.radius_px;
+    }
+    q.noncircular = fitted > 0 ? static_cast<double>(off) / fitted : 0.0;
+  }
   q.flags.clear();
   std::vector<std::string> why;
   if (r->grains.empty()) {
@@ -806,6 +873,11 @@ void FlagQuality(DetectionResult* r) {
       why.push_back("the median grain's edge was found on " +
                     FormatValue(std::round(q.rim_support * 100) / 100) + " of its rays (bound " +
                     FormatValue(kPoorRimSupport) + ")");
+    if (q.noncircular > kPoorNonCircular)
+      why.push_back(FormatValue(std::round(q.noncircular * 100) / 100) +
+                    " of the grains' edge fits are not circles (rms above " +
+                    FormatValue(kNonCircularRms) + " r; bound " + FormatValue(kPoorNonCircular) +
+                    ")");
     for (size_t k = 0; k < q.radius_spread.size(); ++k) {
       if (q.radius_spread[k] > kPoorRadiusSpread)
         why.push_back("the fitted radii of class " + std::to_string(k) + " spread by " +
@@ -833,13 +905,15 @@ nlohmann::json DetectionQualityToJson(const DetectionQuality& q) {
           {"rim_support", q.rim_support},
           {"coverage", q.coverage},
           {"radius_spread", q.radius_spread},
+          {"noncircular", q.noncircular},
           {"flags", q.flags},
           {"bounds",
            {{"explained", kPoorExplained},
             {"purity", kPoorPurity},
             {"rim_support", kPoorRimSupport},
             {"coverage", kPoorRimCoverage},
-            {"radius_spread", kPoorRadiusSpread}}}};
+            {"radius_spread", kPoorRadiusSpread},
+            {"noncircular", kPoorNonCircular}}}};
 }
 
 std::string ToString(ForegroundMode mode) {

@@ -102,7 +102,10 @@ struct DetectionQuality {
   double rim_support = 0.0;  // median share of a grain's visible rays that found its edge
   double coverage = 0.0;     // share of the frame inside the found circles, [0, 1]
   std::vector<double> radius_spread;  // per class: 1.4826 MAD / median of uncut fitted radii
-  std::vector<std::string> flags;     // "poor_detection", "no_grains"
+  // Share of the edge-fitted grains whose fit leaves an rms above 2 % of their radius: regions
+  // between grains taken for grains are not circles, [0, 1].
+  double noncircular = 0.0;
+  std::vector<std::string> flags;  // "poor_detection", "no_grains"
   bool Poor() const;
 };
 nlohmann::json DetectionQualityToJson(const DetectionQuality& quality);

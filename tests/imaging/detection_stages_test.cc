@@ -210,14 +210,68 @@ TEST(RimPoints, FindTheOuterBoundaryOfABrightRim) {
   cv::GaussianBlur(img, img, cv::Size(0, 0), 1.0);
   bool cut = false;
   const cv::Rect2d region(0, 0, 199, 199);
-  CircleFit f = FitCircle(RimPoints(img, region, 98, 101, 50, 64, 0.0, &cut));
+  CircleFit f = FitCircle(RimPoints(img, region, 98, 101, 50, 64, 0.0, RimModel{}, &cut));
   ASSERT_TRUE(f.ok);
-  f = FitCircle(RimPoints(img, region, f.x, f.y, f.r, 64, 0.0, &cut));
+  f = FitCircle(RimPoints(img, region, f.x, f.y, f.r, 64, 0.0, RimModel{}, &cut));
   ASSERT_TRUE(f.ok);
   EXPECT_FALSE(cut);
   EXPECT_NEAR(f.x, 100.3, 0.02);
   EXPECT_NEAR(f.y, 99.6, 0.02);
   EXPECT_NEAR(f.r, 50, 0.3);
+}
+
+// Rims of r 30 on a 3 x 3 grid, 3 px wide at 0.15 over dark interiors and gaps, one grain with a
+// bright fringe (level 0.8) against the inner side of its rim, blurred by 1 px.
+cv::Mat RimGrid(std::vector<Circle>* circles) {
+  cv::Mat img(260, 260, CV_32F, cv::Scalar(0.0));
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) {
+      const Circle c{50.3 + 80 * i, 49.6 + 80 * j, 30};
+      AddDisk(&img, c.x, c.y, 30, 0.15);
+      AddDisk(&img, c.x, c.y, 27, -0.15);
+      circles->push_back(c);
+    }
+  }
+  AddDisk(&img, 130.3 + 17, 129.6, 10, 0.8);  // reaches r = 27 of the middle grain
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 1.0);
+  return img;
+}
+
+TEST(MeasureRimModel, SignLevelsAndEdgeOfBrightAndDarkRims) {
+  std::vector<Circle> circles;
+  const cv::Mat img = RimGrid(&circles);
+  const cv::Rect2d region(-0.5, -0.5, 260, 260);
+  const RimModel bright = MeasureRimModel(img, region, circles, circles, 32);
+  EXPECT_EQ(bright.sign, -1);  // bright rims, dark gaps: the outer boundary falls
+  EXPECT_GT(bright.rim_level, 0.08);
+  EXPECT_LT(bright.gap_level, 0.01);
+  EXPECT_GT(bright.edge_strength, 0.02);
+  cv::Mat inverted = 1.0 - img;
+  const RimModel dark = MeasureRimModel(inverted, region, circles, circles, 32);
+  EXPECT_EQ(dark.sign, 1);
+  EXPECT_NEAR(dark.edge_strength, bright.edge_strength, 1e-4);
+  // Too few circles: unknown, and the rim points then fall back to each grain's own profile.
+  const std::vector<Circle> few(circles.begin(), circles.begin() + 4);
+  EXPECT_EQ(MeasureRimModel(img, region, few, circles, 32).sign, 0);
+}
+
+// A bright fringe against the inside of a rim is a stronger edge of the same sign 3 px inside
+// the outer boundary. Read with the frame's model it is not taken for the rim, so the centre
+// stays; the strongest edge near the expected radius (what the rim fit did before) moves it.
+TEST(RimPoints, ABrightFringeInsideDoesNotMoveTheCentre) {
+  std::vector<Circle> circles;
+  const cv::Mat img = RimGrid(&circles);
+  const cv::Rect2d region(-0.5, -0.5, 260, 260);
+  const RimModel model = MeasureRimModel(img, region, circles, circles, 32);
+  bool cut = false;
+  CircleFit f = FitCircle(RimPoints(img, region, 131.0, 129.0, 30, 64, 0.0, model, &cut));
+  ASSERT_TRUE(f.ok);
+  f = FitCircle(RimPoints(img, region, f.x, f.y, f.r, 64, 0.0, model, &cut));
+  ASSERT_TRUE(f.ok);
+  EXPECT_NEAR(f.x, 130.3, 0.03);
+  EXPECT_NEAR(f.y, 129.6, 0.03);
+  EXPECT_NEAR(f.r, 30, 0.3);
+  EXPECT_GE(f.points, 56);  // only the rays into the fringe are lost
 }
 
 TEST(Binarize, AdaptiveFollowsALocalLevelAndRegionsMask) {

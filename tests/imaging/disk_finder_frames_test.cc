@@ -6,9 +6,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <opencv2/core.hpp>
 #include <random>
+#include <string>
 
 #include "imaging/disk_finder.h"
 #include "imaging/synthetic/crowded_frame.h"
@@ -154,42 +156,117 @@ INSTANTIATE_TEST_SUITE_P(
       return s;
     });
 
-// Rim-only dark-field frames (no white image): unloaded grains as dark as the background, seen
-// only by a faint bright rim (3 px at level 0.15, noise 0.02). The default configuration falls
-// back to the rim mode by itself. Frames whose grains also carry strong fringes are not yet
-// found reliably (docs/detect.md, "Failure cases"): not asserted here.
+// Rim-only dark-field frames (no white image): 640 x 480, 16-bit, radii 30 and 37.5 px (3.3:1),
+// a faint bright rim (3 px at level 0.15), blur 1 px, noise 0.02. Unloaded grains are as dark as
+// the background; loaded ones (phi 0.86, 60 N/m) carry fringes up to full brightness.
+CrowdedFrameOptions RimFrame(std::uint64_t seed, double phi, bool loaded, double large_radius) {
+  CrowdedFrameOptions o;
+  o.width_px = 640;
+  o.height_px = 480;
+  o.small_radius_px = 30;
+  o.large_radius_px = large_radius;
+  o.small_per_large = 3.3;
+  o.phi_in_view = phi;
+  o.loaded = loaded;
+  o.pressure_N_per_m = 60;
+  o.seed = seed;
+  o.white = false;
+  o.polarized = true;
+  o.bit_depth = 16;
+  o.rim_width_px = 3;
+  o.rim_level = 0.15;
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 0.02;
+  return o;
+}
+
+void PrintRim(const char* name, const DetectionResult& r, const FrameScore& f) {
+  std::printf(
+      "rim-only %s: %zu found, %d expected, missed %d, invented %d, uncut rms %.4f px, cut "
+      "worst %.3f px, mode %s, %zu classes, rim support %.2f, coverage %.2f%s\n",
+      name, r.grains.size(), f.expected, f.missed, f.invented, f.rms_uncut, f.worst_cut,
+      ToString(r.mode).c_str(), r.class_radii_px.size(), r.quality.rim_support, r.quality.coverage,
+      r.quality.Poor() ? " POOR" : "");
+  for (const std::string& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
+}
+
+// Unloaded, the default configuration falls back to the rim mode by itself and finds every grain.
 TEST(RimOnlyFrames, FoundByTheirRims) {
-  {
-    CrowdedFrameOptions o;
-    o.width_px = 640;
-    o.height_px = 480;
-    o.small_radius_px = 30;
-    o.large_radius_px = 37.5;
-    o.small_per_large = 3.3;
-    o.phi_in_view = 0.75;
-    o.seed = 5;
-    o.white = false;
-    o.polarized = true;
-    o.bit_depth = 16;
-    o.rim_width_px = 3;
-    o.rim_level = 0.15;
-    o.blur_sigma_px = 1.0;
-    o.noise_sigma = 0.02;
-    const CrowdedFrame frame = MakeCrowdedFrame(o);
+  const CrowdedFrame frame = MakeCrowdedFrame(RimFrame(5, 0.75, false, 37.5));
+  const DetectionResult r = FindGrains(RenderScene(frame.scene).polarized, DetectOptions{});
+  const FrameScore f = Score(r, frame.scene, 0.3);
+  PrintRim("unloaded", r, f);
+  EXPECT_EQ(r.mode, DetectionMode::kRim);
+  EXPECT_EQ(r.class_radii_px.size(), 2u);
+  EXPECT_EQ(f.missed, 0);
+  EXPECT_EQ(f.invented, 0);
+  EXPECT_LE(f.rms_uncut, kRimCentreRmsTolPx);
+  EXPECT_FALSE(r.quality.Poor());
+}
+
+// One size of grain: the dark interiors and the dark gaps between the rims are both "grains" to
+// the fill mode, and the gaps are not circles. The self-check must say so (noncircular), and the
+// default configuration then takes the rim result.
+TEST(RimOnlyFrames, GapsBetweenRimsAreNotTakenForGrains) {
+  const CrowdedFrame frame = MakeCrowdedFrame(RimFrame(5, 0.75, false, 30.0));
+  const cv::Mat image = RenderScene(frame.scene).polarized;
+  DetectOptions fill;
+  fill.mode = DetectionMode::kFill;
+  const DetectionResult forced = FindGrains(image, fill);
+  std::printf("one size, fill forced: %zu grains, noncircular %.3f%s\n", forced.grains.size(),
+              forced.quality.noncircular, forced.quality.Poor() ? " POOR" : "");
+  EXPECT_TRUE(forced.quality.Poor());
+  EXPECT_GT(forced.quality.noncircular, 0.1);
+  const DetectionResult r = FindGrains(image, DetectOptions{});
+  const FrameScore f = Score(r, frame.scene, 0.3);
+  PrintRim("one size", r, f);
+  EXPECT_EQ(r.mode, DetectionMode::kRim);
+  EXPECT_EQ(r.class_radii_px.size(), 1u);
+  EXPECT_EQ(f.missed, 0);
+  EXPECT_EQ(f.invented, 0);
+  EXPECT_LE(f.rms_uncut, kRimCentreRmsTolPx);
+  EXPECT_FALSE(r.quality.Poor());
+}
+
+// Loaded frames with the radii known (PeGS-style: the particle sizes are part of the set-up).
+// Bright fringes inside a grain must not move its centre: the rim points are read with the
+// frame's rim model (an edge with the rim's level inside it), so a fringe's edge is not a rim.
+// Contacts and fringes hide the rim on half the rays or more of the most loaded grains; the
+// measured recall is 0.89-0.92 (the rest mostly cut by the image edge), 0.10-0.12 px RMS.
+TEST(RimOnlyFrames, LoadedGrainsFoundByTheirRimsWithKnownRadii) {
+  for (std::uint64_t seed : {5u, 7u, 9u}) {
+    const CrowdedFrame frame = MakeCrowdedFrame(RimFrame(seed, 0.86, true, 37.5));
+    ASSERT_GT(frame.report.loaded_grains, 0);
+    DetectOptions o;
+    o.mode = DetectionMode::kRim;
+    o.radii_px = {30, 37.5};
+    const DetectionResult r = FindGrains(RenderScene(frame.scene).polarized, o);
+    const FrameScore f = Score(r, frame.scene, 0.3);
+    PrintRim(("loaded, radii given, seed " + std::to_string(seed)).c_str(), r, f);
+    EXPECT_LE(f.missed, 0.12 * f.expected) << seed;
+    EXPECT_EQ(f.invented, 0) << seed;
+    EXPECT_LE(f.rms_uncut, kRimCentreRmsTolPx) << seed;
+    EXPECT_FALSE(r.quality.Poor()) << seed;
+  }
+}
+
+// Loaded frames with the defaults: the radii are estimated from the rims. On seed 5 that works
+// and the rim mode is chosen by itself; where the estimate misses a size class (seeds 7 and 9:
+// fringes make circles of other sizes), the result must be flagged, never a confident table.
+TEST(RimOnlyFrames, LoadedFramesWithDefaultsAreFoundOrFlagged) {
+  for (std::uint64_t seed : {5u, 7u, 9u}) {
+    const CrowdedFrame frame = MakeCrowdedFrame(RimFrame(seed, 0.86, true, 37.5));
     const DetectionResult r = FindGrains(RenderScene(frame.scene).polarized, DetectOptions{});
     const FrameScore f = Score(r, frame.scene, 0.3);
-    std::printf(
-        "rim-only %s: %zu found, %d expected, missed %d, invented %d, uncut rms %.4f px, cut "
-        "worst %.3f px, mode %s, radii %s, rim support %.2f%s\n",
-        "unloaded", r.grains.size(), f.expected, f.missed, f.invented, f.rms_uncut, f.worst_cut,
-        ToString(r.mode).c_str(), r.class_radii_px.size() == 2 ? "2 classes" : "not 2 classes",
-        r.quality.rim_support, r.quality.Poor() ? " POOR" : "");
-    for (const std::string& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
-    EXPECT_EQ(r.mode, DetectionMode::kRim);
-    EXPECT_EQ(f.missed, 0);
-    EXPECT_EQ(f.invented, 0);
-    EXPECT_LE(f.rms_uncut, kRimCentreRmsTolPx);
-    EXPECT_FALSE(r.quality.Poor());
+    PrintRim(("loaded, defaults, seed " + std::to_string(seed)).c_str(), r, f);
+    const bool good =
+        f.missed <= 0.12 * f.expected && f.invented == 0 && f.rms_uncut <= kRimCentreRmsTolPx;
+    EXPECT_TRUE(good || r.quality.Poor()) << "seed " << seed << ": a confident wrong table";
+    if (seed == 5) {
+      EXPECT_EQ(r.mode, DetectionMode::kRim);
+      EXPECT_TRUE(good);
+      EXPECT_FALSE(r.quality.Poor());
+    }
   }
 }
 
