@@ -22,6 +22,7 @@ include(cmake/CompilerOptions.cmake)
 add_subdirectory(imaging)
 add_subdirectory(calibration)
 add_subdirectory(tracking)
+add_subdirectory(forces)
 add_subdirectory(avalanche)
 add_subdirectory(apps)
 

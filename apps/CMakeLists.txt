@@ -7,6 +7,7 @@ add_executable(fringe
   calibration_study_command.cc
   command_util.cc
   detect_command.cc
+  forces_command.cc
   manifest_command.cc
   process_command.cc
   synthetic_calibration.cc
@@ -23,7 +24,7 @@ target_link_libraries(fringe_pipeline PUBLIC fringe::tracking fringe::calibratio
                       opencv_imgproc PRIVATE fringe_options)
 target_compile_definitions(fringe_pipeline PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(fringe PRIVATE fringe_pipeline)
-target_link_libraries(fringe PRIVATE fringe::tracking fringe::calibration fringe::synthetic fringe::imaging
+target_link_libraries(fringe PRIVATE fringe::forces fringe::tracking fringe::calibration fringe::synthetic fringe::imaging
                       CLI11::CLI11 fringe_options fringe_executable_options)
 
 # fringe bench accuracy: the sweep, its baselines and the Pareto front (tests and bench link it).

@@ -10,6 +10,7 @@ int RunBenchAccuracy(int argc, char** argv);          // fringe bench accuracy
 int RunBenchG2Operators(int argc, char** argv);       // fringe bench g2-operators
 int RunCalibrate(int argc, char** argv);              // fringe calibrate
 int RunDetect(int argc, char** argv);                 // fringe detect
+int RunForces(int argc, char** argv);                 // fringe forces
 int RunManifest(int argc, char** argv);               // fringe manifest
 int RunProcess(int argc, char** argv);                // fringe process
 int RunSynthCalibrationStudy(int argc, char** argv);  // fringe synth calibration-study

@@ -41,6 +41,9 @@ fringe_test(synthetic_test
   imaging/synthetic/sequence_test.cc
   imaging/synthetic/crowded_frame_test.cc)
 
+fringe_test(forces_test forces/contact_forces_test.cc)
+target_link_libraries(forces_test PRIVATE fringe::forces)
+
 fringe_test(calibration_test calibration/calibration_test.cc)
 target_link_libraries(calibration_test PRIVATE fringe::calibration)
 
@@ -66,7 +69,7 @@ target_link_libraries(tracking_test PRIVATE fringe::tracking)
 fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.cc
   apps/g2_operator_sweep_test.cc
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
-  apps/track_cli_test.cc apps/avalanches_cli_test.cc)
+  apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche)
 target_link_libraries(apps_test PRIVATE fringe_accuracy)
 add_dependencies(apps_test fringe)

@@ -4,6 +4,7 @@ fringe_library(synthetic
   SOURCES
     scene.cc
     disk_stress.cc
+    polarized_model.cc
     effects.cc
     renderer.cc
     truth.cc

@@ -9,6 +9,7 @@
 #include "imaging/image_buffer.h"
 #include "imaging/synthetic/disk_stress.h"
 #include "imaging/synthetic/effects.h"
+#include "imaging/synthetic/polarized_model.h"
 
 namespace fringe {
 namespace {
@@ -19,64 +20,6 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kHalfDiagonalPx = 0.7072;
 constexpr int kRimTractionSamples = 360;
 constexpr double kRimTractionExclusionRad = 2.0 * kPi / 180.0;
-
-// sin^2(pi n) without a libm call: reduce n to x in [-1/2, 1/2] (sin^2 has period 1), then the
-// Taylor series of sin(pi x) to degree 15, whose error is below (pi/2)^17/17! = 6e-11.
-inline double SinSquaredPi(double n) {
-  const double x = kPi * (n - std::nearbyint(n));
-  const double x2 = x * x;
-  const double s =
-      x * (1.0 + x2 * (-1.0 / 6 +
-                       x2 * (1.0 / 120 + x2 * (-1.0 / 5040 +
-                                               x2 * (1.0 / 362880 +
-                                                     x2 * (-1.0 / 39916800 +
-                                                           x2 * (1.0 / 6227020800 +
-                                                                 x2 * (-1.0 / 1307674368000))))))));
-  return s * s;
-}
-
-// Intensity as a function of the fringe order N at the reference wavelength.
-struct PolarizedModel {
-  bool bright = false;
-  double i0 = 1.0;
-  double background = 0.0;
-  std::vector<double> scales{1.0};  // N(lambda) / N(lambda0) = lambda0 / lambda per sample
-  std::vector<double> weights{1.0};
-  double max_scale = 1.0;  // the fastest-varying spectral component
-
-  double Intensity(double n) const {
-    double dark = 0.0;
-    if (scales.size() == 1) {
-      dark = SinSquaredPi(n);
-    } else {
-      for (size_t k = 0; k < scales.size(); ++k) dark += weights[k] * SinSquaredPi(n * scales[k]);
-    }
-    return i0 * (bright ? 1.0 - dark : dark);
-  }
-  double Unloaded() const { return bright ? i0 : 0.0; }
-  // Area average of the intensity over many fringes: sin^2 and cos^2 both average 1/2.
-  double OscillationAverage() const { return 0.5 * i0; }
-};
-
-PolarizedModel MakePolarizedModel(const Scene& scene) {
-  const PolarizedImageSpec& spec = *scene.polarized;
-  PolarizedModel m;
-  m.bright = spec.field == Field::kBright;
-  m.i0 = spec.light_level;
-  m.background = spec.background_level >= 0 ? spec.background_level : m.Unloaded();
-  for (const Effect& e : scene.effects) {
-    if (e.type != EffectType::kWhiteLight) continue;
-    const Spectrum s = WhiteLightSpectrum(e, spec.wavelength_nm);
-    m.scales.clear();
-    m.weights = s.weights;
-    m.max_scale = 0.0;
-    for (double lambda : s.wavelengths_nm) {
-      m.scales.push_back(spec.wavelength_nm / lambda);
-      m.max_scale = std::max(m.max_scale, m.scales.back());
-    }
-  }
-  return m;
-}
 
 struct Box {
   int c0 = 0, r0 = 0, c1 = -1, r1 = -1;  // inclusive pixel bounds

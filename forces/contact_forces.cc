@@ -1,0 +1,905 @@
+#include "forces/contact_forces.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <thread>
+
+#include "imaging/detection_stages.h"
+#include "imaging/image_io.h"
+#include "imaging/json_reader.h"
+#include "imaging/option_util.h"
+#include "imaging/synthetic/disk_stress.h"
+#include "imaging/synthetic/polarized_model.h"
+
+namespace fringe {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Equal-force starts: centre fringe orders on a log grid (physics.md §3: N = 8F / (pi D f_sigma)
+// for a diametral pair).
+constexpr double kGridLowestOrder = 0.02, kGridHighestOrder = 30.0;
+constexpr int kGridPoints = 40;
+// A fit is poor when its residual exceeds the noise by this factor in chi^2.
+constexpr double kPoorChi2 = 2.0;
+// Two solutions differ when some force differs by more than this share of the largest force.
+constexpr double kDistinctSolutions = 0.1;
+// Coordinate scans: points per contact's log grid, and sweeps over the contacts.
+constexpr int kScanPoints = 40;
+constexpr int kScanSweeps = 2;
+// Fitted fringes fainter than this many noise levels everywhere: unloaded.
+constexpr double kUnloadedSignal = 2.0;
+// More than this share of the pad's pixels unresolved: saturated.
+constexpr double kSaturatedShare = 0.25;
+
+[[noreturn]] void Fail(const std::string& field,
+                       const std::string& value,
+                       const std::string& bound) {
+  ThrowOptionError("ForceFitOptions", field, value, bound);
+}
+
+// Blur sigmas of the scene's blur effects on the polarized image, in order.
+std::vector<double> PolarizedBlurs(const Scene& scene) {
+  std::vector<double> out;
+  for (const Effect& e : scene.effects) {
+    if (!e.AppliesTo(ImageKind::kPolarized)) continue;
+    if (e.type == EffectType::kBlur && e.sigma_px > 0) out.push_back(e.sigma_px);
+    if (e.type == EffectType::kGamma || e.type == EffectType::kJpeg) {
+      throw std::runtime_error("forces: the scene's " + ToString(e.type) +
+                               " effect on the polarized image is not part of the force model "
+                               "(blur, noise, illumination, white light and rim are)");
+    }
+  }
+  return out;
+}
+
+// The Gaussian noise sigma the scene lists for its polarized image, 0 if none.
+double SceneNoise(const Scene& scene) {
+  double sigma = 0.0;
+  for (const Effect& e : scene.effects) {
+    if (e.type == EffectType::kGaussianNoise && e.AppliesTo(ImageKind::kPolarized)) sigma = e.sigma;
+  }
+  return sigma;
+}
+
+double RimWidth(const Scene& scene) {
+  for (const Effect& e : scene.effects) {
+    if (e.type == EffectType::kRim && e.AppliesTo(ImageKind::kPolarized)) return e.width_px;
+  }
+  return 0.0;
+}
+
+// The camera clips to [0, 1] after the noise: the mean of clip(v + n) for Gaussian n of sigma,
+// and its derivative in v. A dark-field pixel near 0 reads brighter than its light on average.
+double ClippedMean(double v, double sigma) {
+  auto part = [&](double a) {  // E[max(a + n, 0)] = a Phi(a / s) + s phi(a / s)
+    const double z = a / sigma;
+    return a * 0.5 * std::erfc(-z / std::sqrt(2.0)) +
+           sigma * std::exp(-0.5 * z * z) / std::sqrt(2.0 * kPi);
+  };
+  return part(v) - part(v - 1.0);
+}
+double ClippedSlope(double v, double sigma) {
+  auto phi = [&](double a) { return 0.5 * std::erfc(-a / (sigma * std::sqrt(2.0))); };
+  return phi(v) - phi(v - 1.0);
+}
+
+// Per-grain light gain bounds: an illumination gradient, a vignette or a light level off by up
+// to 5x; never 0 (a gain of 0 would explain a grain by no light at all).
+constexpr double kMinGain = 0.2, kMaxGain = 5.0;
+constexpr double kGainPriorWidth = 1.0;     // in ln(gain)
+constexpr double kOffsetPriorWidth = 0.05;  // fraction of full scale
+
+void Blur(const std::vector<double>& sigmas, cv::Mat* m) {
+  for (double s : sigmas) cv::GaussianBlur(*m, *m, cv::Size(0, 0), s, s, cv::BORDER_REFLECT);
+}
+
+// One grain's forward model on its patch of the image.
+class GrainModel {
+ public:
+  GrainModel(const cv::Mat& unit, const Scene& scene, const Grain& g, const ForceFitOptions& o)
+      : grain_(g),
+        model_(MakePolarizedModel(scene)),
+        blurs_(PolarizedBlurs(scene)),
+        f_sigma_(scene.material.fringe_value_N_per_m),
+        s_(o.sampling),
+        contacts_(static_cast<int>(g.contacts.size())),
+        tangential_(o.tangential) {
+    double blur = 0.0;
+    for (double b : blurs_) blur += b * b;
+    const int margin = static_cast<int>(std::ceil(4.0 * std::sqrt(blur))) + 2;
+    c0_ = std::max(0, static_cast<int>(std::floor(g.x_px - g.radius_px)) - margin);
+    r0_ = std::max(0, static_cast<int>(std::floor(g.y_px - g.radius_px)) - margin);
+    const int c1 =
+        std::min(unit.cols - 1, static_cast<int>(std::ceil(g.x_px + g.radius_px)) + margin);
+    const int r1 =
+        std::min(unit.rows - 1, static_cast<int>(std::ceil(g.y_px + g.radius_px)) + margin);
+    if (c1 < c0_ || r1 < r0_)
+      throw std::runtime_error("forces: grain " + std::to_string(g.id) + " lies outside the image");
+    w_ = c1 - c0_ + 1;
+    h_ = r1 - r0_ + 1;
+    observed_ = unit(cv::Rect(c0_, r0_, w_, h_)).clone();
+    pad_ = std::max(o.rim_pad_px, RimWidth(scene) > 0 ? RimWidth(scene) + 1.0 : 0.0);
+    // Sub-samples inside the disk, and per sub-sample and parameter the basis (sxx - syy, 2 sxy).
+    const double px_per_mm = scene.image.px_per_mm;
+    std::vector<DiskStress> unit_loads;
+    for (int k = 0; k < contacts_; ++k) {
+      for (int t = 0; t < (tangential_ ? 2 : 1); ++t) {
+        Grain one = g;
+        one.contacts.assign(1, g.contacts[k]);
+        one.contacts[0].normal_N = t == 0 ? 1.0 : 0.0;
+        one.contacts[0].tangential_N = t == 0 ? 0.0 : 1.0;
+        unit_loads.emplace_back(one, px_per_mm);
+      }
+    }
+    params_ = static_cast<int>(unit_loads.size());
+    const double r2 = g.radius_px * g.radius_px;
+    for (int j = 0; j < h_; ++j) {
+      for (int i = 0; i < w_; ++i) {
+        for (int b = 0; b < s_; ++b) {
+          const double y = r0_ + j - 0.5 + (b + 0.5) / s_;
+          for (int a = 0; a < s_; ++a) {
+            const double x = c0_ + i - 0.5 + (a + 0.5) / s_;
+            const double dx = x - g.x_px, dy = y - g.y_px;
+            if (dx * dx + dy * dy > r2) continue;
+            pixel_of_.push_back(j * w_ + i);
+            for (const DiskStress& d : unit_loads) {
+              const Stress2 st = d.At(x, y);
+              basis_.push_back(st.xx - st.yy);
+              basis_.push_back(2.0 * st.xy);
+            }
+          }
+        }
+      }
+    }
+    coverage_ = cv::Mat(h_, w_, CV_64F, cv::Scalar(0.0));
+    for (int p : pixel_of_) coverage_.at<double>(p / w_, p % w_) += 1.0 / (s_ * s_);
+    // Pixel centres within R - pad: the residual's candidates.
+    for (int j = 0; j < h_; ++j) {
+      for (int i = 0; i < w_; ++i) {
+        const double dx = c0_ + i - g.x_px, dy = r0_ + j - g.y_px;
+        if (std::hypot(dx, dy) <= g.radius_px - pad_) inner_.push_back(j * w_ + i);
+      }
+    }
+  }
+
+  int params() const { return params_; }
+  int inner_pixels() const { return static_cast<int>(inner_.size()); }
+  double observed(int p) const { return observed_.at<float>(p / w_, p % w_); }
+  const std::vector<int>& inner() const { return inner_; }
+
+  // Model intensity per patch pixel (blurred) and, when `jac` is given, its derivative per
+  // force parameter (each a patch image, blurred). Pixels whose fringes the sampling cannot
+  // follow take the oscillation average, as the renderer's unresolved pixels do, with no
+  // derivative: every inner pixel stays in the residual whatever the forces.
+  cv::Mat Render(const std::vector<double>& p, std::vector<cv::Mat>* jac) const {
+    const cv::Mat unresolved = Unresolved(p);
+    cv::Mat m(h_, w_, CV_64F, cv::Scalar(0.0));
+    if (jac) {
+      jac->assign(params_, cv::Mat());
+      for (auto& c : *jac) c = cv::Mat(h_, w_, CV_64F, cv::Scalar(0.0));
+    }
+    const double inv = 1.0 / (s_ * s_);
+    const uchar* skip = unresolved.ptr<uchar>();
+    for (size_t k = 0; k < pixel_of_.size(); ++k) {
+      const int pix = pixel_of_[k];
+      if (skip[pix]) continue;
+      const double* b = &basis_[k * 2 * params_];
+      double u0 = 0.0, u1 = 0.0;
+      for (int q = 0; q < params_; ++q) {
+        u0 += p[q] * b[2 * q];
+        u1 += p[q] * b[2 * q + 1];
+      }
+      const double mag = std::sqrt(u0 * u0 + u1 * u1);
+      const double n = mag / f_sigma_;
+      m.ptr<double>()[pix] += inv * model_.Intensity(n);
+      if (jac && mag > 0.0) {
+        const double dn = inv * model_.Derivative(n) / (mag * f_sigma_);
+        for (int q = 0; q < params_; ++q) {
+          (*jac)[q].ptr<double>()[pix] += dn * (u0 * b[2 * q] + u1 * b[2 * q + 1]);
+        }
+      }
+    }
+    for (int pix = 0; pix < w_ * h_; ++pix) {
+      const double cov = coverage_.ptr<double>()[pix];
+      double& v = m.ptr<double>()[pix];
+      if (skip[pix]) v = cov * model_.OscillationAverage();
+      v += (1.0 - cov) * model_.background;
+    }
+    Blur(blurs_, &m);
+    if (jac) {
+      for (auto& c : *jac) Blur(blurs_, &c);
+    }
+    return m;
+  }
+
+  // Fringe orders per patch pixel (the mean of its sub-samples in the disk).
+  cv::Mat Orders(const std::vector<double>& p) const {
+    cv::Mat n(h_, w_, CV_64F, cv::Scalar(0.0));
+    cv::Mat count(h_, w_, CV_64F, cv::Scalar(0.0));
+    for (size_t k = 0; k < pixel_of_.size(); ++k) {
+      const double* b = &basis_[k * 2 * params_];
+      double u0 = 0.0, u1 = 0.0;
+      for (int q = 0; q < params_; ++q) {
+        u0 += p[q] * b[2 * q];
+        u1 += p[q] * b[2 * q + 1];
+      }
+      n.ptr<double>()[pixel_of_[k]] += std::sqrt(u0 * u0 + u1 * u1) / f_sigma_;
+      count.ptr<double>()[pixel_of_[k]] += 1.0;
+    }
+    return n / cv::max(count, 1.0);
+  }
+
+  // Pixels of the disk whose fringes the sampling cannot follow for forces `p` (255): the
+  // largest change of N to a 4-neighbour in the disk above sampling / 4.
+  cv::Mat Unresolved(const std::vector<double>& p) const {
+    const cv::Mat n = Orders(p);
+    const double limit = 0.25 * s_;
+    cv::Mat out(h_, w_, CV_8U, cv::Scalar(0));
+    for (int j = 0; j < h_; ++j) {
+      for (int i = 0; i < w_; ++i) {
+        if (coverage_.at<double>(j, i) <= 0.0) continue;
+        const double c = n.at<double>(j, i);
+        double change = 0.0;
+        auto look = [&](int jj, int ii) {
+          if (ii < 0 || jj < 0 || ii >= w_ || jj >= h_ || coverage_.at<double>(jj, ii) <= 0.0)
+            return;
+          change = std::max(change, std::abs(n.at<double>(jj, ii) - c));
+        };
+        look(j, i - 1);
+        look(j, i + 1);
+        look(j - 1, i);
+        look(j + 1, i);
+        if (change > limit) out.at<uchar>(j, i) = 255;
+      }
+    }
+    return out;
+  }
+
+  // Inner pixels within `share` x R of contact k's rim point.
+  std::vector<int> NearContact(int k, double share) const {
+    const double ax = grain_.x_px + grain_.radius_px * std::cos(grain_.contacts[k].angle_rad) - c0_;
+    const double ay = grain_.y_px + grain_.radius_px * std::sin(grain_.contacts[k].angle_rad) - r0_;
+    std::vector<int> out;
+    for (int pix : inner_) {
+      if (std::hypot(pix % w_ - ax, pix / w_ - ay) <= share * grain_.radius_px) out.push_back(pix);
+    }
+    return out;
+  }
+
+  // Inner pixels that are unresolved for forces `p`.
+  int UnresolvedInner(const std::vector<double>& p) const {
+    const cv::Mat u = Unresolved(p);
+    int n = 0;
+    for (int pix : inner_) n += u.ptr<uchar>()[pix] != 0;
+    return n;
+  }
+
+  // Force on the grain of parameter q at unit value (x, y), and its tangential share.
+  void Direction(int q, double* fx, double* fy, double* ft) const {
+    const int k = tangential_ ? q / 2 : q;
+    const bool t = tangential_ && q % 2 == 1;
+    const double ca = std::cos(grain_.contacts[k].angle_rad),
+                 sa = std::sin(grain_.contacts[k].angle_rad);
+    *fx = t ? -sa : -ca;
+    *fy = t ? ca : -sa;
+    *ft = t ? 1.0 : 0.0;
+  }
+  bool IsNormal(int q) const { return !tangential_ || q % 2 == 0; }
+  int ContactOf(int q) const { return tangential_ ? q / 2 : q; }
+  int contacts() const { return contacts_; }
+
+  // G^2 (mean squared gradient of the observed patch) in a disk of 0.2 R at 0.75 R towards each
+  // contact.
+  std::vector<double> ContactG2() const {
+    cv::Mat gx, gy;
+    cv::Sobel(observed_, gx, CV_32F, 1, 0, 3, 0.125);
+    cv::Sobel(observed_, gy, CV_32F, 0, 1, 3, 0.125);
+    std::vector<double> out;
+    for (const Contact& c : grain_.contacts) {
+      const double cx = grain_.x_px + 0.75 * grain_.radius_px * std::cos(c.angle_rad) - c0_;
+      const double cy = grain_.y_px + 0.75 * grain_.radius_px * std::sin(c.angle_rad) - r0_;
+      const double rr = 0.2 * grain_.radius_px;
+      double sum = 0.0;
+      int n = 0;
+      for (int j = std::max(0, static_cast<int>(cy - rr));
+           j <= std::min(h_ - 1, static_cast<int>(cy + rr)); ++j) {
+        for (int i = std::max(0, static_cast<int>(cx - rr));
+             i <= std::min(w_ - 1, static_cast<int>(cx + rr)); ++i) {
+          if (std::hypot(i - cx, j - cy) > rr) continue;
+          const float a = gx.at<float>(j, i), b = gy.at<float>(j, i);
+          sum += a * a + b * b;
+          ++n;
+        }
+      }
+      out.push_back(n > 0 ? sum / n : 0.0);
+    }
+    return out;
+  }
+
+  double f_sigma() const { return f_sigma_; }
+  const PolarizedModel& model() const { return model_; }
+
+ private:
+  const Grain& grain_;
+  PolarizedModel model_;
+  std::vector<double> blurs_;
+  double f_sigma_;
+  int s_;
+  int contacts_;
+  bool tangential_;
+  int params_ = 0;
+  int c0_ = 0, r0_ = 0, w_ = 0, h_ = 0;
+  double pad_ = 0.0;
+  cv::Mat observed_;
+  cv::Mat coverage_;
+  std::vector<int> pixel_of_;
+  std::vector<double> basis_;
+  std::vector<int> inner_;
+};
+
+struct Solution {
+  std::vector<double> p;  // force parameters
+  double gain = 1.0, offset = 0.0;
+  double cost = std::numeric_limits<double>::infinity();  // sum of squared normalised residuals
+  int iterations = 0;
+  std::vector<int> pixels;
+  Eigen::MatrixXd jtj;  // at the solution, for the covariance
+};
+
+class Solver {
+ public:
+  Solver(const GrainModel& m, const ForceFitOptions& o, double noise, double clip_sigma)
+      : m_(m), o_(o), inv_sigma_(1.0 / noise), clip_sigma_(clip_sigma) {}
+
+  // The predicted pixel from the light model's value v (clipped mean), and its slope.
+  double Predict(double v) const { return clip_sigma_ > 0 ? ClippedMean(v, clip_sigma_) : v; }
+  double Slope(double v) const { return clip_sigma_ > 0 ? ClippedSlope(v, clip_sigma_) : 1.0; }
+
+  // Residual vector and (optionally) its Jacobian over forces, gain, offset.
+  Eigen::VectorXd Residual(const std::vector<double>& p,
+                           double gain,
+                           double offset,
+                           const std::vector<int>& pixels,
+                           double f_ref,
+                           Eigen::MatrixXd* jac) const {
+    std::vector<cv::Mat> cols;
+    const cv::Mat model = m_.Render(p, jac ? &cols : nullptr);
+    const int np = m_.params(), nl = o_.fit_light ? 2 : 0;
+    const int rows = static_cast<int>(pixels.size()) + 3 + nl;
+    Eigen::VectorXd r(rows);
+    if (jac) *jac = Eigen::MatrixXd::Zero(rows, np + nl);
+    for (size_t k = 0; k < pixels.size(); ++k) {
+      const int pix = pixels[k];
+      const double mv = model.ptr<double>()[pix];
+      const double v = gain * mv + offset;
+      r[k] = (Predict(v) - m_.observed(pix)) * inv_sigma_;
+      if (jac) {
+        const double sl = Slope(v) * inv_sigma_;
+        for (int q = 0; q < np; ++q) (*jac)(k, q) = gain * cols[q].ptr<double>()[pix] * sl;
+        if (nl) {
+          (*jac)(k, np) = mv * sl;
+          (*jac)(k, np + 1) = sl;
+        }
+      }
+    }
+    // Newton's laws, weighted: an imbalance of balance_tolerance x f_ref costs one noise unit.
+    const double wb = 1.0 / (o_.balance_tolerance * f_ref);
+    double sx = 0, sy = 0, st = 0;
+    const int b0 = static_cast<int>(pixels.size());
+    for (int q = 0; q < np; ++q) {
+      double fx, fy, ft;
+      m_.Direction(q, &fx, &fy, &ft);
+      sx += p[q] * fx;
+      sy += p[q] * fy;
+      st += p[q] * ft;
+      if (jac) {
+        (*jac)(b0, q) = wb * fx;
+        (*jac)(b0 + 1, q) = wb * fy;
+        (*jac)(b0 + 2, q) = wb * ft;
+      }
+    }
+    r[b0] = wb * sx;
+    r[b0 + 1] = wb * sy;
+    r[b0 + 2] = wb * st;
+    if (nl) {
+      // Weak priors on the light: a gain e times off, or an offset of 0.05, cost one noise unit.
+      // Without them a grain could be "explained" by huge forces whose fringes no sampling
+      // resolves (the oscillation average) dimmed to the grain's level.
+      r[b0 + 3] = std::log(gain) / kGainPriorWidth;
+      r[b0 + 4] = offset / kOffsetPriorWidth;
+      if (jac) {
+        (*jac)(b0 + 3, np) = 1.0 / (gain * kGainPriorWidth);
+        (*jac)(b0 + 4, np + 1) = 1.0 / kOffsetPriorWidth;
+      }
+    }
+    return r;
+  }
+
+  // Levenberg-Marquardt from `start`, normal forces projected onto >= 0, gain onto > 0.
+  Solution Run(std::vector<double> p, double gain, double offset) const {
+    Solution best;
+    double f_ref = 0.0;
+    for (int q = 0; q < m_.params(); ++q) {
+      if (m_.IsNormal(q)) f_ref += std::abs(p[q]);
+    }
+    f_ref = std::max(f_ref, 1e-9);
+    const int np = m_.params(), nl = o_.fit_light ? 2 : 0;
+    double lambda = 1e-3;
+    int it = 0;
+    for (int round = 0; round < 1; ++round) {
+      const std::vector<int>& pixels = m_.inner();
+      if (pixels.size() < static_cast<size_t>(np + nl + 3)) break;
+      Eigen::MatrixXd j;
+      Eigen::VectorXd r = Residual(p, gain, offset, pixels, f_ref, &j);
+      double cost = r.squaredNorm();
+      for (int k = 0; k < o_.max_iterations; ++k, ++it) {
+        const Eigen::MatrixXd jtj = j.transpose() * j;
+        const Eigen::VectorXd g = j.transpose() * r;
+        bool improved = false;
+        for (int tries = 0; tries < 12 && !improved; ++tries) {
+          Eigen::MatrixXd a = jtj;
+          for (int d = 0; d < a.rows(); ++d) a(d, d) += lambda * std::max(jtj(d, d), 1e-12);
+          const Eigen::VectorXd step = a.ldlt().solve(-g);
+          std::vector<double> p2 = p;
+          for (int q = 0; q < np; ++q) {
+            p2[q] += step[q];
+            if (m_.IsNormal(q)) p2[q] = std::max(0.0, p2[q]);
+          }
+          const double g2 = nl ? std::clamp(gain + step[np], kMinGain, kMaxGain) : gain;
+          const double o2 = nl ? std::clamp(offset + step[np + 1], -0.5, 0.5) : offset;
+          Eigen::MatrixXd j2;
+          Eigen::VectorXd r2 = Residual(p2, g2, o2, pixels, f_ref, &j2);
+          const double c2 = r2.squaredNorm();
+          if (c2 < cost) {
+            const double gain_rel = (cost - c2) / std::max(cost, 1e-300);
+            p = std::move(p2);
+            gain = g2;
+            offset = o2;
+            r = std::move(r2);
+            j = std::move(j2);
+            cost = c2;
+            lambda = std::max(1e-9, lambda * 0.3);
+            improved = true;
+            if (gain_rel < 1e-10) k = o_.max_iterations;  // converged
+          } else {
+            lambda *= 10.0;
+          }
+        }
+        if (!improved) break;
+      }
+      best.p = p;
+      best.gain = gain;
+      best.offset = offset;
+      best.cost = cost;
+      best.pixels = pixels;
+      best.jtj = j.transpose() * j;
+    }
+    best.iterations = it;
+    return best;
+  }
+
+  // Cost of forces p with the gain and offset solved linearly, on `pixels`.
+  double LinearLightCost(const std::vector<double>& p,
+                         const std::vector<int>& pixels,
+                         double* gain,
+                         double* offset) const {
+    const cv::Mat model = m_.Render(p, nullptr);
+    double g = 1.0, o = 0.0;
+    if (o_.fit_light) {
+      double sm = 0, so = 0, smm = 0, smo = 0;
+      for (int pix : pixels) {
+        const double mv = model.ptr<double>()[pix], ov = m_.observed(pix);
+        sm += mv;
+        so += ov;
+        smm += mv * mv;
+        smo += mv * ov;
+      }
+      const double n = static_cast<double>(pixels.size());
+      const double det = n * smm - sm * sm;
+      if (det > 1e-12) {
+        g = std::clamp((n * smo - sm * so) / det, kMinGain, kMaxGain);
+        o = std::clamp((so - g * sm) / n, -0.5, 0.5);
+      }
+    }
+    double cost = 0.0;
+    for (int pix : pixels) {
+      const double d = Predict(g * model.ptr<double>()[pix] + o) - m_.observed(pix);
+      cost += d * d;
+    }
+    if (o_.fit_light) {
+      const double sigma2 = 1.0 / (inv_sigma_ * inv_sigma_);
+      cost += sigma2 *
+              (std::pow(std::log(g) / kGainPriorWidth, 2) + std::pow(o / kOffsetPriorWidth, 2));
+    }
+    *gain = g;
+    *offset = o;
+    return cost;
+  }
+
+  // Cost of equal normal forces f (tangential 0), gain and offset solved linearly, on `pixels`.
+  double GridCost(double f, const std::vector<int>& pixels, double* gain, double* offset) const {
+    std::vector<double> p(m_.params(), 0.0);
+    for (int q = 0; q < m_.params(); ++q) {
+      if (m_.IsNormal(q)) p[q] = f;
+    }
+    const cv::Mat model = m_.Render(p, nullptr);
+    double g = 1.0, o = 0.0;
+    if (o_.fit_light) {
+      double sm = 0, so = 0, smm = 0, smo = 0;
+      for (int pix : pixels) {
+        const double mv = model.ptr<double>()[pix], ov = m_.observed(pix);
+        sm += mv;
+        so += ov;
+        smm += mv * mv;
+        smo += mv * ov;
+      }
+      const double n = static_cast<double>(pixels.size());
+      const double det = n * smm - sm * sm;
+      if (det > 1e-12) {
+        g = std::clamp((n * smo - sm * so) / det, kMinGain, kMaxGain);
+        o = std::clamp((so - g * sm) / n, -0.5, 0.5);
+      }
+    }
+    double cost = 0.0;
+    for (int pix : pixels) {
+      const double d = Predict(g * model.ptr<double>()[pix] + o) - m_.observed(pix);
+      cost += d * d;
+    }
+    if (o_.fit_light) {
+      const double sigma2 = 1.0 / (inv_sigma_ * inv_sigma_);
+      cost += sigma2 *
+              (std::pow(std::log(g) / kGainPriorWidth, 2) + std::pow(o / kOffsetPriorWidth, 2));
+    }
+    *gain = g;
+    *offset = o;
+    return cost;
+  }
+
+ private:
+  const GrainModel& m_;
+  const ForceFitOptions& o_;
+  double inv_sigma_;
+  double clip_sigma_;
+};
+
+bool Distinct(const std::vector<double>& a, const std::vector<double>& b) {
+  double top = 0.0, diff = 0.0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    top = std::max({top, std::abs(a[i]), std::abs(b[i])});
+    diff = std::max(diff, std::abs(a[i] - b[i]));
+  }
+  return diff > kDistinctSolutions * std::max(top, 1e-12);
+}
+
+std::vector<ContactForceFit> ToContacts(const GrainModel& m,
+                                        const std::vector<double>& p,
+                                        const std::vector<double>& se) {
+  std::vector<ContactForceFit> out(m.contacts());
+  for (int q = 0; q < m.params(); ++q) {
+    ContactForceFit& c = out[m.ContactOf(q)];
+    if (m.IsNormal(q)) {
+      c.normal_N = p[q];
+      if (!se.empty()) c.normal_se_N = se[q];
+    } else {
+      c.tangential_N = p[q];
+      if (!se.empty()) c.tangential_se_N = se[q];
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+void ForceFitOptions::Check() const {
+  if (sampling < 1 || sampling > 8) Fail("sampling", std::to_string(sampling), "in 1..8");
+  if (!(rim_pad_px >= 0 && rim_pad_px <= 100))
+    Fail("rim_pad_px", FormatValue(rim_pad_px), "in [0, 100]");
+  if (!(balance_tolerance > 0 && balance_tolerance <= 1))
+    Fail("balance_tolerance", FormatValue(balance_tolerance), "in (0, 1]");
+  if (restarts < 1 || restarts > 10) Fail("restarts", std::to_string(restarts), "in 1..10");
+  if (max_iterations < 1 || max_iterations > 1000)
+    Fail("max_iterations", std::to_string(max_iterations), "in 1..1000");
+  if (!(ambiguity_tolerance >= 0 && ambiguity_tolerance <= 1))
+    Fail("ambiguity_tolerance", FormatValue(ambiguity_tolerance), "in [0, 1]");
+  if (!(noise_sigma >= 0 && noise_sigma < 1))
+    Fail("noise_sigma", FormatValue(noise_sigma), "in [0, 1)");
+  if (threads < 1 || threads > 256) Fail("threads", std::to_string(threads), "in 1..256");
+}
+
+nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& o) {
+  return {{"tangential", o.tangential},   {"sampling", o.sampling},
+          {"rim_pad_px", o.rim_pad_px},   {"balance_tolerance", o.balance_tolerance},
+          {"restarts", o.restarts},       {"max_iterations", o.max_iterations},
+          {"fit_light", o.fit_light},     {"ambiguity_tolerance", o.ambiguity_tolerance},
+          {"noise_sigma", o.noise_sigma}, {"threads", o.threads}};
+}
+
+ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::string& source) {
+  JsonObjectReader r(json, "", source);
+  ForceFitOptions o;
+  o.tangential = r.Bool("tangential", o.tangential);
+  o.sampling = r.Integer("sampling", o.sampling, -1000, 1000);
+  o.rim_pad_px = r.Number("rim_pad_px", o.rim_pad_px, Bounds::Any());
+  o.balance_tolerance = r.Number("balance_tolerance", o.balance_tolerance, Bounds::Any());
+  o.restarts = r.Integer("restarts", o.restarts, -1000, 1000);
+  o.max_iterations = r.Integer("max_iterations", o.max_iterations, -100000, 100000);
+  o.fit_light = r.Bool("fit_light", o.fit_light);
+  o.ambiguity_tolerance = r.Number("ambiguity_tolerance", o.ambiguity_tolerance, Bounds::Any());
+  o.noise_sigma = r.Number("noise_sigma", o.noise_sigma, Bounds::Any());
+  o.threads = r.Integer("threads", o.threads, -1000, 1000);
+  r.Finish();
+  try {
+    o.Check();
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(source + ": " + e.what());
+  }
+  return o;
+}
+
+GrainForceFit FitGrainForces(const cv::Mat& polarized,
+                             const Scene& scene,
+                             size_t index,
+                             const ForceFitOptions& options) {
+  options.Check();
+  if (!scene.polarized) throw std::runtime_error("forces: the scene describes no polarized image");
+  if (index >= scene.grains.size())
+    throw std::out_of_range("forces: no grain " + std::to_string(index));
+  if (polarized.empty() || polarized.channels() != 1)
+    throw std::runtime_error("forces: the polarized image must be one gray channel");
+  const cv::Mat unit = polarized.depth() == CV_32F ? polarized : ToUnitFloat(polarized);
+  const Grain& g = scene.grains[index];
+  GrainForceFit fit;
+  fit.grain_index = static_cast<int>(index);
+  fit.id = g.id;
+  fit.contacts.assign(g.contacts.size(), ContactForceFit{});
+  if (g.contacts.empty()) return fit;
+  if (g.contacts.size() == 1) fit.flags.push_back("one_contact");
+  // The noise: given, or the scene's when it lists Gaussian noise (a render), or the image's.
+  const double scene_noise = SceneNoise(scene);
+  const double noise = options.noise_sigma > 0 ? options.noise_sigma
+                       : scene_noise > 0       ? scene_noise
+                                               : std::max(1e-4, detection::PixelNoiseSigma(unit));
+  const GrainModel m(unit, scene, g, options);
+  // Clipping at 0 and 1 under that noise.
+  const Solver solver(m, options, noise, noise);
+  if (m.inner_pixels() < m.params() + 5) {
+    fit.flags.push_back("poor_fit");
+    return fit;
+  }
+  // Grid of equal normal forces, each on the pixels it resolves.
+  const double d_m = 2.0 * g.radius_px / (scene.image.px_per_mm * 1e3);
+  std::vector<double> grid_f, grid_cost, grid_gain, grid_offset;
+  for (int k = 0; k < kGridPoints; ++k) {
+    const double order =
+        kGridLowestOrder * std::pow(kGridHighestOrder / kGridLowestOrder, k / (kGridPoints - 1.0));
+    const double f = order * kPi * d_m * m.f_sigma() / 8.0;
+    std::vector<double> p(m.params(), 0.0);
+    for (int q = 0; q < m.params(); ++q) {
+      if (m.IsNormal(q)) p[q] = f;
+    }
+    double gn = 1, of = 0;
+    const double c = solver.GridCost(f, m.inner(), &gn, &of);
+    grid_f.push_back(f);
+    grid_cost.push_back(c);
+    grid_gain.push_back(gn);
+    grid_offset.push_back(of);
+  }
+  std::vector<int> minima;
+  for (int k = 0; k < kGridPoints; ++k) {
+    const bool left = k == 0 || grid_cost[k] <= grid_cost[k - 1];
+    const bool right = k + 1 == kGridPoints || grid_cost[k] <= grid_cost[k + 1];
+    if (left && right) minima.push_back(k);
+  }
+  std::sort(minima.begin(), minima.end(),
+            [&](int a, int b) { return grid_cost[a] < grid_cost[b]; });
+  if (minima.size() > static_cast<size_t>(options.restarts)) minima.resize(options.restarts);
+  std::vector<Solution> solutions;
+  auto start_from = [&](const std::vector<double>& weights, int k) {
+    std::vector<double> p(m.params(), 0.0);
+    for (int q = 0; q < m.params(); ++q) {
+      if (m.IsNormal(q)) p[q] = grid_f[k] * weights[m.ContactOf(q)];
+    }
+    solutions.push_back(solver.Run(p, options.fit_light ? grid_gain[k] : 1.0,
+                                   options.fit_light ? grid_offset[k] : 0.0));
+  };
+  const std::vector<double> equal(m.contacts(), 1.0);
+  for (int k : minima) start_from(equal, k);
+  if (!minima.empty() && m.contacts() > 1) {
+    // The best grid start reweighted per contact by the fringe energy near it (G^2 grows as the
+    // square of the load there).
+    const std::vector<double> g2 = m.ContactG2();
+    double mean = 0.0;
+    for (double v : g2) mean += std::sqrt(v);
+    mean /= g2.size();
+    if (mean > 0) {
+      std::vector<double> w;
+      for (double v : g2) w.push_back(std::sqrt(v) / mean);
+      start_from(w, minima.front());
+    }
+  }
+  auto by_cost = [](const Solution& a, const Solution& b) { return a.cost < b.cost; };
+  std::sort(solutions.begin(), solutions.end(), by_cost);
+  if (solutions.empty() || !std::isfinite(solutions.front().cost)) {
+    fit.flags.push_back("poor_fit");
+    return fit;
+  }
+  // Contact by contact from the best solution: each contact's normal force alone over a log grid
+  // (0 and 1/30 to 30 x the grain's mean), the others held, scored on the pixels near that
+  // contact only (within 0.45 R of it: its own Flamant field dominates there), two sweeps; then
+  // Levenberg-Marquardt on the whole grain. Equal-force starts leave grains whose contacts
+  // differ by 20x, with many fringes, in a wrong basin.
+  if (m.contacts() > 1) {
+    std::vector<double> p = solutions.front().p;
+    double mean = 0.0;
+    for (int q = 0; q < m.params(); ++q) {
+      if (m.IsNormal(q))
+        mean += p[q] / m.contacts();
+      else
+        p[q] = 0.0;  // scanned as normal loads; the tangential ones come back in the fit
+    }
+    if (mean > 0.0) {
+      for (int sweep = 0; sweep < kScanSweeps; ++sweep) {
+        for (int q = 0; q < m.params(); ++q) {
+          if (!m.IsNormal(q)) continue;
+          const std::vector<int> near = m.NearContact(m.ContactOf(q), 0.45);
+          if (near.size() < 8) continue;
+          double best_v = p[q], best_c = std::numeric_limits<double>::infinity();
+          for (int k = 0; k <= kScanPoints; ++k) {
+            p[q] = k == 0 ? 0.0 : mean / 30.0 * std::pow(900.0, (k - 1.0) / (kScanPoints - 1.0));
+            double g2 = 1, o2 = 0;
+            const double c = solver.LinearLightCost(p, near, &g2, &o2);
+            if (c < best_c) {
+              best_c = c;
+              best_v = p[q];
+            }
+          }
+          p[q] = best_v;
+        }
+      }
+      double gn = 1.0, of = 0.0;
+      solver.LinearLightCost(p, m.inner(), &gn, &of);
+      solutions.push_back(solver.Run(p, gn, of));
+      std::sort(solutions.begin(), solutions.end(), by_cost);
+    }
+  }
+  const Solution& best = solutions.front();
+  fit.iterations = best.iterations;
+  fit.pixels = static_cast<int>(best.pixels.size());
+  fit.excluded = m.UnresolvedInner(best.p);
+  fit.gain = best.gain;
+  fit.offset = best.offset;
+  // Pixel residual alone (without the balance rows), and the covariance.
+  double f_ref = 0.0;
+  for (int q = 0; q < m.params(); ++q) {
+    if (m.IsNormal(q)) f_ref += std::abs(best.p[q]);
+  }
+  const Eigen::VectorXd r =
+      solver.Residual(best.p, best.gain, best.offset, best.pixels, std::max(f_ref, 1e-9), nullptr);
+  const double pixel_cost = r.head(best.pixels.size()).squaredNorm();
+  fit.chi2 = pixel_cost / std::max<size_t>(1, best.pixels.size());
+  fit.rms = std::sqrt(fit.chi2) * noise;
+  const int dof = std::max(1, static_cast<int>(best.pixels.size() - best.jtj.rows()));
+  const double scale = std::max(1.0, pixel_cost / dof);
+  std::vector<double> se(m.params(), 0.0);
+  {
+    const Eigen::MatrixXd cov = best.jtj.completeOrthogonalDecomposition().pseudoInverse() * scale;
+    for (int q = 0; q < m.params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
+  }
+  fit.contacts = ToContacts(m, best.p, se);
+  {
+    double sx = 0, sy = 0;
+    for (int q = 0; q < m.params(); ++q) {
+      double fx, fy, ft;
+      m.Direction(q, &fx, &fy, &ft);
+      sx += best.p[q] * fx;
+      sy += best.p[q] * fy;
+    }
+    fit.imbalance = std::hypot(sx, sy) / std::max(f_ref, 1e-300);
+  }
+  for (size_t k = 1; k < solutions.size(); ++k) {
+    if (solutions[k].cost <= best.cost * (1.0 + options.ambiguity_tolerance) &&
+        Distinct(solutions[k].p, best.p)) {
+      fit.flags.push_back("ambiguous");
+      fit.alternative = ToContacts(m, solutions[k].p, {});
+      break;
+    }
+  }
+  if (fit.chi2 > kPoorChi2) fit.flags.push_back("poor_fit");
+  if (fit.excluded > kSaturatedShare * m.inner_pixels()) fit.flags.push_back("saturated");
+  // Unloaded: the fitted forces draw no fringe that stands 2 noise levels above the unloaded
+  // grain anywhere in it (they fit the noise, not a load).
+  {
+    const cv::Mat loaded = m.Render(best.p, nullptr);
+    const cv::Mat unloaded = m.Render(std::vector<double>(m.params(), 0.0), nullptr);
+    double signal = 0.0;
+    for (int pix : m.inner()) {
+      signal = std::max(
+          signal, std::abs(best.gain * (loaded.ptr<double>()[pix] - unloaded.ptr<double>()[pix])));
+    }
+    if (signal < kUnloadedSignal * noise) fit.flags.push_back("unloaded");
+  }
+  return fit;
+}
+
+std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
+                                     const Scene& scene,
+                                     const ForceFitOptions& options) {
+  options.Check();
+  std::vector<size_t> todo;
+  for (size_t i = 0; i < scene.grains.size(); ++i) {
+    if (!scene.grains[i].contacts.empty()) todo.push_back(i);
+  }
+  std::vector<GrainForceFit> out(todo.size());
+  const cv::Mat unit = polarized.depth() == CV_32F ? polarized : ToUnitFloat(polarized);
+  ForceFitOptions o = options;
+  // Estimated once for the frame, unless given or listed by the scene (FitGrainForces).
+  if (o.noise_sigma <= 0 && SceneNoise(scene) <= 0)
+    o.noise_sigma = std::max(1e-4, detection::PixelNoiseSigma(unit));
+  std::atomic<size_t> next{0};
+  std::exception_ptr error;
+  std::atomic<bool> failed{false};
+  auto work = [&] {
+    for (size_t k = next++; k < todo.size() && !failed; k = next++) {
+      try {
+        out[k] = FitGrainForces(unit, scene, todo[k], o);
+      } catch (...) {
+        if (!failed.exchange(true)) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < options.threads; ++t) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+  return out;
+}
+
+Scene WithFittedForces(const Scene& scene, const std::vector<GrainForceFit>& fits) {
+  Scene out = scene;
+  out.allow_unbalanced = true;
+  for (const GrainForceFit& f : fits) {
+    Grain& g = out.grains.at(f.grain_index);
+    for (size_t k = 0; k < g.contacts.size() && k < f.contacts.size(); ++k) {
+      g.contacts[k].normal_N = f.contacts[k].normal_N;
+      g.contacts[k].tangential_N = f.contacts[k].tangential_N;
+    }
+  }
+  return out;
+}
+
+nlohmann::json GrainForceFitToJson(const GrainForceFit& f) {
+  nlohmann::json contacts = nlohmann::json::array();
+  for (const ContactForceFit& c : f.contacts) {
+    contacts.push_back({{"normal_N", c.normal_N},
+                        {"tangential_N", c.tangential_N},
+                        {"normal_se_N", c.normal_se_N},
+                        {"tangential_se_N", c.tangential_se_N}});
+  }
+  nlohmann::json j = {{"grain", f.grain_index},
+                      {"id", f.id},
+                      {"contacts", contacts},
+                      {"pixels", f.pixels},
+                      {"excluded", f.excluded},
+                      {"iterations", f.iterations},
+                      {"rms", f.rms},
+                      {"chi2", f.chi2},
+                      {"gain", f.gain},
+                      {"offset", f.offset},
+                      {"imbalance", f.imbalance},
+                      {"flags", f.flags}};
+  if (!f.alternative.empty()) {
+    nlohmann::json alt = nlohmann::json::array();
+    for (const ContactForceFit& c : f.alternative)
+      alt.push_back({{"normal_N", c.normal_N}, {"tangential_N", c.tangential_N}});
+    j["alternative"] = alt;
+  }
+  return j;
+}
+
+}  // namespace fringe

@@ -1,0 +1,104 @@
+// Contact forces from the fringes: the renderer run backwards, one grain at a time (issue 14).
+//
+// Forward model. A grain's stress is the renderer's (DiskStress: the Flamant fields of its contact
+// forces plus the isotropic term), and it is linear in the forces: per contact a unit normal and
+// a unit tangential load give basis fields b(x) = (sxx - syy, 2 sxy), so the fringe order is
+// N(x) = |sum_j p_j b_j(x)| / f_sigma. The intensity is the renderer's PolarizedModel of N (dark or
+// bright field, white light), area-averaged over `sampling` x `sampling` sub-samples a pixel,
+// with the background outside the disk, then blurred by the scene's blur effects (the same
+// cv::GaussianBlur). With `fit_light`, a per-grain gain and offset absorb the illumination
+// (gradient, vignette, an unknown light level). Derivatives are analytic: dI/dp_j =
+// I'(N) (u . b_j) / (|u| f_sigma), u = sum p_j b_j, averaged and blurred like the intensity.
+//
+// Pixels used: those whose centre lies within R - pad of the grain's centre (pad at least the
+// rim band's width + 1 when the scene draws one) and whose fringes the sampling resolves (the
+// local fringe density below sampling / 4 fringes per pixel, from the current forces: near a
+// contact the orders diverge and no finite sampling follows them).
+//
+// Solve. Levenberg-Marquardt on the pixel residuals in units of the image noise, normal forces
+// kept >= 0. Newton's laws by a weighted residual, not a parameterisation: rows
+// (sum f_x, sum f_y, sum F_t) / (balance_tolerance x sum F_n), so an imbalance of that share costs
+// one pixel's noise. A parameterisation of the balanced subspace is exact only for exact contact
+// angles; detected angles are off by a degree or two, and then the only balanced forces of two
+// nearly opposite contacts are zero. Starts: a log grid of equal normal forces (centre fringe
+// order 0.02-30), its best local minima, and the best one reweighted per contact by the fringe
+// gradient energy (G^2) near each contact; the best solution is kept. A second solution whose
+// cost is within `ambiguity_tolerance` of the best with forces more than 10 % different makes the
+// grain `ambiguous`, and both are reported.
+#ifndef FRINGE_FORCES_CONTACT_FORCES_H_
+#define FRINGE_FORCES_CONTACT_FORCES_H_
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "imaging/synthetic/scene.h"
+
+namespace fringe {
+
+struct ForceFitOptions {
+  bool tangential = true;             // fit tangential forces (off: normal forces only)
+  int sampling = 2;                   // forward-model sub-samples per pixel axis, 1..8
+  double rim_pad_px = 2.0;            // pixels used lie within R - pad, [0, 100]
+  double balance_tolerance = 1e-3;    // imbalance / sum F_n costing one pixel's noise, (0, 1]
+  int restarts = 3;                   // grid minima started from, 1..10
+  int max_iterations = 60;            // Levenberg-Marquardt iterations per start, 1..1000
+  bool fit_light = true;              // per-grain gain and offset
+  double ambiguity_tolerance = 0.02;  // relative cost gap below which two solutions tie, [0, 1]
+  double noise_sigma = 0.0;           // image noise, fraction of full scale; 0: estimated
+  int threads = 1;                    // grains fitted in parallel, 1..256
+
+  // Throws std::invalid_argument "ForceFitOptions.<field> = <value>: must be <bound>".
+  void Check() const;
+};
+nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& options);
+// Strict: unknown keys and wrong types throw std::runtime_error naming `source`.
+ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::string& source);
+
+struct ContactForceFit {
+  double normal_N = 0.0;
+  double tangential_N = 0.0;
+  double normal_se_N = 0.0;      // standard errors from the covariance (scaled by the fit's
+  double tangential_se_N = 0.0;  // reduced chi^2 when above 1)
+};
+
+struct GrainForceFit {
+  int grain_index = 0;  // in the scene
+  int id = 0;
+  std::vector<ContactForceFit> contacts;  // in the grain's contact order
+  // Forces of the runner-up solution when `ambiguous` (normal, then tangential, per contact).
+  std::vector<ContactForceFit> alternative;
+  int pixels = 0;      // residual pixels used
+  int excluded = 0;    // pixels inside the pad whose fringes the sampling cannot resolve
+  int iterations = 0;  // of the kept solution
+  double rms = 0.0;    // pixel residual RMS, fraction of full scale
+  double chi2 = 0.0;   // rms^2 / noise^2: ~1 for a fit down to the noise
+  double gain = 1.0;   // per-grain light gain and offset (1 and 0 without fit_light)
+  double offset = 0.0;
+  double imbalance = 0.0;          // |sum f| / sum F_n after the fit
+  std::vector<std::string> flags;  // one_contact, ambiguous, poor_fit, saturated, unloaded
+};
+
+// Fits the forces of scene grain `index` to `polarized` (gray, any depth; the scene's polarized
+// image description gives field, light levels and optics). Centres, radii and contact angles
+// come from the scene; its forces are ignored (use FitGrainForcesFrom to start from them).
+GrainForceFit FitGrainForces(const cv::Mat& polarized,
+                             const Scene& scene,
+                             size_t index,
+                             const ForceFitOptions& options);
+
+// Every grain with at least one contact, in parallel over `options.threads`.
+std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
+                                     const Scene& scene,
+                                     const ForceFitOptions& options);
+
+// The scene with the fitted forces in place (allow_unbalanced set: fitted forces balance only to
+// the fit's precision).
+Scene WithFittedForces(const Scene& scene, const std::vector<GrainForceFit>& fits);
+
+nlohmann::json GrainForceFitToJson(const GrainForceFit& fit);
+
+}  // namespace fringe
+
+#endif  // FRINGE_FORCES_CONTACT_FORCES_H_

@@ -1,0 +1,131 @@
+// fringe forces as a user meets it: a rendered scene fitted back from its polarized image (the
+// fitted scene redraws, the CSV and the per-grain report agree), and bad inputs that exit 1 with
+// one line naming the file and field and leave nothing behind.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "imaging/image_io.h"
+#include "imaging/synthetic/effects.h"
+#include "imaging/synthetic/renderer.h"
+#include "imaging/synthetic/scene.h"
+#include "tests/testing/test_util.h"
+
+namespace fringe {
+namespace {
+
+using testing::Slurp;
+
+testing::CommandResult Fringe(const std::string& args) {
+  return testing::RunCommandLine(std::string(FRINGE_BINARY) + " " + args);
+}
+
+// Two loaded grains (three balanced contacts each) and an unloaded one, rig optics.
+Scene ThreeGrains() {
+  Scene s;
+  s.image.width = 200;
+  s.image.height = 90;
+  s.image.px_per_mm = 9.4;
+  s.polarized = PolarizedImageSpec{};
+  s.effects = BlurThenNoise(1.0, 0.02, 3);
+  for (int i = 0; i < 3; ++i) {
+    Grain g;
+    g.id = 10 + i;
+    g.x_px = 35 + 65 * i;
+    g.y_px = 45;
+    g.radius_px = 25;
+    for (int k = 0; k < 3; ++k) {
+      Contact c;
+      c.angle_rad = 0.4 + 2 * 3.14159265358979 / 3 * k;
+      c.normal_N = i < 2 ? 0.3 * (i + 1) : 0.0;
+      g.contacts.push_back(c);
+    }
+    s.grains.push_back(g);
+  }
+  return s;
+}
+
+TEST(ForcesCli, FitsARenderedSceneBack) {
+  testing::TempDir tmp;
+  const Scene truth = ThreeGrains();
+  WriteImage(tmp.File("polarized.tiff"), RenderScene(truth).polarized);
+  Scene guess = truth;
+  for (Grain& g : guess.grains) {
+    for (Contact& c : g.contacts) c.normal_N = 0.0;
+  }
+  SaveScene(guess, tmp.File("guess.json"));
+  const auto r = Fringe("forces --polarized " + tmp.File("polarized.tiff") + " --scene " +
+                        tmp.File("guess.json") + " --out " + tmp.File("fitted.json") + " --csv " +
+                        tmp.File("forces.csv") + " --threads 2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("forces     3 grains, 9 contacts fitted"), std::string::npos) << r.out;
+  const Scene fitted = LoadScene(tmp.File("fitted.json"));
+  for (size_t i = 0; i < 2; ++i) {
+    for (size_t k = 0; k < 3; ++k) {
+      EXPECT_NEAR(fitted.grains[i].contacts[k].normal_N, truth.grains[i].contacts[k].normal_N,
+                  0.01 * truth.grains[i].contacts[k].normal_N);
+    }
+  }
+  const nlohmann::json report = nlohmann::json::parse(Slurp(tmp.File("fitted.json.fit.json")));
+  EXPECT_EQ(report["schema"], "fringe.forces/1");
+  ASSERT_EQ(report["grains"].size(), 3u);
+  const auto& flags = report["grains"][2]["flags"];
+  EXPECT_NE(std::find(flags.begin(), flags.end(), "unloaded"), flags.end());
+  const std::string csv = Slurp(tmp.File("forces.csv"));
+  EXPECT_EQ(csv.rfind("grain_id,contact,angle_rad,partner_id,wall,normal_N,", 0), 0u);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 10);
+  // The fitted scene redraws.
+  const auto redraw =
+      Fringe("synth render " + tmp.File("fitted.json") + " --out " + tmp.File("re"));
+  EXPECT_EQ(redraw.exit_code, 0) << redraw.err;
+}
+
+TEST(ForcesCli, BadInputsFailWithOneLineAndWriteNothing) {
+  testing::TempDir tmp;
+  const Scene truth = ThreeGrains();
+  WriteImage(tmp.File("polarized.tiff"), RenderScene(truth).polarized);
+  SaveScene(truth, tmp.File("guess.json"));
+  Scene outside = truth;
+  outside.grains[0].x_px = 500;
+  outside.allow_unbalanced = true;
+  SaveScene(outside, tmp.File("outside.json"));
+  Scene no_polarized = truth;
+  no_polarized.polarized.reset();
+  no_polarized.white = WhiteImageSpec{};
+  SaveScene(no_polarized, tmp.File("nopol.json"));
+  testing::Spit(tmp.File("bad.json"), "{\"forces\": {\"sampling\": 20}}");
+  Scene small = truth;
+  small.image.width = 100;
+  for (Grain& g : small.grains) g.x_px = std::min(g.x_px, 60.0);
+  small.grains.resize(1);
+  SaveScene(small, tmp.File("small.json"));
+  struct Case {
+    std::string args, names;
+  };
+  const std::string img = " --polarized " + tmp.File("polarized.tiff");
+  const std::string out = " --out " + tmp.File("out.json");
+  for (const Case& c : {
+           Case{"forces --polarized " + tmp.File("missing.tiff") + " --scene " +
+                    tmp.File("guess.json") + out,
+                "missing.tiff"},
+           Case{"forces" + img + " --scene " + tmp.File("outside.json") + out, "grain 10"},
+           Case{"forces" + img + " --scene " + tmp.File("nopol.json") + out, "polarized"},
+           Case{"forces" + img + " --scene " + tmp.File("small.json") + out, "image.width"},
+           Case{"forces" + img + " --scene " + tmp.File("guess.json") + out + " --config " +
+                    tmp.File("bad.json"),
+                "ForceFitOptions.sampling = 20"},
+           Case{"forces" + img + " --scene " + tmp.File("guess.json") + out + " --threads 0x",
+                "threads"},
+       }) {
+    const auto r = Fringe(c.args);
+    EXPECT_NE(r.exit_code, 0) << c.args;
+    EXPECT_NE(r.err.find(c.names), std::string::npos) << c.args << "\n" << r.err;
+    EXPECT_FALSE(std::filesystem::exists(tmp.File("out.json"))) << c.args;
+    EXPECT_FALSE(std::filesystem::exists(tmp.File("out.json.fit.json"))) << c.args;
+  }
+}
+
+}  // namespace
+}  // namespace fringe

@@ -1,0 +1,252 @@
+// Contact forces from the fringes (issue 14): fitted against renders of known loads with the
+// rig's optics (blur 1 px, noise 0.02, 16-bit), true centres, radii and contact angles given.
+#include "forces/contact_forces.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "imaging/synthetic/crowded_frame.h"
+#include "imaging/synthetic/effects.h"
+#include "imaging/synthetic/renderer.h"
+
+namespace fringe {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A scene of one grain of radius r at the centre of a w x w image with the rig's optics.
+Scene OneGrain(double r, const std::vector<Contact>& contacts) {
+  Scene s;
+  const int w = static_cast<int>(2 * r + 24);
+  s.image.width = w;
+  s.image.height = w;
+  s.image.px_per_mm = 9.4;
+  s.polarized = PolarizedImageSpec{};
+  s.polarized->bit_depth = 16;
+  Grain g;
+  g.id = 1;
+  g.x_px = 0.5 * w + 0.3;
+  g.y_px = 0.5 * w - 0.2;
+  g.radius_px = r;
+  g.contacts = contacts;
+  s.grains.push_back(g);
+  s.effects = BlurThenNoise(1.0, 0.02, 7);
+  return s;
+}
+
+double Relative(double fitted, double truth) { return std::abs(fitted - truth) / truth; }
+
+double Quantile(std::vector<double> v, double q) {
+  std::sort(v.begin(), v.end());
+  return v[static_cast<size_t>(q * (v.size() - 1))];
+}
+
+// Brazilian disk (physics.md §3): two opposite normal loads F; N at the centre is 8F/(pi D f).
+TEST(ContactForces, BrazilianDiskRecoversItsLoad) {
+  for (double f : {0.05, 0.2, 0.8, 2.0}) {
+    Contact a, b;
+    a.angle_rad = 0.3;
+    b.angle_rad = 0.3 + kPi;
+    a.normal_N = b.normal_N = f;
+    const Scene s = OneGrain(30, {a, b});
+    const cv::Mat image = RenderScene(s).polarized;
+    const GrainForceFit fit = FitGrainForces(image, s, 0, ForceFitOptions{});
+    const double d_m = 60 / 9.4e3;
+    std::printf(
+        "F %.2f N (centre order %.2f): fitted %.5f / %.5f N, tangential %.5f / %.5f, "
+        "chi2 %.2f, %d iterations\n",
+        f, 8 * f / (kPi * d_m * 700), fit.contacts[0].normal_N, fit.contacts[1].normal_N,
+        fit.contacts[0].tangential_N, fit.contacts[1].tangential_N, fit.chi2, fit.iterations);
+    for (int k = 0; k < 2; ++k) {
+      const ContactForceFit& c = fit.contacts[k];
+      EXPECT_GT(c.normal_se_N, 0.0);
+      // Within 3 standard errors always; a load of 0.05 N (0.03 fringes at the centre, a signal
+      // below the noise) is known only to its standard error of a few per cent.
+      EXPECT_LT(std::abs(c.normal_N - f), 3 * c.normal_se_N + 1e-4 * f) << f;
+      EXPECT_LT(std::abs(c.tangential_N), 3 * c.tangential_se_N + 1e-3 * f) << f;
+      if (f >= 0.2) {
+        EXPECT_LT(Relative(c.normal_N, f), 0.01) << f;
+        EXPECT_LT(c.normal_se_N, 0.01 * f) << f;
+      }
+    }
+    EXPECT_TRUE(fit.flags.empty()) << fit.flags.front();
+    EXPECT_LT(fit.chi2, 1.3);
+  }
+}
+
+// Random balanced loads on a grain's contact angles: normal forces log-uniform over 20x,
+// tangential up to 0.7 x the normal, projected onto sum f = 0 and sum F_t = 0.
+bool BalancedLoads(std::mt19937* rng, std::vector<Contact>* contacts, double scale) {
+  const int n = static_cast<int>(contacts->size());
+  if (n < 3) return false;
+  Eigen::MatrixXd a(3, 2 * n);
+  for (int k = 0; k < n; ++k) {
+    const double ca = std::cos((*contacts)[k].angle_rad), sa = std::sin((*contacts)[k].angle_rad);
+    a(0, 2 * k) = -ca;
+    a(1, 2 * k) = -sa;
+    a(2, 2 * k) = 0;
+    a(0, 2 * k + 1) = -sa;
+    a(1, 2 * k + 1) = ca;
+    a(2, 2 * k + 1) = 1;
+  }
+  const Eigen::MatrixXd projector =
+      Eigen::MatrixXd::Identity(2 * n, 2 * n) - a.transpose() * (a * a.transpose()).inverse() * a;
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int attempt = 0; attempt < 500; ++attempt) {
+    Eigen::VectorXd y(2 * n);
+    for (int k = 0; k < n; ++k) {
+      y[2 * k] = scale * std::pow(20.0, u(*rng) - 1.0);
+      y[2 * k + 1] = (2 * u(*rng) - 1) * 0.7 * y[2 * k];
+    }
+    const Eigen::VectorXd x = projector * y;
+    double lo = 1e300, hi = 0;
+    bool ok = true;
+    for (int k = 0; k < n && ok; ++k) {
+      ok = x[2 * k] > 0 && std::abs(x[2 * k + 1]) <= 0.7 * x[2 * k];
+      lo = std::min(lo, x[2 * k]);
+      hi = std::max(hi, x[2 * k]);
+    }
+    if (!ok || hi > 20 * lo) continue;
+    for (int k = 0; k < n; ++k) {
+      (*contacts)[k].normal_N = x[2 * k];
+      (*contacts)[k].tangential_N = x[2 * k + 1];
+    }
+    return true;
+  }
+  return false;
+}
+
+// A crowded frame's geometry (grains cut by the edges, 3-6 contacts each) with every grain given
+// its own random balanced loads, tangential included (each grain is fitted alone here, so the
+// two sides of a contact need not agree).
+struct LoadedFrame {
+  Scene scene;
+  std::vector<size_t> fitted;  // grains with balanced random loads, wholly in view
+};
+
+LoadedFrame RandomLoadFrame(std::uint64_t seed) {
+  CrowdedFrameOptions o;
+  o.width_px = 480;
+  o.height_px = 360;
+  o.small_radius_px = 20;
+  o.large_radius_px = 25;
+  o.small_per_large = 3.3;
+  o.phi_in_view = 0.86;
+  o.loaded = true;
+  o.seed = seed;
+  o.white = false;
+  o.polarized = true;
+  o.bit_depth = 16;
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 0.02;
+  LoadedFrame f;
+  f.scene = CrowdedFrameScene(o);
+  std::mt19937 rng(static_cast<unsigned>(seed));
+  for (size_t i = 0; i < f.scene.grains.size(); ++i) {
+    Grain& g = f.scene.grains[i];
+    const bool inside = g.x_px > g.radius_px + 2 && g.y_px > g.radius_px + 2 &&
+                        g.x_px < o.width_px - g.radius_px - 2 &&
+                        g.y_px < o.height_px - g.radius_px - 2;
+    // Up to 3 fringes at the centre at the scale of 0.4 N on r 20 px.
+    if (BalancedLoads(&rng, &g.contacts, 0.4)) {
+      if (inside) f.fitted.push_back(i);
+    } else {
+      for (Contact& c : g.contacts) c.normal_N = c.tangential_N = 0.0;
+    }
+  }
+  return f;
+}
+
+TEST(ContactForces, NormalAndTangentialLoadsOnAFrame) {
+  std::vector<double> normal, tangential;
+  int grains = 0, flagged = 0;
+  for (std::uint64_t seed : {3u, 4u}) {
+    const LoadedFrame f = RandomLoadFrame(seed);
+    const cv::Mat image = RenderScene(f.scene).polarized;
+    ForceFitOptions o;
+    o.threads = 2;
+    Scene only = f.scene;
+    for (size_t i = 0; i < only.grains.size(); ++i) {
+      if (std::find(f.fitted.begin(), f.fitted.end(), i) == f.fitted.end())
+        only.grains[i].contacts.clear();
+    }
+    const std::vector<GrainForceFit> fits = FitForces(image, only, o);
+    for (const GrainForceFit& fit : fits) {
+      const Grain& g = f.scene.grains[fit.grain_index];
+      ++grains;
+      flagged += !fit.flags.empty();
+      for (size_t k = 0; k < g.contacts.size(); ++k) {
+        normal.push_back(Relative(fit.contacts[k].normal_N, g.contacts[k].normal_N));
+        tangential.push_back(std::abs(fit.contacts[k].tangential_N - g.contacts[k].tangential_N) /
+                             g.contacts[k].normal_N);
+      }
+    }
+  }
+  std::printf(
+      "%d grains, %zu contacts (%d flagged): normal relative error median %.4f, 90th %.4f, "
+      "worst %.3f; tangential error / normal median %.4f, 90th %.4f\n",
+      grains, normal.size(), flagged, Quantile(normal, 0.5), Quantile(normal, 0.9),
+      Quantile(normal, 1.0), Quantile(tangential, 0.5), Quantile(tangential, 0.9));
+  EXPECT_GE(normal.size(), 300u);
+  EXPECT_LE(Quantile(normal, 0.5), 0.01);
+  EXPECT_LE(Quantile(normal, 0.9), 0.05);
+}
+
+TEST(ContactForces, OneContactIsFlagged) {
+  Contact a;
+  a.angle_rad = 1.0;
+  a.normal_N = 0.0;
+  Scene s = OneGrain(25, {a});
+  const GrainForceFit fit = FitGrainForces(RenderScene(s).polarized, s, 0, ForceFitOptions{});
+  EXPECT_NE(std::find(fit.flags.begin(), fit.flags.end(), "one_contact"), fit.flags.end());
+}
+
+TEST(ContactForces, AnUnloadedGrainGivesForcesNearZero) {
+  std::vector<Contact> c(3);
+  for (int k = 0; k < 3; ++k) c[k].angle_rad = 0.2 + 2.1 * k;
+  const Scene s = OneGrain(25, c);
+  const GrainForceFit fit = FitGrainForces(RenderScene(s).polarized, s, 0, ForceFitOptions{});
+  // The smallest load the grid tries is 0.02 fringes at the centre: ~0.004 N here.
+  for (const ContactForceFit& f : fit.contacts) EXPECT_LT(f.normal_N, 0.005);
+  EXPECT_NE(std::find(fit.flags.begin(), fit.flags.end(), "unloaded"), fit.flags.end());
+}
+
+TEST(ForceFitOptions, BoundsAndStrictJson) {
+  ForceFitOptions{}.Check();
+  ForceFitOptions o;
+  o.sampling = 9;
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+  try {
+    ForceFitOptionsFromJson(nlohmann::json{{"restarts", 0}}, "c.json");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("c.json"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("ForceFitOptions.restarts = 0"), std::string::npos);
+  }
+  EXPECT_THROW(ForceFitOptionsFromJson(nlohmann::json{{"speed", 1}}, "c.json"), std::runtime_error);
+  const ForceFitOptions back = ForceFitOptionsFromJson(ForceFitOptionsToJson(o = {}), "x");
+  EXPECT_EQ(back.sampling, o.sampling);
+  EXPECT_EQ(back.tangential, o.tangential);
+}
+
+TEST(ContactForces, BadInputsNameTheProblem) {
+  Contact a, b;
+  b.angle_rad = kPi;
+  Scene s = OneGrain(25, {a, b});
+  const cv::Mat image = RenderScene(s).polarized;
+  Scene no_polarized = s;
+  no_polarized.polarized.reset();
+  EXPECT_THROW(FitGrainForces(image, no_polarized, 0, ForceFitOptions{}), std::runtime_error);
+  Scene outside = s;
+  outside.grains[0].x_px = 1e4;
+  EXPECT_THROW(FitGrainForces(image, outside, 0, ForceFitOptions{}), std::runtime_error);
+  EXPECT_THROW(FitGrainForces(cv::Mat(), s, 0, ForceFitOptions{}), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace fringe
