@@ -2,6 +2,7 @@
 add_executable(fringe_benchmarks
   avalanche_benchmark.cc
   detect_benchmark.cc
+  forces_benchmark.cc
   g2_benchmark.cc
   kernels_benchmark.cc
   orientation_benchmark.cc
@@ -20,3 +21,5 @@ target_link_libraries(fringe_benchmarks PRIVATE fringe_accuracy)
 target_link_libraries(fringe_benchmarks PRIVATE fringe::avalanche)
 # process_benchmark.cc: issue 7 §6, the detection stage of fringe process on full frames.
 target_link_libraries(fringe_benchmarks PRIVATE fringe_pipeline)
+# forces_benchmark.cc: issue 14 §4, contact forces per grain.
+target_link_libraries(fringe_benchmarks PRIVATE fringe::forces)

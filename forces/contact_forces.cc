@@ -112,6 +112,7 @@ class GrainModel {
     double blur = 0.0;
     for (double b : blurs_) blur += b * b;
     const int margin = static_cast<int>(std::ceil(4.0 * std::sqrt(blur))) + 2;
+    margin_ = margin;
     c0_ = std::max(0, static_cast<int>(std::floor(g.x_px - g.radius_px)) - margin);
     r0_ = std::max(0, static_cast<int>(std::floor(g.y_px - g.radius_px)) - margin);
     const int c1 =
@@ -158,6 +159,12 @@ class GrainModel {
     }
     coverage_ = cv::Mat(h_, w_, CV_64F, cv::Scalar(0.0));
     for (int p : pixel_of_) coverage_.at<double>(p / w_, p % w_) += 1.0 / (s_ * s_);
+    // 1 / (sub-samples of each pixel in the disk): the mean order from a sum.
+    per_sample_.assign(static_cast<size_t>(w_) * h_, 0.0);
+    for (int p = 0; p < w_ * h_; ++p) {
+      const double c = coverage_.ptr<double>()[p] * s_ * s_;
+      per_sample_[p] = c > 0 ? 1.0 / c : 0.0;
+    }
     // Pixel centres within R - pad: the residual's candidates.
     for (int j = 0; j < h_; ++j) {
       for (int i = 0; i < w_; ++i) {
@@ -175,78 +182,89 @@ class GrainModel {
   // Model intensity per patch pixel (blurred) and, when `jac` is given, its derivative per
   // force parameter (each a patch image, blurred). Pixels whose fringes the sampling cannot
   // follow take the oscillation average, as the renderer's unresolved pixels do, with no
-  // derivative: every inner pixel stays in the residual whatever the forces.
-  cv::Mat Render(const std::vector<double>& p, std::vector<cv::Mat>* jac) const {
-    const cv::Mat unresolved = Unresolved(p);
+  // derivative: every inner pixel stays in the residual whatever the forces. With `window`,
+  // only the pixels inside it are computed (and blurred there).
+  cv::Mat Render(const std::vector<double>& p,
+                 std::vector<cv::Mat>* jac,
+                 const cv::Rect* window = nullptr) const {
+    const cv::Rect all(0, 0, w_, h_);
+    const cv::Rect box = window ? (*window & all) : all;
+    // Pass 1: u = sum p_j b_j per sub-sample, and the mean fringe order per pixel.
+    thread_local std::vector<double> u;
+    u.resize(2 * pixel_of_.size());
+    cv::Mat order(h_, w_, CV_64F, cv::Scalar(0.0));
+    for (size_t k = 0; k < pixel_of_.size(); ++k) {
+      const int pix = pixel_of_[k];
+      const int i = pix % w_, j = pix / w_;
+      if (i < box.x || j < box.y || i >= box.x + box.width || j >= box.y + box.height) continue;
+      const double* b = &basis_[k * 2 * params_];
+      double u0 = 0.0, u1 = 0.0;
+      for (int q = 0; q < params_; ++q) {
+        u0 += p[q] * b[2 * q];
+        u1 += p[q] * b[2 * q + 1];
+      }
+      u[2 * k] = u0;
+      u[2 * k + 1] = u1;
+      order.ptr<double>()[pix] += std::sqrt(u0 * u0 + u1 * u1) / f_sigma_ * per_sample_[pix];
+    }
+    const cv::Mat skip = UnresolvedFromOrders(order, box);
     cv::Mat m(h_, w_, CV_64F, cv::Scalar(0.0));
     if (jac) {
       jac->assign(params_, cv::Mat());
       for (auto& c : *jac) c = cv::Mat(h_, w_, CV_64F, cv::Scalar(0.0));
     }
     const double inv = 1.0 / (s_ * s_);
-    const uchar* skip = unresolved.ptr<uchar>();
+    const uchar* sk = skip.ptr<uchar>();
     for (size_t k = 0; k < pixel_of_.size(); ++k) {
       const int pix = pixel_of_[k];
-      if (skip[pix]) continue;
-      const double* b = &basis_[k * 2 * params_];
-      double u0 = 0.0, u1 = 0.0;
-      for (int q = 0; q < params_; ++q) {
-        u0 += p[q] * b[2 * q];
-        u1 += p[q] * b[2 * q + 1];
-      }
+      const int i = pix % w_, j = pix / w_;
+      if (sk[pix] || i < box.x || j < box.y || i >= box.x + box.width || j >= box.y + box.height)
+        continue;
+      const double u0 = u[2 * k], u1 = u[2 * k + 1];
       const double mag = std::sqrt(u0 * u0 + u1 * u1);
       const double n = mag / f_sigma_;
       m.ptr<double>()[pix] += inv * model_.Intensity(n);
       if (jac && mag > 0.0) {
+        const double* b = &basis_[k * 2 * params_];
         const double dn = inv * model_.Derivative(n) / (mag * f_sigma_);
         for (int q = 0; q < params_; ++q) {
           (*jac)[q].ptr<double>()[pix] += dn * (u0 * b[2 * q] + u1 * b[2 * q + 1]);
         }
       }
     }
-    for (int pix = 0; pix < w_ * h_; ++pix) {
-      const double cov = coverage_.ptr<double>()[pix];
-      double& v = m.ptr<double>()[pix];
-      if (skip[pix]) v = cov * model_.OscillationAverage();
-      v += (1.0 - cov) * model_.background;
+    for (int j = box.y; j < box.y + box.height; ++j) {
+      for (int i = box.x; i < box.x + box.width; ++i) {
+        const int pix = j * w_ + i;
+        const double cov = coverage_.ptr<double>()[pix];
+        double& v = m.ptr<double>()[pix];
+        if (sk[pix]) v = cov * model_.OscillationAverage();
+        v += (1.0 - cov) * model_.background;
+      }
     }
-    Blur(blurs_, &m);
+    cv::Mat roi = m(box);
+    Blur(blurs_, &roi);
     if (jac) {
-      for (auto& c : *jac) Blur(blurs_, &c);
+      for (auto& c : *jac) {
+        cv::Mat r = c(box);
+        Blur(blurs_, &r);
+      }
     }
     return m;
   }
 
-  // Fringe orders per patch pixel (the mean of its sub-samples in the disk).
-  cv::Mat Orders(const std::vector<double>& p) const {
-    cv::Mat n(h_, w_, CV_64F, cv::Scalar(0.0));
-    cv::Mat count(h_, w_, CV_64F, cv::Scalar(0.0));
-    for (size_t k = 0; k < pixel_of_.size(); ++k) {
-      const double* b = &basis_[k * 2 * params_];
-      double u0 = 0.0, u1 = 0.0;
-      for (int q = 0; q < params_; ++q) {
-        u0 += p[q] * b[2 * q];
-        u1 += p[q] * b[2 * q + 1];
-      }
-      n.ptr<double>()[pixel_of_[k]] += std::sqrt(u0 * u0 + u1 * u1) / f_sigma_;
-      count.ptr<double>()[pixel_of_[k]] += 1.0;
-    }
-    return n / cv::max(count, 1.0);
-  }
-
-  // Pixels of the disk whose fringes the sampling cannot follow for forces `p` (255): the
-  // largest change of N to a 4-neighbour in the disk above sampling / 4.
-  cv::Mat Unresolved(const std::vector<double>& p) const {
-    const cv::Mat n = Orders(p);
+  // Pixels of the disk (inside `box`) whose fringes the sampling cannot follow (255): the
+  // largest change of the mean order N to a 4-neighbour in the disk above sampling / 4.
+  cv::Mat UnresolvedFromOrders(const cv::Mat& n, const cv::Rect& box) const {
     const double limit = 0.25 * s_;
     cv::Mat out(h_, w_, CV_8U, cv::Scalar(0));
-    for (int j = 0; j < h_; ++j) {
-      for (int i = 0; i < w_; ++i) {
+    for (int j = box.y; j < box.y + box.height; ++j) {
+      for (int i = box.x; i < box.x + box.width; ++i) {
         if (coverage_.at<double>(j, i) <= 0.0) continue;
         const double c = n.at<double>(j, i);
         double change = 0.0;
         auto look = [&](int jj, int ii) {
-          if (ii < 0 || jj < 0 || ii >= w_ || jj >= h_ || coverage_.at<double>(jj, ii) <= 0.0)
+          if (ii < box.x || jj < box.y || ii >= box.x + box.width || jj >= box.y + box.height ||
+              coverage_.at<double>(jj, ii) <= 0.0)
             return;
           change = std::max(change, std::abs(n.at<double>(jj, ii) - c));
         };
@@ -260,6 +278,39 @@ class GrainModel {
     return out;
   }
 
+  // Inner pixels that are unresolved for forces `p`.
+  int UnresolvedInner(const std::vector<double>& p) const {
+    cv::Mat order(h_, w_, CV_64F, cv::Scalar(0.0));
+    for (size_t k = 0; k < pixel_of_.size(); ++k) {
+      const double* b = &basis_[k * 2 * params_];
+      double u0 = 0.0, u1 = 0.0;
+      for (int q = 0; q < params_; ++q) {
+        u0 += p[q] * b[2 * q];
+        u1 += p[q] * b[2 * q + 1];
+      }
+      order.ptr<double>()[pixel_of_[k]] +=
+          std::sqrt(u0 * u0 + u1 * u1) / f_sigma_ * per_sample_[pixel_of_[k]];
+    }
+    const cv::Mat u = UnresolvedFromOrders(order, cv::Rect(0, 0, w_, h_));
+    int n = 0;
+    for (int pix : inner_) n += u.ptr<uchar>()[pix] != 0;
+    return n;
+  }
+
+  // The patch window holding pixels `pixels` and the blur's reach around them.
+  cv::Rect WindowAround(const std::vector<int>& pixels) const {
+    int x0 = w_, y0 = h_, x1 = -1, y1 = -1;
+    for (int pix : pixels) {
+      x0 = std::min(x0, pix % w_);
+      x1 = std::max(x1, pix % w_);
+      y0 = std::min(y0, pix / w_);
+      y1 = std::max(y1, pix / w_);
+    }
+    const int m = margin_;
+    return cv::Rect(x0 - m, y0 - m, x1 - x0 + 1 + 2 * m, y1 - y0 + 1 + 2 * m) &
+           cv::Rect(0, 0, w_, h_);
+  }
+
   // Inner pixels within `share` x R of contact k's rim point.
   std::vector<int> NearContact(int k, double share) const {
     const double ax = grain_.x_px + grain_.radius_px * std::cos(grain_.contacts[k].angle_rad) - c0_;
@@ -269,14 +320,6 @@ class GrainModel {
       if (std::hypot(pix % w_ - ax, pix / w_ - ay) <= share * grain_.radius_px) out.push_back(pix);
     }
     return out;
-  }
-
-  // Inner pixels that are unresolved for forces `p`.
-  int UnresolvedInner(const std::vector<double>& p) const {
-    const cv::Mat u = Unresolved(p);
-    int n = 0;
-    for (int pix : inner_) n += u.ptr<uchar>()[pix] != 0;
-    return n;
   }
 
   // Force on the grain of parameter q at unit value (x, y), and its tangential share.
@@ -337,6 +380,8 @@ class GrainModel {
   double pad_ = 0.0;
   cv::Mat observed_;
   cv::Mat coverage_;
+  std::vector<double> per_sample_;
+  int margin_ = 2;
   std::vector<int> pixel_of_;
   std::vector<double> basis_;
   std::vector<int> inner_;
@@ -452,16 +497,15 @@ class Solver {
           }
           const double g2 = nl ? std::clamp(gain + step[np], kMinGain, kMaxGain) : gain;
           const double o2 = nl ? std::clamp(offset + step[np + 1], -0.5, 0.5) : offset;
-          Eigen::MatrixXd j2;
-          Eigen::VectorXd r2 = Residual(p2, g2, o2, pixels, f_ref, &j2);
+          // The trial's residual alone; the Jacobian only once a step is taken.
+          Eigen::VectorXd r2 = Residual(p2, g2, o2, pixels, f_ref, nullptr);
           const double c2 = r2.squaredNorm();
           if (c2 < cost) {
             const double gain_rel = (cost - c2) / std::max(cost, 1e-300);
             p = std::move(p2);
             gain = g2;
             offset = o2;
-            r = std::move(r2);
-            j = std::move(j2);
+            r = Residual(p, gain, offset, pixels, f_ref, &j);
             cost = c2;
             lambda = std::max(1e-9, lambda * 0.3);
             improved = true;
@@ -487,8 +531,9 @@ class Solver {
   double LinearLightCost(const std::vector<double>& p,
                          const std::vector<int>& pixels,
                          double* gain,
-                         double* offset) const {
-    const cv::Mat model = m_.Render(p, nullptr);
+                         double* offset,
+                         const cv::Rect* window = nullptr) const {
+    const cv::Mat model = m_.Render(p, nullptr, window);
     double g = 1.0, o = 0.0;
     if (o_.fit_light) {
       double sm = 0, so = 0, smm = 0, smo = 0;
@@ -707,6 +752,19 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     solutions.push_back(solver.Run(p, options.fit_light ? grid_gain[k] : 1.0,
                                    options.fit_light ? grid_offset[k] : 0.0));
   };
+  // No load at all: exact for an unloaded grain, where every loaded start could end in forces so
+  // large that no fringe is resolved, dimmed to the grain's level (a tie in the likelihood).
+  {
+    Solution zero;
+    zero.p.assign(m.params(), 0.0);
+    solver.LinearLightCost(zero.p, m.inner(), &zero.gain, &zero.offset);
+    zero.pixels = m.inner();
+    Eigen::MatrixXd j;
+    const Eigen::VectorXd r = solver.Residual(zero.p, zero.gain, zero.offset, zero.pixels, 1.0, &j);
+    zero.cost = r.squaredNorm();
+    zero.jtj = j.transpose() * j;
+    solutions.push_back(std::move(zero));
+  }
   const std::vector<double> equal(m.contacts(), 1.0);
   for (int k : minima) start_from(equal, k);
   if (!minima.empty() && m.contacts() > 1) {
@@ -748,11 +806,12 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
           if (!m.IsNormal(q)) continue;
           const std::vector<int> near = m.NearContact(m.ContactOf(q), 0.45);
           if (near.size() < 8) continue;
+          const cv::Rect window = m.WindowAround(near);
           double best_v = p[q], best_c = std::numeric_limits<double>::infinity();
           for (int k = 0; k <= kScanPoints; ++k) {
             p[q] = k == 0 ? 0.0 : mean / 30.0 * std::pow(900.0, (k - 1.0) / (kScanPoints - 1.0));
             double g2 = 1, o2 = 0;
-            const double c = solver.LinearLightCost(p, near, &g2, &o2);
+            const double c = solver.LinearLightCost(p, near, &g2, &o2, &window);
             if (c < best_c) {
               best_c = c;
               best_v = p[q];

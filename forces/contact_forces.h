@@ -42,7 +42,7 @@ struct ForceFitOptions {
   int sampling = 2;                   // forward-model sub-samples per pixel axis, 1..8
   double rim_pad_px = 2.0;            // pixels used lie within R - pad, [0, 100]
   double balance_tolerance = 1e-3;    // imbalance / sum F_n costing one pixel's noise, (0, 1]
-  int restarts = 3;                   // grid minima started from, 1..10
+  int restarts = 1;                   // grid minima started from, 1..10
   int max_iterations = 60;            // Levenberg-Marquardt iterations per start, 1..1000
   bool fit_light = true;              // per-grain gain and offset
   double ambiguity_tolerance = 0.02;  // relative cost gap below which two solutions tie, [0, 1]

@@ -1,0 +1,78 @@
+// Contact forces (issue 14 §4): CPU per grain, single thread, on crowded loaded frames at two
+// camera scales (grain radius 20 px and the rig's 60 px: 12.7 mm disks at 9.4 px/mm), with the
+// rig's optics (blur 1 px, noise 0.02, 16-bit). Counters: grains a second and seconds a grain;
+// the restarts and tangential knobs as arguments.
+#include <benchmark/benchmark.h>
+
+#include <map>
+
+#include "forces/contact_forces.h"
+#include "imaging/synthetic/crowded_frame.h"
+#include "imaging/synthetic/renderer.h"
+
+namespace fringe {
+namespace {
+
+struct Frame {
+  Scene scene;
+  cv::Mat polarized;
+  std::vector<size_t> grains;  // wholly in view, loaded, two contacts or more
+};
+
+const Frame& LoadedFrame(double radius) {
+  static std::map<double, Frame> cache;
+  auto it = cache.find(radius);
+  if (it != cache.end()) return it->second;
+  CrowdedFrameOptions o;
+  o.small_radius_px = radius;
+  o.large_radius_px = 1.25 * radius;
+  o.width_px = static_cast<int>(24 * radius);
+  o.height_px = static_cast<int>(18 * radius);
+  o.small_per_large = 3.3;
+  o.phi_in_view = 0.86;
+  o.loaded = true;
+  o.pressure_N_per_m = 60;
+  o.seed = 3;
+  o.white = false;
+  o.bit_depth = 16;
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 0.02;
+  Frame f;
+  f.scene = CrowdedFrameScene(o);
+  f.polarized = RenderScene(f.scene).polarized;
+  for (size_t i = 0; i < f.scene.grains.size(); ++i) {
+    const Grain& g = f.scene.grains[i];
+    if (g.x_px > g.radius_px + 2 && g.y_px > g.radius_px + 2 &&
+        g.x_px < o.width_px - g.radius_px - 2 && g.y_px < o.height_px - g.radius_px - 2 &&
+        g.contacts.size() >= 2 && g.Loaded())
+      f.grains.push_back(i);
+  }
+  return cache.emplace(radius, std::move(f)).first->second;
+}
+
+// Args: radius px, restarts, tangential (0/1).
+void BM_FitGrainForces(benchmark::State& state) {
+  const Frame& f = LoadedFrame(static_cast<double>(state.range(0)));
+  ForceFitOptions o;
+  o.restarts = static_cast<int>(state.range(1));
+  o.tangential = state.range(2) != 0;
+  size_t k = 0;
+  for (auto _ : state) {
+    const GrainForceFit fit =
+        FitGrainForces(f.polarized, f.scene, f.grains[k % f.grains.size()], o);
+    benchmark::DoNotOptimize(fit.chi2);
+    ++k;
+  }
+  state.counters["grains_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_FitGrainForces)
+    ->Args({20, 1, 1})
+    ->Args({20, 3, 1})
+    ->Args({20, 1, 0})
+    ->Args({60, 1, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(3.0);
+
+}  // namespace
+}  // namespace fringe
