@@ -75,7 +75,9 @@ int RunForces(int argc, char** argv) {
                                  " lies outside the image (grains[].x_px, y_px)");
       }
     }
-    const std::vector<GrainForceFit> fits = FitForces(image, scene, options);
+    std::vector<GrainForceFit> fits = FitForces(image, scene, options);
+    NetworkReport network;
+    if (options.network) network = ReconcileContacts(scene, options, &fits);
     const Scene fitted = WithFittedForces(scene, fits);
 
     nlohmann::json per_grain = nlohmann::json::array();
@@ -85,11 +87,13 @@ int RunForces(int argc, char** argv) {
       flagged += !f.flags.empty();
       contacts += static_cast<int>(f.contacts.size());
     }
-    const nlohmann::json report = {{"schema", "fringe.forces/1"},
-                                   {"polarized", polarized},
-                                   {"scene", scene_path},
-                                   {"options", ForceFitOptionsToJson(options)},
-                                   {"grains", per_grain}};
+    const nlohmann::json report = {
+        {"schema", "fringe.forces/1"},
+        {"polarized", polarized},
+        {"scene", scene_path},
+        {"options", ForceFitOptionsToJson(options)},
+        {"network", options.network ? NetworkReportToJson(network) : nlohmann::json(nullptr)},
+        {"grains", per_grain}};
     std::ostringstream csv;
     csv << "grain_id,contact,angle_rad,partner_id,wall,normal_N,normal_se_N,tangential_N,"
            "tangential_se_N,chi2,flags\n";
@@ -128,6 +132,13 @@ int RunForces(int argc, char** argv) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::printf("forces     %zu grains, %d contacts fitted, %d grains flagged\n", fits.size(),
                 contacts, flagged);
+    if (options.network) {
+      std::printf(
+          "network    %d contacts seen from both sides (disagreement %.3g before, 0 after), %d "
+          "one-sided; imbalance %.2g -> %.2g\n",
+          network.pairs, network.disagreement_before, network.one_sided, network.imbalance_before,
+          network.imbalance_after);
+    }
     std::printf("wrote      %s, %s.fit.json%s%s\n", out.c_str(), out.c_str(),
                 csv_path.empty() ? "" : ", ", csv_path.c_str());
     std::printf("time       %.3f s (%.4f s a grain, %d thread(s))\n", s,

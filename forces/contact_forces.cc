@@ -1,10 +1,12 @@
 #include "forces/contact_forces.h"
 
 #include <Eigen/Dense>
+#include <Eigen/Sparse>
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <thread>
@@ -677,6 +679,7 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
   o.ambiguity_tolerance = r.Number("ambiguity_tolerance", o.ambiguity_tolerance, Bounds::Any());
   o.noise_sigma = r.Number("noise_sigma", o.noise_sigma, Bounds::Any());
   o.threads = r.Integer("threads", o.threads, -1000, 1000);
+  o.network = r.Bool("network", o.network);
   r.Finish();
   try {
     o.Check();
@@ -959,6 +962,174 @@ nlohmann::json GrainForceFitToJson(const GrainForceFit& f) {
     j["alternative"] = alt;
   }
   return j;
+}
+
+namespace {
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+double AngleGap(double a, double b) {
+  double d = std::fmod(std::abs(a - b), 2.0 * kPi);
+  return std::min(d, 2.0 * kPi - d);
+}
+
+// |sum f| / sum F_n of a grain's contacts with forces (fn, ft) per contact.
+double Imbalance(const Grain& g, const std::vector<ContactForceFit>& f) {
+  double sx = 0, sy = 0, sn = 0;
+  for (size_t k = 0; k < g.contacts.size(); ++k) {
+    const double ca = std::cos(g.contacts[k].angle_rad), sa = std::sin(g.contacts[k].angle_rad);
+    sx += -f[k].normal_N * ca - f[k].tangential_N * sa;
+    sy += -f[k].normal_N * sa + f[k].tangential_N * ca;
+    sn += f[k].normal_N;
+  }
+  return sn > 0 ? std::hypot(sx, sy) / sn : 0.0;
+}
+
+}  // namespace
+
+NetworkReport ReconcileContacts(const Scene& scene,
+                                const ForceFitOptions& options,
+                                std::vector<GrainForceFit>* fits) {
+  NetworkReport report;
+  std::map<int, size_t> fit_of_id;  // grain id -> index into *fits
+  for (size_t i = 0; i < fits->size(); ++i)
+    fit_of_id[scene.grains.at((*fits)[i].grain_index).id] = i;
+  // Physical contacts: (fit, contact) sides, one or two each.
+  struct Side {
+    size_t fit;
+    size_t contact;
+  };
+  std::vector<std::vector<Side>> contacts;
+  std::map<std::pair<size_t, size_t>, int> contact_of;  // side -> physical contact
+  for (size_t i = 0; i < fits->size(); ++i) {
+    const Grain& g = scene.grains.at((*fits)[i].grain_index);
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      if (contact_of.count({i, k})) continue;
+      const int here = static_cast<int>(contacts.size());
+      contacts.push_back({{i, k}});
+      contact_of[{i, k}] = here;
+      const auto partner = fit_of_id.find(g.contacts[k].partner_id);
+      if (g.contacts[k].wall != Wall::kNone || partner == fit_of_id.end()) continue;
+      const size_t j = partner->second;
+      const Grain& h = scene.grains.at((*fits)[j].grain_index);
+      // The partner's side: the contact naming this grain nearest the opposite rim angle.
+      int best = -1;
+      double gap = 0.5;  // rad
+      for (size_t l = 0; l < h.contacts.size(); ++l) {
+        if (h.contacts[l].partner_id != g.id || contact_of.count({j, l})) continue;
+        const double d = AngleGap(h.contacts[l].angle_rad, g.contacts[k].angle_rad + kPi);
+        if (d < gap) {
+          gap = d;
+          best = static_cast<int>(l);
+        }
+      }
+      if (best < 0) continue;
+      contacts.back().push_back({j, static_cast<size_t>(best)});
+      contact_of[{j, static_cast<size_t>(best)}] = here;
+    }
+  }
+  std::vector<double> disagreement, imbalance_before;
+  for (const auto& c : contacts) {
+    if (c.size() == 2) {
+      ++report.pairs;
+      const double a = (*fits)[c[0].fit].contacts[c[0].contact].normal_N;
+      const double b = (*fits)[c[1].fit].contacts[c[1].contact].normal_N;
+      if (a + b > 0) disagreement.push_back(std::abs(a - b) / (0.5 * (a + b)));
+    } else {
+      ++report.one_sided;
+    }
+  }
+  for (const GrainForceFit& f : *fits) {
+    if (!f.contacts.empty())
+      imbalance_before.push_back(Imbalance(scene.grains.at(f.grain_index), f.contacts));
+  }
+  report.disagreement_before = Median(disagreement);
+  report.imbalance_before = Median(imbalance_before);
+  if (contacts.empty()) return report;
+  // Unknowns: (F_n, F_t) per physical contact. Rows: each side's two values over their standard
+  // errors (floored at 1e-3 of the grain's mean force, so an exact side cannot freeze the
+  // system), then each grain's three balance rows.
+  const int n = 2 * static_cast<int>(contacts.size());
+  std::vector<Eigen::Triplet<double>> t;
+  std::vector<double> rhs;
+  int row = 0;
+  for (size_t c = 0; c < contacts.size(); ++c) {
+    for (const Side& s : contacts[c]) {
+      const GrainForceFit& f = (*fits)[s.fit];
+      double mean = 0.0;
+      for (const ContactForceFit& x : f.contacts) mean += x.normal_N / f.contacts.size();
+      const double floor = std::max(1e-3 * mean, 1e-9);
+      const ContactForceFit& x = f.contacts[s.contact];
+      const double wn = 1.0 / std::max(x.normal_se_N, floor);
+      const double wt = 1.0 / std::max(x.tangential_se_N, floor);
+      t.emplace_back(row, 2 * static_cast<int>(c), wn);
+      rhs.push_back(wn * x.normal_N);
+      ++row;
+      t.emplace_back(row, 2 * static_cast<int>(c) + 1, wt);
+      rhs.push_back(wt * (options.tangential ? x.tangential_N : 0.0));
+      ++row;
+    }
+  }
+  for (size_t i = 0; i < fits->size(); ++i) {
+    const GrainForceFit& f = (*fits)[i];
+    const Grain& g = scene.grains.at(f.grain_index);
+    double sum_n = 0.0;
+    for (const ContactForceFit& x : f.contacts) sum_n += x.normal_N;
+    if (g.contacts.empty() || !(sum_n > 0)) continue;
+    // As in the fit: an imbalance of balance_tolerance x sum F_n weighs as one standard error.
+    const double w = 1.0 / (options.balance_tolerance * sum_n);
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      const int c = contact_of.at({i, k});
+      const double ca = std::cos(g.contacts[k].angle_rad), sa = std::sin(g.contacts[k].angle_rad);
+      t.emplace_back(row, 2 * c, -w * ca);
+      t.emplace_back(row, 2 * c + 1, -w * sa);
+      t.emplace_back(row + 1, 2 * c, -w * sa);
+      t.emplace_back(row + 1, 2 * c + 1, w * ca);
+      t.emplace_back(row + 2, 2 * c + 1, w);
+    }
+    rhs.insert(rhs.end(), {0.0, 0.0, 0.0});
+    row += 3;
+  }
+  Eigen::SparseMatrix<double> a(row, n);
+  a.setFromTriplets(t.begin(), t.end());
+  const Eigen::Map<const Eigen::VectorXd> b(rhs.data(), row);
+  const Eigen::SparseMatrix<double> ata = a.transpose() * a;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(ata);
+  if (solver.info() != Eigen::Success)
+    throw std::runtime_error("forces: the network pass is singular");
+  const Eigen::VectorXd x = solver.solve(a.transpose() * b);
+  std::vector<double> shift;
+  for (size_t c = 0; c < contacts.size(); ++c) {
+    for (const Side& s : contacts[c]) {
+      ContactForceFit& f = (*fits)[s.fit].contacts[s.contact];
+      const double fn = std::max(0.0, x[2 * c]), ft = options.tangential ? x[2 * c + 1] : 0.0;
+      if (f.normal_se_N > 0) shift.push_back(std::abs(fn - f.normal_N) / f.normal_se_N);
+      f.normal_N = fn;
+      f.tangential_N = ft;
+    }
+  }
+  std::vector<double> imbalance_after;
+  for (GrainForceFit& f : *fits) {
+    if (f.contacts.empty()) continue;
+    f.imbalance = Imbalance(scene.grains.at(f.grain_index), f.contacts);
+    imbalance_after.push_back(f.imbalance);
+  }
+  report.imbalance_after = Median(imbalance_after);
+  report.median_shift_se = Median(shift);
+  return report;
+}
+
+nlohmann::json NetworkReportToJson(const NetworkReport& r) {
+  return {{"pairs", r.pairs},
+          {"one_sided", r.one_sided},
+          {"disagreement_before", r.disagreement_before},
+          {"imbalance_before", r.imbalance_before},
+          {"imbalance_after", r.imbalance_after},
+          {"median_shift_se", r.median_shift_se}};
 }
 
 }  // namespace fringe

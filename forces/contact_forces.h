@@ -48,6 +48,7 @@ struct ForceFitOptions {
   double ambiguity_tolerance = 0.02;  // relative cost gap below which two solutions tie, [0, 1]
   double noise_sigma = 0.0;           // image noise, fraction of full scale; 0: estimated
   int threads = 1;                    // grains fitted in parallel, 1..256
+  bool network = true;                // fringe forces: the third-law pass after the grain fits
 
   // Throws std::invalid_argument "ForceFitOptions.<field> = <value>: must be <bound>".
   void Check() const;
@@ -92,6 +93,29 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
 std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
                                      const Scene& scene,
                                      const ForceFitOptions& options);
+
+// The network pass (Newton's third law): the two sides of a contact between two fitted grains
+// (partner ids that name each other, at opposite rim angles) carry the same normal and the same
+// tangential force in each grain's own convention. One weighted least-squares problem over all
+// contacts: each fitted side pulls its contact's force towards its value with weight
+// 1 / standard error^2, and every grain's force and torque balance is kept with the fit's
+// weight (balance_tolerance). Contacts with one side (walls, partners not fitted) keep their own
+// value under the same balance. The fits are updated in place.
+struct NetworkReport {
+  int pairs = 0;      // contacts seen from both sides
+  int one_sided = 0;  // contacts with one fitted side
+  // Median over pairs of |F_n(a) - F_n(b)| / mean, before the pass (0 after, by construction).
+  double disagreement_before = 0.0;
+  // Median over fitted grains of |sum f| / sum F_n, before and after.
+  double imbalance_before = 0.0;
+  double imbalance_after = 0.0;
+  // Median over sides of |change| / standard error: how far the pass moved the fits.
+  double median_shift_se = 0.0;
+};
+NetworkReport ReconcileContacts(const Scene& scene,
+                                const ForceFitOptions& options,
+                                std::vector<GrainForceFit>* fits);
+nlohmann::json NetworkReportToJson(const NetworkReport& report);
 
 // The scene with the fitted forces in place (allow_unbalanced set: fitted forces balance only to
 // the fit's precision).

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <random>
 
 #include "imaging/synthetic/crowded_frame.h"
@@ -263,6 +264,79 @@ TEST(ContactForces, PackingForcesAndFlaggedFailures) {
     if (pressure == 60.0) {
       EXPECT_LE(Quantile(rel, 0.5), 0.01);
       EXPECT_LE(Quantile(rel, 0.9), 0.05);
+    }
+  }
+}
+
+// The network pass on a packing's own forces (every interior contact seen from both sides):
+// the two sides agree afterwards, the grains still balance, and the forces come closer to the
+// truth than either side alone.
+TEST(ContactForces, NetworkPassMakesBothSidesAgree) {
+  CrowdedFrameOptions o;
+  o.width_px = 480;
+  o.height_px = 360;
+  o.small_radius_px = 20;
+  o.large_radius_px = 25;
+  o.small_per_large = 3.3;
+  o.phi_in_view = 0.86;
+  o.loaded = true;
+  o.pressure_N_per_m = 60;
+  o.seed = 3;
+  o.white = false;
+  o.bit_depth = 16;
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 0.02;
+  Scene scene = CrowdedFrameScene(o);
+  const cv::Mat image = RenderScene(scene).polarized;
+  const Scene truth = scene;
+  for (Grain& g : scene.grains) {
+    const bool inside = g.x_px > g.radius_px + 2 && g.y_px > g.radius_px + 2 &&
+                        g.x_px < o.width_px - g.radius_px - 2 &&
+                        g.y_px < o.height_px - g.radius_px - 2;
+    if (!inside || g.contacts.size() < 2 || !g.Loaded()) g.contacts.clear();
+  }
+  ForceFitOptions fo;
+  fo.threads = 2;
+  std::vector<GrainForceFit> fits = FitForces(image, scene, fo);
+  auto errors = [&] {
+    std::vector<double> e;
+    for (const GrainForceFit& f : fits) {
+      const Grain& g = truth.grains[f.grain_index];
+      double top = 0.0;
+      for (const Contact& c : g.contacts) top = std::max(top, c.normal_N);
+      for (size_t k = 0; k < g.contacts.size(); ++k) {
+        if (g.contacts[k].normal_N >= 0.05 * top)
+          e.push_back(Relative(f.contacts[k].normal_N, g.contacts[k].normal_N));
+      }
+    }
+    return e;
+  };
+  const std::vector<double> before = errors();
+  const NetworkReport r = ReconcileContacts(scene, fo, &fits);
+  const std::vector<double> after = errors();
+  std::printf(
+      "network: %d pairs, %d one-sided; disagreement before %.4f; imbalance %.2g -> %.2g; "
+      "median shift %.2f se; error median %.4f -> %.4f, 90th %.4f -> %.4f\n",
+      r.pairs, r.one_sided, r.disagreement_before, r.imbalance_before, r.imbalance_after,
+      r.median_shift_se, Quantile(before, 0.5), Quantile(after, 0.5), Quantile(before, 0.9),
+      Quantile(after, 0.9));
+  EXPECT_GT(r.pairs, 100);
+  EXPECT_GT(r.disagreement_before, 0.0);
+  EXPECT_LT(r.imbalance_after, 0.01);
+  EXPECT_LE(Quantile(after, 0.5), Quantile(before, 0.5));
+  // Both sides of every pair now carry the same forces.
+  std::map<std::pair<int, int>, double> seen;
+  for (const GrainForceFit& f : fits) {
+    const Grain& g = scene.grains[f.grain_index];
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      const int a = g.id, b = g.contacts[k].partner_id;
+      const auto key = std::make_pair(std::min(a, b), std::max(a, b));
+      const auto it = seen.find(key);
+      if (it == seen.end()) {
+        seen[key] = f.contacts[k].normal_N;
+      } else {
+        EXPECT_NEAR(it->second, f.contacts[k].normal_N, 1e-9 + 1e-9 * it->second);
+      }
     }
   }
 }
