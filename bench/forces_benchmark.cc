@@ -1,7 +1,7 @@
 // Contact forces (issue 14 §4): CPU per grain, single thread, on crowded loaded frames at two
 // camera scales (grain radius 20 px and the rig's 60 px: 12.7 mm disks at 9.4 px/mm), with the
 // rig's optics (blur 1 px, noise 0.02, 16-bit). Counters: grains a second and seconds a grain;
-// the restarts and tangential knobs as arguments.
+// the restarts, tangential and coarse-search knobs as arguments.
 #include <benchmark/benchmark.h>
 
 #include <map>
@@ -50,12 +50,13 @@ const Frame& LoadedFrame(double radius) {
   return cache.emplace(radius, std::move(f)).first->second;
 }
 
-// Args: radius px, restarts, tangential (0/1).
+// Args: radius px, restarts, tangential (0/1), coarse search (0/1).
 void BM_FitGrainForces(benchmark::State& state) {
   const Frame& f = LoadedFrame(static_cast<double>(state.range(0)));
   ForceFitOptions o;
   o.restarts = static_cast<int>(state.range(1));
   o.tangential = state.range(2) != 0;
+  if (state.range(3) == 0) o.coarse_radius_px = 0;
   size_t k = 0;
   for (auto _ : state) {
     const GrainForceFit fit =
@@ -67,10 +68,11 @@ void BM_FitGrainForces(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_FitGrainForces)
-    ->Args({20, 1, 1})
-    ->Args({20, 3, 1})
-    ->Args({20, 1, 0})
-    ->Args({60, 1, 1})
+    ->Args({20, 1, 1, 1})
+    ->Args({20, 3, 1, 1})
+    ->Args({20, 1, 0, 1})
+    ->Args({60, 1, 1, 1})
+    ->Args({60, 1, 1, 0})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(3.0);
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <memory>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <thread>
@@ -103,16 +104,49 @@ void Blur(const std::vector<double>& sigmas, cv::Mat* m) {
 // One grain's forward model on its patch of the image.
 class GrainModel {
  public:
-  GrainModel(const cv::Mat& unit, const Scene& scene, const Grain& g, const ForceFitOptions& o)
-      : grain_(g),
+  // With `bin` > 1 the model works on the grain's neighbourhood binned bin x bin (area
+  // averages, as a camera with bin-times larger pixels would see it): the coarse level of the
+  // search. The stress is always evaluated at the sub-samples' full-resolution positions.
+  GrainModel(const cv::Mat& full,
+             const Scene& scene,
+             const Grain& g0,
+             const ForceFitOptions& o,
+             int bin = 1)
+      : grain_(g0),
         model_(MakePolarizedModel(scene)),
         blurs_(PolarizedBlurs(scene)),
         f_sigma_(scene.material.fringe_value_N_per_m),
         s_(o.sampling),
-        contacts_(static_cast<int>(g.contacts.size())),
-        tangential_(o.tangential) {
+        contacts_(static_cast<int>(g0.contacts.size())),
+        tangential_(o.tangential),
+        bin_(bin) {
     double blur = 0.0;
     for (double b : blurs_) blur += b * b;
+    cv::Mat binned;
+    if (bin > 1) {
+      // The neighbourhood in full-resolution pixels, aligned to the bins.
+      const int reach =
+          static_cast<int>(std::ceil(g0.radius_px + 4.0 * std::sqrt(blur))) + 2 * bin + 2;
+      const int x0 = std::max(0, (static_cast<int>(std::floor(g0.x_px)) - reach) / bin * bin);
+      const int y0 = std::max(0, (static_cast<int>(std::floor(g0.y_px)) - reach) / bin * bin);
+      const int x1 = std::min(full.cols, static_cast<int>(std::ceil(g0.x_px)) + reach);
+      const int y1 = std::min(full.rows, static_cast<int>(std::ceil(g0.y_px)) + reach);
+      const int bw = (x1 - x0) / bin, bh = (y1 - y0) / bin;
+      if (bw < 3 || bh < 3)
+        throw std::runtime_error("forces: grain " + std::to_string(g0.id) +
+                                 " lies outside the image");
+      cv::resize(full(cv::Rect(x0, y0, bw * bin, bh * bin)), binned, cv::Size(bw, bh), 0, 0,
+                 cv::INTER_AREA);
+      ox_ = x0;
+      oy_ = y0;
+      grain_.x_px = (g0.x_px - x0 + 0.5) / bin - 0.5;
+      grain_.y_px = (g0.y_px - y0 + 0.5) / bin - 0.5;
+      grain_.radius_px = g0.radius_px / bin;
+      for (double& b : blurs_) b /= bin;
+      blur /= bin * bin;
+    }
+    const cv::Mat& unit = bin > 1 ? binned : full;
+    const Grain& g = grain_;
     const int margin = static_cast<int>(std::ceil(4.0 * std::sqrt(blur))) + 2;
     margin_ = margin;
     c0_ = std::max(0, static_cast<int>(std::floor(g.x_px - g.radius_px)) - margin);
@@ -126,14 +160,15 @@ class GrainModel {
     w_ = c1 - c0_ + 1;
     h_ = r1 - r0_ + 1;
     observed_ = unit(cv::Rect(c0_, r0_, w_, h_)).clone();
-    pad_ = std::max(o.rim_pad_px, RimWidth(scene) > 0 ? RimWidth(scene) + 1.0 : 0.0);
+    pad_ = std::max(o.rim_pad_px, RimWidth(scene) > 0 ? RimWidth(scene) + 1.0 : 0.0) / bin;
+    if (bin > 1) pad_ = std::max(pad_, 1.0);
     // Sub-samples inside the disk, and per sub-sample and parameter the basis (sxx - syy, 2 sxy).
     const double px_per_mm = scene.image.px_per_mm;
     std::vector<DiskStress> unit_loads;
     for (int k = 0; k < contacts_; ++k) {
       for (int t = 0; t < (tangential_ ? 2 : 1); ++t) {
-        Grain one = g;
-        one.contacts.assign(1, g.contacts[k]);
+        Grain one = g0;
+        one.contacts.assign(1, g0.contacts[k]);
         one.contacts[0].normal_N = t == 0 ? 1.0 : 0.0;
         one.contacts[0].tangential_N = t == 0 ? 0.0 : 1.0;
         unit_loads.emplace_back(one, px_per_mm);
@@ -150,8 +185,9 @@ class GrainModel {
             const double dx = x - g.x_px, dy = y - g.y_px;
             if (dx * dx + dy * dy > r2) continue;
             pixel_of_.push_back(j * w_ + i);
+            const double fx = (x + 0.5) * bin - 0.5 + ox_, fy = (y + 0.5) * bin - 0.5 + oy_;
             for (const DiskStress& d : unit_loads) {
-              const Stress2 st = d.At(x, y);
+              const Stress2 st = d.At(fx, fy);
               basis_.push_back(st.xx - st.yy);
               basis_.push_back(2.0 * st.xy);
             }
@@ -370,13 +406,15 @@ class GrainModel {
   const PolarizedModel& model() const { return model_; }
 
  private:
-  const Grain& grain_;
+  Grain grain_;  // in the model's pixels (binned when bin_ > 1)
   PolarizedModel model_;
   std::vector<double> blurs_;
   double f_sigma_;
   int s_;
   int contacts_;
   bool tangential_;
+  int bin_ = 1;
+  int ox_ = 0, oy_ = 0;  // full-resolution origin of the binned neighbourhood
   int params_ = 0;
   int c0_ = 0, r0_ = 0, w_ = 0, h_ = 0;
   double pad_ = 0.0;
@@ -656,6 +694,8 @@ void ForceFitOptions::Check() const {
   if (!(noise_sigma >= 0 && noise_sigma < 1))
     Fail("noise_sigma", FormatValue(noise_sigma), "in [0, 1)");
   if (threads < 1 || threads > 256) Fail("threads", std::to_string(threads), "in 1..256");
+  if (!(coarse_radius_px >= 0 && coarse_radius_px <= 1000))
+    Fail("coarse_radius_px", FormatValue(coarse_radius_px), "in [0, 1000]");
 }
 
 nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& o) {
@@ -680,6 +720,7 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
   o.noise_sigma = r.Number("noise_sigma", o.noise_sigma, Bounds::Any());
   o.threads = r.Integer("threads", o.threads, -1000, 1000);
   o.network = r.Bool("network", o.network);
+  o.coarse_radius_px = r.Number("coarse_radius_px", o.coarse_radius_px, Bounds::Any());
   r.Finish();
   try {
     o.Check();
@@ -712,9 +753,14 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   const double noise = options.noise_sigma > 0 ? options.noise_sigma
                        : scene_noise > 0       ? scene_noise
                                                : std::max(1e-4, detection::PixelNoiseSigma(unit));
-  const GrainModel m(unit, scene, g, options);
-  // Clipping at 0 and 1 under that noise.
-  const Solver solver(m, options, noise, noise);
+  // The search on a binned copy when the grain is large (each bin holding the pixels of a grain
+  // of coarse_radius_px), then Levenberg-Marquardt at full resolution from its best solution.
+  const int bin = options.coarse_radius_px > 0 && g.radius_px >= 1.5 * options.coarse_radius_px
+                      ? static_cast<int>(g.radius_px / options.coarse_radius_px)
+                      : 1;
+  const GrainModel m(unit, scene, g, options, bin);
+  // Clipping at 0 and 1 under that noise (a bin's mean has 1/bin of it).
+  const Solver solver(m, options, noise / bin, noise / bin);
   if (m.inner_pixels() < m.params() + 5) {
     fit.flags.push_back("poor_fit");
     return fit;
@@ -829,35 +875,49 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
       std::sort(solutions.begin(), solutions.end(), by_cost);
     }
   }
-  const Solution& best = solutions.front();
+  // Full resolution: the kept solution refined there, and every figure from there.
+  std::unique_ptr<GrainModel> fine_model;
+  std::unique_ptr<Solver> fine_solver;
+  const GrainModel* fm = &m;
+  const Solver* fs = &solver;
+  Solution refined;
+  if (bin > 1) {
+    fine_model = std::make_unique<GrainModel>(unit, scene, g, options, 1);
+    fine_solver = std::make_unique<Solver>(*fine_model, options, noise, noise);
+    fm = fine_model.get();
+    fs = fine_solver.get();
+    refined = fs->Run(solutions.front().p, solutions.front().gain, solutions.front().offset);
+    refined.iterations += solutions.front().iterations;
+  }
+  const Solution& best = bin > 1 ? refined : solutions.front();
   fit.iterations = best.iterations;
   fit.pixels = static_cast<int>(best.pixels.size());
-  fit.excluded = m.UnresolvedInner(best.p);
+  fit.excluded = fm->UnresolvedInner(best.p);
   fit.gain = best.gain;
   fit.offset = best.offset;
   // Pixel residual alone (without the balance rows), and the covariance.
   double f_ref = 0.0;
-  for (int q = 0; q < m.params(); ++q) {
-    if (m.IsNormal(q)) f_ref += std::abs(best.p[q]);
+  for (int q = 0; q < fm->params(); ++q) {
+    if (fm->IsNormal(q)) f_ref += std::abs(best.p[q]);
   }
   const Eigen::VectorXd r =
-      solver.Residual(best.p, best.gain, best.offset, best.pixels, std::max(f_ref, 1e-9), nullptr);
+      fs->Residual(best.p, best.gain, best.offset, best.pixels, std::max(f_ref, 1e-9), nullptr);
   const double pixel_cost = r.head(best.pixels.size()).squaredNorm();
   fit.chi2 = pixel_cost / std::max<size_t>(1, best.pixels.size());
   fit.rms = std::sqrt(fit.chi2) * noise;
   const int dof = std::max(1, static_cast<int>(best.pixels.size() - best.jtj.rows()));
   const double scale = std::max(1.0, pixel_cost / dof);
-  std::vector<double> se(m.params(), 0.0);
+  std::vector<double> se(fm->params(), 0.0);
   {
     const Eigen::MatrixXd cov = best.jtj.completeOrthogonalDecomposition().pseudoInverse() * scale;
-    for (int q = 0; q < m.params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
+    for (int q = 0; q < fm->params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
   }
-  fit.contacts = ToContacts(m, best.p, se);
+  fit.contacts = ToContacts(*fm, best.p, se);
   {
     double sx = 0, sy = 0;
-    for (int q = 0; q < m.params(); ++q) {
+    for (int q = 0; q < fm->params(); ++q) {
       double fx, fy, ft;
-      m.Direction(q, &fx, &fy, &ft);
+      fm->Direction(q, &fx, &fy, &ft);
       sx += best.p[q] * fx;
       sy += best.p[q] * fy;
     }
@@ -867,19 +927,19 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     if (solutions[k].cost <= best.cost * (1.0 + options.ambiguity_tolerance) &&
         Distinct(solutions[k].p, best.p)) {
       fit.flags.push_back("ambiguous");
-      fit.alternative = ToContacts(m, solutions[k].p, {});
+      fit.alternative = ToContacts(*fm, solutions[k].p, {});
       break;
     }
   }
   if (fit.chi2 > kPoorChi2) fit.flags.push_back("poor_fit");
-  if (fit.excluded > kSaturatedShare * m.inner_pixels()) fit.flags.push_back("saturated");
+  if (fit.excluded > kSaturatedShare * fm->inner_pixels()) fit.flags.push_back("saturated");
   // Unloaded: the fitted forces draw no fringe that stands 2 noise levels above the unloaded
   // grain anywhere in it (they fit the noise, not a load).
   {
-    const cv::Mat loaded = m.Render(best.p, nullptr);
-    const cv::Mat unloaded = m.Render(std::vector<double>(m.params(), 0.0), nullptr);
+    const cv::Mat loaded = fm->Render(best.p, nullptr);
+    const cv::Mat unloaded = fm->Render(std::vector<double>(fm->params(), 0.0), nullptr);
     double signal = 0.0;
-    for (int pix : m.inner()) {
+    for (int pix : fm->inner()) {
       signal = std::max(
           signal, std::abs(best.gain * (loaded.ptr<double>()[pix] - unloaded.ptr<double>()[pix])));
     }

@@ -49,6 +49,9 @@ struct ForceFitOptions {
   double noise_sigma = 0.0;           // image noise, fraction of full scale; 0: estimated
   int threads = 1;                    // grains fitted in parallel, 1..256
   bool network = true;                // fringe forces: the third-law pass after the grain fits
+  // Grains larger than 1.5 x this are searched on a copy binned to about this radius, then
+  // refined at full resolution; 0: always full resolution. [0, 1000] px.
+  double coarse_radius_px = 20.0;
 
   // Throws std::invalid_argument "ForceFitOptions.<field> = <value>: must be <bound>".
   void Check() const;

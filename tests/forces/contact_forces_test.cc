@@ -341,6 +341,30 @@ TEST(ContactForces, NetworkPassMakesBothSidesAgree) {
   }
 }
 
+// A rig-sized grain (r 60 px: 12.7 mm at 9.4 px/mm) is searched on a 3x binned copy and refined
+// at full resolution; the forces agree with the truth as a full-resolution search's do.
+TEST(ContactForces, LargeGrainsAreSearchedCoarseThenRefined) {
+  std::mt19937 rng(11);
+  std::vector<Contact> c(4);
+  for (int k = 0; k < 4; ++k) c[k].angle_rad = 0.3 + 1.5 * k + 0.2 * (k % 2);
+  ASSERT_TRUE(BalancedLoads(&rng, &c, 2.0));
+  const Scene s = OneGrain(60, c);
+  const cv::Mat image = RenderScene(s).polarized;
+  ForceFitOptions coarse, full;
+  full.coarse_radius_px = 0;
+  for (const ForceFitOptions* o : {&coarse, &full}) {
+    const GrainForceFit fit = FitGrainForces(image, s, 0, *o);
+    double worst = 0.0;
+    for (size_t k = 0; k < c.size(); ++k)
+      worst = std::max(worst, Relative(fit.contacts[k].normal_N, c[k].normal_N));
+    std::printf("r 60 px, %s: worst normal error %.4f, chi2 %.2f, %d iterations\n",
+                o == &coarse ? "coarse then fine" : "full resolution", worst, fit.chi2,
+                fit.iterations);
+    EXPECT_LT(worst, 0.01);
+    EXPECT_LT(fit.chi2, 1.3);
+  }
+}
+
 TEST(ContactForces, OneContactIsFlagged) {
   Contact a;
   a.angle_rad = 1.0;
