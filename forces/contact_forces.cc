@@ -612,38 +612,9 @@ class Solver {
     for (int q = 0; q < m_.params(); ++q) {
       if (m_.IsNormal(q)) p[q] = f;
     }
-    const cv::Mat model = m_.Render(p, nullptr);
-    double g = 1.0, o = 0.0;
-    if (o_.fit_light) {
-      double sm = 0, so = 0, smm = 0, smo = 0;
-      for (int pix : pixels) {
-        const double mv = model.ptr<double>()[pix], ov = m_.observed(pix);
-        sm += mv;
-        so += ov;
-        smm += mv * mv;
-        smo += mv * ov;
-      }
-      const double n = static_cast<double>(pixels.size());
-      const double det = n * smm - sm * sm;
-      if (det > 1e-12) {
-        g = std::clamp((n * smo - sm * so) / det, kMinGain, kMaxGain);
-        o = std::clamp((so - g * sm) / n, -0.5, 0.5);
-      }
-    }
-    double cost = 0.0;
-    for (int pix : pixels) {
-      const double d = Predict(g * model.ptr<double>()[pix] + o) - m_.observed(pix);
-      cost += d * d;
-    }
-    if (o_.fit_light) {
-      const double sigma2 = 1.0 / (inv_sigma_ * inv_sigma_);
-      cost += sigma2 *
-              (std::pow(std::log(g) / kGainPriorWidth, 2) + std::pow(o / kOffsetPriorWidth, 2));
-    }
-    *gain = g;
-    *offset = o;
-    return cost;
+    return LinearLightCost(p, pixels, gain, offset);
   }
+
 
  private:
   const GrainModel& m_;

@@ -122,6 +122,39 @@ bool BalancedLoads(std::mt19937* rng, std::vector<Contact>* contacts, double sca
   return false;
 }
 
+// A jammed crowded frame (grains cut by the edges, 3-6 contacts each), r 20/25 px, 480 x 360,
+// with the rig's optics, dark field.
+CrowdedFrameOptions PackingOptions(double pressure, std::uint64_t seed) {
+  CrowdedFrameOptions o;
+  o.width_px = 480;
+  o.height_px = 360;
+  o.small_radius_px = 20;
+  o.large_radius_px = 25;
+  o.small_per_large = 3.3;
+  o.phi_in_view = 0.86;
+  o.loaded = true;
+  o.pressure_N_per_m = pressure;
+  o.seed = seed;
+  o.white = false;
+  o.polarized = true;
+  o.bit_depth = 16;
+  o.blur_sigma_px = 1.0;
+  o.noise_sigma = 0.02;
+  return o;
+}
+
+bool WhollyInView(const Grain& g, const Scene& s) {
+  return g.x_px > g.radius_px + 2 && g.y_px > g.radius_px + 2 &&
+         g.x_px < s.image.width - g.radius_px - 2 && g.y_px < s.image.height - g.radius_px - 2;
+}
+
+// Only grains wholly in view, loaded, with two contacts or more keep their contacts (to fit).
+void KeepFittable(Scene* scene) {
+  for (Grain& g : scene->grains) {
+    if (!WhollyInView(g, *scene) || g.contacts.size() < 2 || !g.Loaded()) g.contacts.clear();
+  }
+}
+
 // A crowded frame's geometry (grains cut by the edges, 3-6 contacts each) with every grain given
 // its own random balanced loads, tangential included (each grain is fitted alone here, so the
 // two sides of a contact need not agree).
@@ -131,28 +164,13 @@ struct LoadedFrame {
 };
 
 LoadedFrame RandomLoadFrame(std::uint64_t seed) {
-  CrowdedFrameOptions o;
-  o.width_px = 480;
-  o.height_px = 360;
-  o.small_radius_px = 20;
-  o.large_radius_px = 25;
-  o.small_per_large = 3.3;
-  o.phi_in_view = 0.86;
-  o.loaded = true;
-  o.seed = seed;
-  o.white = false;
-  o.polarized = true;
-  o.bit_depth = 16;
-  o.blur_sigma_px = 1.0;
-  o.noise_sigma = 0.02;
+  const CrowdedFrameOptions o = PackingOptions(100, seed);
   LoadedFrame f;
   f.scene = CrowdedFrameScene(o);
   std::mt19937 rng(static_cast<unsigned>(seed));
   for (size_t i = 0; i < f.scene.grains.size(); ++i) {
     Grain& g = f.scene.grains[i];
-    const bool inside = g.x_px > g.radius_px + 2 && g.y_px > g.radius_px + 2 &&
-                        g.x_px < o.width_px - g.radius_px - 2 &&
-                        g.y_px < o.height_px - g.radius_px - 2;
+    const bool inside = WhollyInView(g, f.scene);
     // Up to 3 fringes at the centre at the scale of 0.4 N on r 20 px.
     if (BalancedLoads(&rng, &g.contacts, 0.4)) {
       if (inside) f.fitted.push_back(i);
@@ -203,40 +221,73 @@ TEST(ContactForces, NormalAndTangentialLoadsOnAFrame) {
   EXPECT_LE(Quantile(normal, 0.9), 0.05);
 }
 
+// The network pass on a packing's own forces (every interior contact seen from both sides):
+// the two sides agree afterwards, the grains still balance, and the forces come closer to the
+// truth than either side alone.
+void CheckNetworkPass(const Scene& scene,
+                      const Scene& truth,
+                      const ForceFitOptions& fo,
+                      std::vector<GrainForceFit>* fits) {
+  auto errors = [&] {
+    std::vector<double> e;
+    for (const GrainForceFit& f : *fits) {
+      const Grain& g = truth.grains[f.grain_index];
+      double top = 0.0;
+      for (const Contact& c : g.contacts) top = std::max(top, c.normal_N);
+      for (size_t k = 0; k < g.contacts.size(); ++k) {
+        if (g.contacts[k].normal_N >= 0.05 * top)
+          e.push_back(Relative(f.contacts[k].normal_N, g.contacts[k].normal_N));
+      }
+    }
+    return e;
+  };
+  const std::vector<double> before = errors();
+  const NetworkReport r = ReconcileContacts(scene, fo, fits);
+  const std::vector<double> after = errors();
+  std::printf(
+      "network: %d pairs, %d one-sided; disagreement before %.4f; imbalance %.2g -> %.2g; "
+      "median shift %.2f se; error median %.4f -> %.4f, 90th %.4f -> %.4f\n",
+      r.pairs, r.one_sided, r.disagreement_before, r.imbalance_before, r.imbalance_after,
+      r.median_shift_se, Quantile(before, 0.5), Quantile(after, 0.5), Quantile(before, 0.9),
+      Quantile(after, 0.9));
+  EXPECT_GT(r.pairs, 100);
+  EXPECT_GT(r.disagreement_before, 0.0);
+  EXPECT_LT(r.imbalance_after, 0.01);
+  EXPECT_LE(Quantile(after, 0.5), Quantile(before, 0.5));
+  EXPECT_LE(Quantile(after, 0.9), Quantile(before, 0.9));
+  // Both sides of every pair now carry the same forces.
+  std::map<std::pair<int, int>, double> seen;
+  for (const GrainForceFit& f : *fits) {
+    const Grain& g = scene.grains[f.grain_index];
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      const int a = g.id, b = g.contacts[k].partner_id;
+      const auto key = std::make_pair(std::min(a, b), std::max(a, b));
+      const auto it = seen.find(key);
+      if (it == seen.end()) {
+        seen[key] = f.contacts[k].normal_N;
+      } else {
+        EXPECT_NEAR(it->second, f.contacts[k].normal_N, 1e-9 + 1e-9 * it->second);
+      }
+    }
+  }
+}
+
 // A frictionless jammed packing's own forces (every contact shared by two grains, normal loads
 // only, fitted with tangential on). At 60 N/m the fit meets the bounds; at 150 N/m (up to ~5
 // fringes) some high-order grains end in wrong minima: each of those must be flagged poor_fit,
-// never reported with confidence.
+// never reported with confidence. At 60 N/m the network pass follows (CheckNetworkPass).
 TEST(ContactForces, PackingForcesAndFlaggedFailures) {
   for (double pressure : {60.0, 150.0}) {
-    CrowdedFrameOptions o;
-    o.width_px = 480;
-    o.height_px = 360;
-    o.small_radius_px = 20;
-    o.large_radius_px = 25;
-    o.small_per_large = 3.3;
-    o.phi_in_view = 0.86;
-    o.loaded = true;
-    o.pressure_N_per_m = pressure;
-    o.seed = 3;
-    o.white = false;
-    o.bit_depth = 16;
-    o.blur_sigma_px = 1.0;
-    o.noise_sigma = 0.02;
-    Scene scene = CrowdedFrameScene(o);
+    Scene scene = CrowdedFrameScene(PackingOptions(pressure, 3));
     const cv::Mat image = RenderScene(scene).polarized;
     const Scene truth = scene;
-    for (Grain& g : scene.grains) {
-      const bool inside = g.x_px > g.radius_px + 2 && g.y_px > g.radius_px + 2 &&
-                          g.x_px < o.width_px - g.radius_px - 2 &&
-                          g.y_px < o.height_px - g.radius_px - 2;
-      if (!inside || g.contacts.size() < 2 || !g.Loaded()) g.contacts.clear();
-    }
+    KeepFittable(&scene);
     ForceFitOptions fo;
     fo.threads = 2;
     std::vector<double> rel;
     int silent = 0, flagged = 0;
-    for (const GrainForceFit& fit : FitForces(image, scene, fo)) {
+    std::vector<GrainForceFit> fits = FitForces(image, scene, fo);
+    for (const GrainForceFit& fit : fits) {
       const Grain& g = truth.grains[fit.grain_index];
       const bool poor =
           std::find(fit.flags.begin(), fit.flags.end(), "poor_fit") != fit.flags.end();
@@ -264,79 +315,7 @@ TEST(ContactForces, PackingForcesAndFlaggedFailures) {
     if (pressure == 60.0) {
       EXPECT_LE(Quantile(rel, 0.5), 0.01);
       EXPECT_LE(Quantile(rel, 0.9), 0.05);
-    }
-  }
-}
-
-// The network pass on a packing's own forces (every interior contact seen from both sides):
-// the two sides agree afterwards, the grains still balance, and the forces come closer to the
-// truth than either side alone.
-TEST(ContactForces, NetworkPassMakesBothSidesAgree) {
-  CrowdedFrameOptions o;
-  o.width_px = 480;
-  o.height_px = 360;
-  o.small_radius_px = 20;
-  o.large_radius_px = 25;
-  o.small_per_large = 3.3;
-  o.phi_in_view = 0.86;
-  o.loaded = true;
-  o.pressure_N_per_m = 60;
-  o.seed = 3;
-  o.white = false;
-  o.bit_depth = 16;
-  o.blur_sigma_px = 1.0;
-  o.noise_sigma = 0.02;
-  Scene scene = CrowdedFrameScene(o);
-  const cv::Mat image = RenderScene(scene).polarized;
-  const Scene truth = scene;
-  for (Grain& g : scene.grains) {
-    const bool inside = g.x_px > g.radius_px + 2 && g.y_px > g.radius_px + 2 &&
-                        g.x_px < o.width_px - g.radius_px - 2 &&
-                        g.y_px < o.height_px - g.radius_px - 2;
-    if (!inside || g.contacts.size() < 2 || !g.Loaded()) g.contacts.clear();
-  }
-  ForceFitOptions fo;
-  fo.threads = 2;
-  std::vector<GrainForceFit> fits = FitForces(image, scene, fo);
-  auto errors = [&] {
-    std::vector<double> e;
-    for (const GrainForceFit& f : fits) {
-      const Grain& g = truth.grains[f.grain_index];
-      double top = 0.0;
-      for (const Contact& c : g.contacts) top = std::max(top, c.normal_N);
-      for (size_t k = 0; k < g.contacts.size(); ++k) {
-        if (g.contacts[k].normal_N >= 0.05 * top)
-          e.push_back(Relative(f.contacts[k].normal_N, g.contacts[k].normal_N));
-      }
-    }
-    return e;
-  };
-  const std::vector<double> before = errors();
-  const NetworkReport r = ReconcileContacts(scene, fo, &fits);
-  const std::vector<double> after = errors();
-  std::printf(
-      "network: %d pairs, %d one-sided; disagreement before %.4f; imbalance %.2g -> %.2g; "
-      "median shift %.2f se; error median %.4f -> %.4f, 90th %.4f -> %.4f\n",
-      r.pairs, r.one_sided, r.disagreement_before, r.imbalance_before, r.imbalance_after,
-      r.median_shift_se, Quantile(before, 0.5), Quantile(after, 0.5), Quantile(before, 0.9),
-      Quantile(after, 0.9));
-  EXPECT_GT(r.pairs, 100);
-  EXPECT_GT(r.disagreement_before, 0.0);
-  EXPECT_LT(r.imbalance_after, 0.01);
-  EXPECT_LE(Quantile(after, 0.5), Quantile(before, 0.5));
-  // Both sides of every pair now carry the same forces.
-  std::map<std::pair<int, int>, double> seen;
-  for (const GrainForceFit& f : fits) {
-    const Grain& g = scene.grains[f.grain_index];
-    for (size_t k = 0; k < g.contacts.size(); ++k) {
-      const int a = g.id, b = g.contacts[k].partner_id;
-      const auto key = std::make_pair(std::min(a, b), std::max(a, b));
-      const auto it = seen.find(key);
-      if (it == seen.end()) {
-        seen[key] = f.contacts[k].normal_N;
-      } else {
-        EXPECT_NEAR(it->second, f.contacts[k].normal_N, 1e-9 + 1e-9 * it->second);
-      }
+      CheckNetworkPass(scene, truth, fo, &fits);
     }
   }
 }
