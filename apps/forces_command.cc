@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -14,6 +15,7 @@
 #include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
+#include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
 
 namespace fringe {
@@ -24,7 +26,7 @@ int RunForces(int argc, char** argv) {
       "backwards. Writes the scene with the fitted forces (fringe synth render redraws it), its "
       "per-grain figures beside it (OUT.fit.json) and optionally a CSV.",
       argv[0]);
-  std::string polarized, scene_path, out, config_path, csv_path;
+  std::string polarized, scene_path, out, config_path, csv_path, overlay_path;
   int threads = 0;
   app.add_option("--polarized", polarized, "polarized image (file or file:channel)")->required();
   app.add_option("--scene", scene_path,
@@ -34,6 +36,9 @@ int RunForces(int argc, char** argv) {
   app.add_option("--out", out, "fitted scene JSON")->required();
   app.add_option("--config", config_path, "JSON with a \"forces\" object (ForceFitOptions)");
   app.add_option("--csv", csv_path, "per-contact table");
+  app.add_option("--overlay", overlay_path,
+                 "PNG: the measured image, the fitted scene redrawn (noise-free) and their "
+                 "difference (x4, mid-gray = 0), side by side");
   app.add_option("--threads", threads, "grains fitted in parallel (default: the config's, 1)");
 
   return RunCommand(app, argc, argv, [&] {
@@ -94,6 +99,26 @@ int RunForces(int argc, char** argv) {
         {"options", ForceFitOptionsToJson(options)},
         {"network", options.network ? NetworkReportToJson(network) : nlohmann::json(nullptr)},
         {"grains", per_grain}};
+    // The overlay: measured | fitted (rendered with the scene's optics, no noise) | difference.
+    cv::Mat overlay;
+    if (!overlay_path.empty()) {
+      Scene redraw = fitted;
+      std::vector<Effect> kept;
+      for (const Effect& e : redraw.effects) {
+        if (e.type != EffectType::kGaussianNoise && e.type != EffectType::kPoissonNoise)
+          kept.push_back(e);
+      }
+      redraw.effects = kept;
+      redraw.polarized->bit_depth = 32;
+      RenderOptions ro;
+      ro.white = ro.uv = false;
+      const cv::Mat model = RenderScene(redraw, ro).polarized;
+      const cv::Mat measured = ToUnitFloat(image);
+      cv::Mat diff = (measured - model) * 4.0 + 0.5;
+      cv::Mat strip;
+      cv::hconcat(std::vector<cv::Mat>{measured, model, diff}, strip);
+      strip.convertTo(overlay, CV_8U, 255.0);
+    }
     std::ostringstream csv;
     csv << "grain_id,contact,angle_rad,partner_id,wall,normal_N,normal_se_N,tangential_N,"
            "tangential_se_N,chi2,flags\n";
@@ -123,6 +148,11 @@ int RunForces(int argc, char** argv) {
         pending.emplace_back(csv_path + tag, csv_path);
         WriteFileAtomic(csv_path + tag, csv.str());
       }
+      if (!overlay.empty()) {
+        const std::string tmp = overlay_path + tag + ".png";
+        pending.emplace_back(tmp, overlay_path);
+        WriteImage(tmp, overlay);
+      }
       for (const auto& [tmp, final_path] : pending) std::filesystem::rename(tmp, final_path);
     } catch (...) {
       for (const auto& p : pending) std::remove(p.first.c_str());
@@ -139,8 +169,9 @@ int RunForces(int argc, char** argv) {
           network.pairs, network.disagreement_before, network.one_sided, network.imbalance_before,
           network.imbalance_after);
     }
-    std::printf("wrote      %s, %s.fit.json%s%s\n", out.c_str(), out.c_str(),
-                csv_path.empty() ? "" : ", ", csv_path.c_str());
+    std::printf("wrote      %s, %s.fit.json%s%s%s%s\n", out.c_str(), out.c_str(),
+                csv_path.empty() ? "" : ", ", csv_path.c_str(), overlay_path.empty() ? "" : ", ",
+                overlay_path.c_str());
     std::printf("time       %.3f s (%.4f s a grain, %d thread(s))\n", s,
                 fits.empty() ? 0.0 : s / fits.size(), options.threads);
   });

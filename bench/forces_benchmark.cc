@@ -50,22 +50,25 @@ const Frame& LoadedFrame(double radius) {
   return cache.emplace(radius, std::move(f)).first->second;
 }
 
-// Args: radius px, restarts, tangential (0/1), coarse search (0/1).
+// Every fittable grain of the frame once per iteration (a grain's cost depends on its loads:
+// poorly explained ones get the G^2-matching search too). Args: radius px, restarts, tangential
+// (0/1), coarse search (0/1). Counter s_per_grain: CPU seconds a grain, one thread.
 void BM_FitGrainForces(benchmark::State& state) {
   const Frame& f = LoadedFrame(static_cast<double>(state.range(0)));
   ForceFitOptions o;
   o.restarts = static_cast<int>(state.range(1));
   o.tangential = state.range(2) != 0;
   if (state.range(3) == 0) o.coarse_radius_px = 0;
-  size_t k = 0;
   for (auto _ : state) {
-    const GrainForceFit fit =
-        FitGrainForces(f.polarized, f.scene, f.grains[k % f.grains.size()], o);
-    benchmark::DoNotOptimize(fit.chi2);
-    ++k;
+    for (size_t i : f.grains) {
+      const GrainForceFit fit = FitGrainForces(f.polarized, f.scene, i, o);
+      benchmark::DoNotOptimize(fit.chi2);
+    }
   }
-  state.counters["grains_per_s"] =
-      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["grains"] = static_cast<double>(f.grains.size());
+  state.counters["s_per_grain"] = benchmark::Counter(
+      static_cast<double>(f.grains.size()),
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_FitGrainForces)
     ->Args({20, 1, 1, 1})
@@ -73,8 +76,8 @@ BENCHMARK(BM_FitGrainForces)
     ->Args({20, 1, 0, 1})
     ->Args({60, 1, 1, 1})
     ->Args({60, 1, 1, 0})
-    ->Unit(benchmark::kMillisecond)
-    ->MinTime(3.0);
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
 
 }  // namespace
 }  // namespace fringe

@@ -376,12 +376,20 @@ class GrainModel {
 
   // G^2 (mean squared gradient of the observed patch) in a disk of 0.2 R at 0.75 R towards each
   // contact.
-  std::vector<double> ContactG2() const {
-    cv::Mat gx, gy;
-    cv::Sobel(observed_, gx, CV_32F, 1, 0, 3, 0.125);
-    cv::Sobel(observed_, gy, CV_32F, 0, 1, 3, 0.125);
+  std::vector<double> ContactG2() const { return ContactG2Of(observed_, -1); }
+  // The same of a patch image (any depth), for every contact or only contact `only`.
+  std::vector<double> ContactG2Of(const cv::Mat& image, int only) const {
+    cv::Mat patch = image, gx, gy;
+    if (image.depth() != CV_32F) image.convertTo(patch, CV_32F);
+    cv::Sobel(patch, gx, CV_32F, 1, 0, 3, 0.125);
+    cv::Sobel(patch, gy, CV_32F, 0, 1, 3, 0.125);
     std::vector<double> out;
-    for (const Contact& c : grain_.contacts) {
+    for (size_t ci = 0; ci < grain_.contacts.size(); ++ci) {
+      const Contact& c = grain_.contacts[ci];
+      if (only >= 0 && static_cast<int>(ci) != only) {
+        out.push_back(0.0);
+        continue;
+      }
       const double cx = grain_.x_px + 0.75 * grain_.radius_px * std::cos(c.angle_rad) - c0_;
       const double cy = grain_.y_px + 0.75 * grain_.radius_px * std::sin(c.angle_rad) - r0_;
       const double rr = 0.2 * grain_.radius_px;
@@ -615,7 +623,6 @@ class Solver {
     return LinearLightCost(p, pixels, gain, offset);
   }
 
-
  private:
   const GrainModel& m_;
   const ForceFitOptions& o_;
@@ -805,6 +812,54 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   if (solutions.empty() || !std::isfinite(solutions.front().cost)) {
     fit.flags.push_back("poor_fit");
     return fit;
+  }
+  // G^2 matching: each contact's normal force alone over the log grid so that the model's G^2
+  // near it (gain^2 x, plus the noise's own 0.375 sigma^2 of this Sobel) equals the image's.
+  // G^2 grows with the load where sin^2 repeats: a start that fringe matching alone cannot give
+  // a grain with many fringes.
+  // Only where the fits so far leave the grain poorly explained (chi^2 above kPoorChi2): a grain
+  // whose fit reaches the noise needs no other basin, and the scans cost as much as the rest.
+  auto best_chi2 = [&] {
+    double best = std::numeric_limits<double>::infinity();
+    for (const Solution& x : solutions)
+      best = std::min(best, x.cost / std::max<size_t>(1, x.pixels.size()));
+    return best;
+  };
+  if (!minima.empty() && m.contacts() > 1 && best_chi2() > kPoorChi2) {
+    const std::vector<double> observed_g2 = m.ContactG2();
+    std::vector<double> p(m.params(), 0.0);
+    const double f0 = grid_f[minima.front()],
+                 gain = options.fit_light ? grid_gain[minima.front()] : 1.0;
+    for (int q = 0; q < m.params(); ++q) {
+      if (m.IsNormal(q)) p[q] = f0;
+    }
+    const double noise_g2 = 0.375 * (noise / bin) * (noise / bin);
+    for (int sweep = 0; sweep < kScanSweeps; ++sweep) {
+      for (int q = 0; q < m.params(); ++q) {
+        if (!m.IsNormal(q)) continue;
+        const int k = m.ContactOf(q);
+        const std::vector<int> near = m.NearContact(k, 0.45);
+        if (near.size() < 8) continue;
+        const cv::Rect window = m.WindowAround(near);
+        const double target = std::log(observed_g2[k] + 1e-12);
+        double best_v = p[q], best_d = std::numeric_limits<double>::infinity();
+        for (int i = 1; i <= kScanPoints; ++i) {
+          p[q] = f0 / 30.0 * std::pow(900.0, (i - 1.0) / (kScanPoints - 1.0));
+          const cv::Mat model = m.Render(p, nullptr, &window);
+          const double g2 = gain * gain * m.ContactG2Of(model, k)[k] + noise_g2;
+          const double d = std::abs(std::log(g2 + 1e-12) - target);
+          if (d < best_d) {
+            best_d = d;
+            best_v = p[q];
+          }
+        }
+        p[q] = best_v;
+      }
+    }
+    double gn = 1.0, of = 0.0;
+    solver.LinearLightCost(p, m.inner(), &gn, &of);
+    solutions.push_back(solver.Run(p, gn, of));
+    std::sort(solutions.begin(), solutions.end(), by_cost);
   }
   // Contact by contact from the best solution: each contact's normal force alone over a log grid
   // (0 and 1/30 to 30 x the grain's mean), the others held, scored on the pixels near that

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <string>
 
 #include "imaging/image_io.h"
@@ -56,9 +57,10 @@ TEST(ForcesCli, FitsARenderedSceneBack) {
     for (Contact& c : g.contacts) c.normal_N = 0.0;
   }
   SaveScene(guess, tmp.File("guess.json"));
-  const auto r = Fringe("forces --polarized " + tmp.File("polarized.tiff") + " --scene " +
-                        tmp.File("guess.json") + " --out " + tmp.File("fitted.json") + " --csv " +
-                        tmp.File("forces.csv") + " --threads 2");
+  const auto r =
+      Fringe("forces --polarized " + tmp.File("polarized.tiff") + " --scene " +
+             tmp.File("guess.json") + " --out " + tmp.File("fitted.json") + " --csv " +
+             tmp.File("forces.csv") + " --threads 2 --overlay " + tmp.File("overlay.png"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("forces     3 grains, 9 contacts fitted"), std::string::npos) << r.out;
   const Scene fitted = LoadScene(tmp.File("fitted.json"));
@@ -76,6 +78,15 @@ TEST(ForcesCli, FitsARenderedSceneBack) {
   const std::string csv = Slurp(tmp.File("forces.csv"));
   EXPECT_EQ(csv.rfind("grain_id,contact,angle_rad,partner_id,wall,normal_N,", 0), 0u);
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 10);
+  // The overlay: measured, fitted and their difference side by side; the difference is
+  // noise about mid-gray.
+  const cv::Mat overlay = ReadImage(tmp.File("overlay.png"));
+  ASSERT_EQ(overlay.cols, 3 * truth.image.width);
+  ASSERT_EQ(overlay.rows, truth.image.height);
+  const cv::Scalar mean =
+      cv::mean(overlay(cv::Rect(2 * truth.image.width, 0, truth.image.width, truth.image.height)));
+  // (+0.008 of full scale, x4: the dark field's noise clipped at 0 reads brighter than its light.)
+  EXPECT_NEAR(mean[0], 127.5, 10.0);
   // The fitted scene redraws.
   const auto redraw =
       Fringe("synth render " + tmp.File("fitted.json") + " --out " + tmp.File("re"));

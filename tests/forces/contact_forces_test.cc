@@ -273,9 +273,10 @@ void CheckNetworkPass(const Scene& scene,
 }
 
 // A frictionless jammed packing's own forces (every contact shared by two grains, normal loads
-// only, fitted with tangential on). At 60 N/m the fit meets the bounds; at 150 N/m (up to ~5
-// fringes) some high-order grains end in wrong minima: each of those must be flagged poor_fit,
-// never reported with confidence. At 60 N/m the network pass follows (CheckNetworkPass).
+// only, fitted with tangential on), at 60 and 150 N/m (up to ~5 fringes). Both meet the bounds
+// (at 150 N/m only since the G^2-matching start; before it the 90th percentile was 45 %), and
+// a grain that still ends in a wrong minimum must be flagged poor_fit, never reported with
+// confidence. At 60 N/m the network pass follows (CheckNetworkPass).
 TEST(ContactForces, PackingForcesAndFlaggedFailures) {
   for (double pressure : {60.0, 150.0}) {
     Scene scene = CrowdedFrameScene(PackingOptions(pressure, 3));
@@ -312,11 +313,9 @@ TEST(ContactForces, PackingForcesAndFlaggedFailures) {
         "%d contacts off by > 10 %% and 3 standard errors without the flag\n",
         pressure, rel.size(), Quantile(rel, 0.5), Quantile(rel, 0.9), flagged, silent);
     EXPECT_EQ(silent, 0) << pressure;
-    if (pressure == 60.0) {
-      EXPECT_LE(Quantile(rel, 0.5), 0.01);
-      EXPECT_LE(Quantile(rel, 0.9), 0.05);
-      CheckNetworkPass(scene, truth, fo, &fits);
-    }
+    EXPECT_LE(Quantile(rel, 0.5), 0.01) << pressure;
+    EXPECT_LE(Quantile(rel, 0.9), 0.05) << pressure;
+    if (pressure == 60.0) CheckNetworkPass(scene, truth, fo, &fits);
   }
 }
 
