@@ -630,6 +630,35 @@ class Solver {
   double clip_sigma_;
 };
 
+// Contact by contact, kScanSweeps sweeps: each normal force alone over a log grid (0 first when
+// `with_zero`, then 1/30 to 30 x `scale`), the others held, scored by
+// score(forces, contact, pixels within 0.45 R of it, their render window), lower better; the
+// best value kept. Returns the forces.
+template <typename Score>
+std::vector<double> ScanContacts(
+    const GrainModel& m, std::vector<double> p, double scale, bool with_zero, const Score& score) {
+  for (int sweep = 0; sweep < kScanSweeps; ++sweep) {
+    for (int q = 0; q < m.params(); ++q) {
+      if (!m.IsNormal(q)) continue;
+      const int k = m.ContactOf(q);
+      const std::vector<int> near = m.NearContact(k, 0.45);
+      if (near.size() < 8) continue;
+      const cv::Rect window = m.WindowAround(near);
+      double best_v = p[q], best_c = std::numeric_limits<double>::infinity();
+      for (int i = with_zero ? 0 : 1; i <= kScanPoints; ++i) {
+        p[q] = i == 0 ? 0.0 : scale / 30.0 * std::pow(900.0, (i - 1.0) / (kScanPoints - 1.0));
+        const double c = score(p, k, near, window);
+        if (c < best_c) {
+          best_c = c;
+          best_v = p[q];
+        }
+      }
+      p[q] = best_v;
+    }
+  }
+  return p;
+}
+
 bool Distinct(const std::vector<double>& a, const std::vector<double>& b) {
   double top = 0.0, diff = 0.0;
   for (size_t i = 0; i < a.size(); ++i) {
@@ -834,28 +863,13 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
       if (m.IsNormal(q)) p[q] = f0;
     }
     const double noise_g2 = 0.375 * (noise / bin) * (noise / bin);
-    for (int sweep = 0; sweep < kScanSweeps; ++sweep) {
-      for (int q = 0; q < m.params(); ++q) {
-        if (!m.IsNormal(q)) continue;
-        const int k = m.ContactOf(q);
-        const std::vector<int> near = m.NearContact(k, 0.45);
-        if (near.size() < 8) continue;
-        const cv::Rect window = m.WindowAround(near);
-        const double target = std::log(observed_g2[k] + 1e-12);
-        double best_v = p[q], best_d = std::numeric_limits<double>::infinity();
-        for (int i = 1; i <= kScanPoints; ++i) {
-          p[q] = f0 / 30.0 * std::pow(900.0, (i - 1.0) / (kScanPoints - 1.0));
-          const cv::Mat model = m.Render(p, nullptr, &window);
-          const double g2 = gain * gain * m.ContactG2Of(model, k)[k] + noise_g2;
-          const double d = std::abs(std::log(g2 + 1e-12) - target);
-          if (d < best_d) {
-            best_d = d;
-            best_v = p[q];
-          }
-        }
-        p[q] = best_v;
-      }
-    }
+    p = ScanContacts(m, p, f0, false,
+                     [&](const std::vector<double>& trial, int k, const std::vector<int>&,
+                         const cv::Rect& window) {
+                       const cv::Mat model = m.Render(trial, nullptr, &window);
+                       const double g2 = gain * gain * m.ContactG2Of(model, k)[k] + noise_g2;
+                       return std::abs(std::log(g2 + 1e-12) - std::log(observed_g2[k] + 1e-12));
+                     });
     double gn = 1.0, of = 0.0;
     solver.LinearLightCost(p, m.inner(), &gn, &of);
     solutions.push_back(solver.Run(p, gn, of));
@@ -876,25 +890,12 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
         p[q] = 0.0;  // scanned as normal loads; the tangential ones come back in the fit
     }
     if (mean > 0.0) {
-      for (int sweep = 0; sweep < kScanSweeps; ++sweep) {
-        for (int q = 0; q < m.params(); ++q) {
-          if (!m.IsNormal(q)) continue;
-          const std::vector<int> near = m.NearContact(m.ContactOf(q), 0.45);
-          if (near.size() < 8) continue;
-          const cv::Rect window = m.WindowAround(near);
-          double best_v = p[q], best_c = std::numeric_limits<double>::infinity();
-          for (int k = 0; k <= kScanPoints; ++k) {
-            p[q] = k == 0 ? 0.0 : mean / 30.0 * std::pow(900.0, (k - 1.0) / (kScanPoints - 1.0));
-            double g2 = 1, o2 = 0;
-            const double c = solver.LinearLightCost(p, near, &g2, &o2, &window);
-            if (c < best_c) {
-              best_c = c;
-              best_v = p[q];
-            }
-          }
-          p[q] = best_v;
-        }
-      }
+      p = ScanContacts(m, p, mean, true,
+                       [&](const std::vector<double>& trial, int, const std::vector<int>& near,
+                           const cv::Rect& window) {
+                         double g2 = 1, o2 = 0;
+                         return solver.LinearLightCost(trial, near, &g2, &o2, &window);
+                       });
       double gn = 1.0, of = 0.0;
       solver.LinearLightCost(p, m.inner(), &gn, &of);
       solutions.push_back(solver.Run(p, gn, of));
@@ -1052,12 +1053,6 @@ nlohmann::json GrainForceFitToJson(const GrainForceFit& f) {
 
 namespace {
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 double AngleGap(double a, double b) {
   double d = std::fmod(std::abs(a - b), 2.0 * kPi);
   return std::min(d, 2.0 * kPi - d);
@@ -1133,8 +1128,8 @@ NetworkReport ReconcileContacts(const Scene& scene,
     if (!f.contacts.empty())
       imbalance_before.push_back(Imbalance(scene.grains.at(f.grain_index), f.contacts));
   }
-  report.disagreement_before = Median(disagreement);
-  report.imbalance_before = Median(imbalance_before);
+  report.disagreement_before = detection::Median(disagreement);
+  report.imbalance_before = detection::Median(imbalance_before);
   if (contacts.empty()) return report;
   // Unknowns: (F_n, F_t) per physical contact. Rows: each side's two values over their standard
   // errors (floored at 1e-3 of the grain's mean force, so an exact side cannot freeze the
@@ -1204,8 +1199,8 @@ NetworkReport ReconcileContacts(const Scene& scene,
     f.imbalance = Imbalance(scene.grains.at(f.grain_index), f.contacts);
     imbalance_after.push_back(f.imbalance);
   }
-  report.imbalance_after = Median(imbalance_after);
-  report.median_shift_se = Median(shift);
+  report.imbalance_after = detection::Median(imbalance_after);
+  report.median_shift_se = detection::Median(shift);
   return report;
 }
 
