@@ -343,6 +343,49 @@ TEST(ContactForces, LargeGrainsAreSearchedCoarseThenRefined) {
   }
 }
 
+// Hard cases of issue 14 §3 on one grain (r 25 px): six contacts, two contacts 10 degrees apart,
+// and a load whose fringes no pixel grid resolves near the contacts (flagged saturated).
+TEST(ContactForces, HardCasesOnOneGrain) {
+  struct Case {
+    const char* name;
+    std::vector<double> angles;
+  };
+  for (const Case& c : {Case{"six contacts", {0.1, 1.1, 2.2, 3.2, 4.2, 5.3}},
+                        Case{"two contacts 10 degrees apart", {0.0, 0.1745, 2.3, 4.1}}}) {
+    std::mt19937 rng(5);
+    std::vector<Contact> contacts(c.angles.size());
+    for (size_t k = 0; k < contacts.size(); ++k) contacts[k].angle_rad = c.angles[k];
+    ASSERT_TRUE(BalancedLoads(&rng, &contacts, 0.5)) << c.name;
+    const Scene s = OneGrain(25, contacts);
+    const GrainForceFit fit = FitGrainForces(RenderScene(s).polarized, s, 0, ForceFitOptions{});
+    double worst = 0.0, worst_se = 0.0;
+    for (size_t k = 0; k < contacts.size(); ++k) {
+      const double err = std::abs(fit.contacts[k].normal_N - contacts[k].normal_N);
+      worst = std::max(worst, err / contacts[k].normal_N);
+      worst_se = std::max(worst_se, err / fit.contacts[k].normal_se_N);
+      // Within 4 standard errors (measured at worst 3.25, a weak contact among six: the standard
+      // errors are slightly optimistic there) or 2 %.
+      EXPECT_LT(err, std::max(4 * fit.contacts[k].normal_se_N, 0.02 * contacts[k].normal_N))
+          << c.name << " contact " << k;
+    }
+    std::printf("%s: worst normal error %.4f (%.2f se), chi2 %.2f, %zu flags\n", c.name, worst,
+                worst_se, fit.chi2, fit.flags.size());
+    EXPECT_LT(fit.chi2, 1.3) << c.name;
+    EXPECT_TRUE(fit.flags.empty()) << c.name;
+  }
+  Contact a, b;
+  a.angle_rad = 0.2;
+  b.angle_rad = 0.2 + kPi;
+  a.normal_N = b.normal_N = 40.0;  // ~20 fringes at the centre of r 25 px
+  const Scene s = OneGrain(25, {a, b});
+  const GrainForceFit fit = FitGrainForces(RenderScene(s).polarized, s, 0, ForceFitOptions{});
+  std::printf("40 N: fitted %.3f / %.3f N, %d of %d pixels unresolved, flags:",
+              fit.contacts[0].normal_N, fit.contacts[1].normal_N, fit.excluded, fit.pixels);
+  for (const std::string& f : fit.flags) std::printf(" %s", f.c_str());
+  std::printf("\n");
+  EXPECT_NE(std::find(fit.flags.begin(), fit.flags.end(), "saturated"), fit.flags.end());
+}
+
 TEST(ContactForces, OneContactIsFlagged) {
   Contact a;
   a.angle_rad = 1.0;
