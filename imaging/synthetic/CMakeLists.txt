@@ -1,5 +1,6 @@
 # fringe::synthetic: scenes, the photoelastic renderer and the scene generators. Built on
-# imaging's I/O; no measurement code links it (tests and apps do).
+# imaging's I/O; no measurement code links it but forces/ (its forward model is the renderer;
+# tests and apps link it too).
 fringe_library(synthetic
   SOURCES
     scene.cc
