@@ -101,6 +101,18 @@ void Blur(const std::vector<double>& sigmas, cv::Mat* m) {
   for (double s : sigmas) cv::GaussianBlur(*m, *m, cv::Size(0, 0), s, s, cv::BORDER_REFLECT);
 }
 
+// |sum f| / sum F_n of a grain's contacts with forces (fn, ft) per contact.
+double Imbalance(const Grain& g, const std::vector<ContactForceFit>& f) {
+  double sx = 0, sy = 0, sn = 0;
+  for (size_t k = 0; k < g.contacts.size(); ++k) {
+    const double ca = std::cos(g.contacts[k].angle_rad), sa = std::sin(g.contacts[k].angle_rad);
+    sx += -f[k].normal_N * ca - f[k].tangential_N * sa;
+    sy += -f[k].normal_N * sa + f[k].tangential_N * ca;
+    sn += f[k].normal_N;
+  }
+  return sn > 0 ? std::hypot(sx, sy) / sn : 0.0;
+}
+
 // One grain's forward model on its patch of the image.
 class GrainModel {
  public:
@@ -411,7 +423,6 @@ class GrainModel {
   }
 
   double f_sigma() const { return f_sigma_; }
-  const PolarizedModel& model() const { return model_; }
 
  private:
   Grain grain_;  // in the model's pixels (binned when bin_ > 1)
@@ -940,16 +951,7 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     for (int q = 0; q < fm->params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
   }
   fit.contacts = ToContacts(*fm, best.p, se);
-  {
-    double sx = 0, sy = 0;
-    for (int q = 0; q < fm->params(); ++q) {
-      double fx, fy, ft;
-      fm->Direction(q, &fx, &fy, &ft);
-      sx += best.p[q] * fx;
-      sy += best.p[q] * fy;
-    }
-    fit.imbalance = std::hypot(sx, sy) / std::max(f_ref, 1e-300);
-  }
+  fit.imbalance = Imbalance(g, fit.contacts);
   for (size_t k = 1; k < solutions.size(); ++k) {
     if (solutions[k].cost <= best.cost * (1.0 + options.ambiguity_tolerance) &&
         Distinct(solutions[k].p, best.p)) {
@@ -1056,18 +1058,6 @@ namespace {
 double AngleGap(double a, double b) {
   double d = std::fmod(std::abs(a - b), 2.0 * kPi);
   return std::min(d, 2.0 * kPi - d);
-}
-
-// |sum f| / sum F_n of a grain's contacts with forces (fn, ft) per contact.
-double Imbalance(const Grain& g, const std::vector<ContactForceFit>& f) {
-  double sx = 0, sy = 0, sn = 0;
-  for (size_t k = 0; k < g.contacts.size(); ++k) {
-    const double ca = std::cos(g.contacts[k].angle_rad), sa = std::sin(g.contacts[k].angle_rad);
-    sx += -f[k].normal_N * ca - f[k].tangential_N * sa;
-    sy += -f[k].normal_N * sa + f[k].tangential_N * ca;
-    sn += f[k].normal_N;
-  }
-  return sn > 0 ? std::hypot(sx, sy) / sn : 0.0;
 }
 
 }  // namespace
