@@ -3,22 +3,98 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <opencv2/core.hpp>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
 #include "forces/contact_forces.h"
+#include "forces/scene_guess.h"
 #include "imaging/atomic_file.h"
+#include "imaging/csv_table.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
+#include "tracking/contacts.h"
 
 namespace fringe {
+namespace {
+
+Wall SceneWall(WallSide side) {
+  switch (side) {
+    case WallSide::kXLeft:
+      return Wall::kLeft;
+    case WallSide::kXRight:
+      return Wall::kRight;
+    case WallSide::kYTop:
+      return Wall::kTop;
+    case WallSide::kYBottom:
+      return Wall::kBottom;
+    case WallSide::kNone:
+      break;
+  }
+  return Wall::kNone;
+}
+
+// contacts.csv (the columns `fringe track` writes: grain_a, grain_b, wall, confirmed; grain ids
+// those of the grains.json): rows not confirmed ("0") are left out. With a step column naming
+// more than one step, `step` picks one.
+std::vector<ContactGuess> ReadContactGuess(const std::string& path,
+                                           const std::vector<GrainRecord>& grains,
+                                           int step) {
+  const CsvTable t = CsvTable::Load(path);
+  const int ca = t.RequiredColumn("grain_a"), cb = t.RequiredColumn("grain_b");
+  const int cw = t.Column("wall"), cc = t.Column("confirmed"), cs = t.Column("step");
+  std::set<long long> steps;
+  if (cs >= 0) {
+    for (size_t r = 0; r < t.rows(); ++r) steps.insert(std::llround(t.Number(r, cs)));
+  }
+  if (steps.size() > 1 && step < 0) {
+    throw std::runtime_error(path + ": rows of " + std::to_string(steps.size()) +
+                             " steps; name one with --step");
+  }
+  std::map<int, int> index;
+  for (size_t i = 0; i < grains.size(); ++i) index[grains[i].id] = static_cast<int>(i);
+  auto grain = [&](size_t r, int column) {
+    const double v = t.Number(r, column);
+    const auto it = index.find(static_cast<int>(std::llround(v)));
+    if (v != std::round(v) || it == index.end())
+      t.Fail(r, column, "no grain with this id in the grains");
+    return it->second;
+  };
+  std::vector<ContactGuess> out;
+  for (size_t r = 0; r < t.rows(); ++r) {
+    if (cs >= 0 && step >= 0 && std::llround(t.Number(r, cs)) != step) continue;
+    if (cc >= 0 && t.Field(r, cc) == "0") continue;
+    ContactGuess g;
+    g.a = grain(r, ca);
+    const double b = t.Number(r, cb);
+    if (b >= 0) {
+      g.b = grain(r, cb);
+    } else {
+      if (cw < 0 || t.Field(r, cw).empty()) t.Fail(r, cb, "a wall contact (-1) names no wall");
+      const std::string w = t.Field(r, cw);
+      const std::map<std::string, Wall> names = {{"x_left", Wall::kLeft},
+                                                 {"x_right", Wall::kRight},
+                                                 {"y_top", Wall::kTop},
+                                                 {"y_bottom", Wall::kBottom}};
+      const auto it = names.find(w);
+      if (it == names.end()) t.Fail(r, cw, "not x_left, x_right, y_top or y_bottom");
+      g.wall = it->second;
+    }
+    out.push_back(g);
+  }
+  return out;
+}
+
+}  // namespace
 
 int RunForces(int argc, char** argv) {
   CLI::App app(
@@ -27,18 +103,34 @@ int RunForces(int argc, char** argv) {
       "per-grain figures beside it (OUT.fit.json) and optionally a CSV.",
       argv[0]);
   std::string polarized, scene_path, out, config_path, csv_path, overlay_path;
-  int threads = 0;
+  std::string grains_path, contacts_path, walls_mode = "packing";
+  int threads = 0, step = -1;
+  double px_per_mm = 0.0;
   app.add_option("--polarized", polarized, "polarized image (file or file:channel)")->required();
   app.add_option("--scene", scene_path,
                  "guess: a fringe.scene/1 with grains, radii and contact angles (forces ignored) "
-                 "and the polarized image's description and effects")
-      ->required();
+                 "and the polarized image's description and effects; with --grains, only its "
+                 "optics (image scale, material, polarized image, effects) are used");
+  app.add_option("--grains", grains_path,
+                 "guess from a detected step: grains.json (fringe detect); contacts from the "
+                 "tracking rule, confirmed on the polarized image's G2 (docs/tracking.md)");
+  app.add_option("--contacts", contacts_path,
+                 "with --grains: contacts.csv (grain_a, grain_b, wall, confirmed; the grains' "
+                 "ids) instead of the rule");
+  app.add_option("--step", step, "with --contacts: the step of contacts.csv to use");
+  app.add_option("--walls", walls_mode,
+                 "with --grains: packing (walls at the packing's extremes) or none")
+      ->check(CLI::IsMember({"packing", "none"}));
+  app.add_option("--px-per-mm", px_per_mm,
+                 "with --grains: image scale (default: the grains.json's, else the --scene's)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--out", out, "fitted scene JSON")->required();
   app.add_option("--config", config_path, "JSON with a \"forces\" object (ForceFitOptions)");
   app.add_option("--csv", csv_path, "per-contact table");
   app.add_option("--overlay", overlay_path,
-                 "PNG: the measured image, the fitted scene redrawn (noise-free) and their "
-                 "difference (x4, mid-gray = 0), side by side");
+                 "PNG: the measured image, the fitted scene redrawn (noise-free, each grain with "
+                 "its fitted gain and offset) and their difference (x4, mid-gray = 0), side by "
+                 "side");
   app.add_option("--threads", threads, "grains fitted in parallel (default: the config's, 1)");
 
   return RunCommand(app, argc, argv, [&] {
@@ -58,14 +150,81 @@ int RunForces(int argc, char** argv) {
         throw std::runtime_error(std::string("--threads: ") + e.what());
       }
     }
-    Scene scene = LoadScene(scene_path);
-    if (!scene.polarized)
-      throw std::runtime_error(scene_path +
-                               ": the scene describes no polarized image (\"polarized\")");
+    if (scene_path.empty() && grains_path.empty())
+      throw std::runtime_error("give --scene (a guess) or --grains (a detected step)");
+    if (grains_path.empty() && (!contacts_path.empty() || px_per_mm > 0.0 || step >= 0))
+      throw std::runtime_error("--contacts, --step and --px-per-mm go with --grains");
     const cv::Mat image = ReadImage(polarized);
     if (image.channels() != 1)
       throw std::runtime_error(polarized + ": " + std::to_string(image.channels()) +
                                " channels; name one (" + polarized + ":green)");
+    Scene scene;
+    nlohmann::json guess_report = nullptr;
+    if (!scene_path.empty()) {
+      scene = LoadScene(scene_path);
+      if (!scene.polarized)
+        throw std::runtime_error(scene_path +
+                                 ": the scene describes no polarized image (\"polarized\")");
+    }
+    if (!grains_path.empty()) {
+      // The guess from a detected step; the optics from --scene or the defaults.
+      const nlohmann::json gj = LoadJsonFile(grains_path);
+      const std::vector<GrainRecord> grains = GrainsFromJson(gj, grains_path);
+      if (grains.empty()) throw std::runtime_error(grains_path + ": no grains");
+      if (scene_path.empty()) {
+        scene.image.width = image.cols;
+        scene.image.height = image.rows;
+        scene.polarized = PolarizedImageSpec{};
+        scene.polarized->bit_depth = image.depth() == CV_8U ? 8 : image.depth() == CV_16U ? 16 : 32;
+      }
+      std::string scale_source = scene_path.empty() ? "the default" : scene_path;
+      if (px_per_mm > 0.0) {
+        scene.image.px_per_mm = px_per_mm;
+        scale_source = "--px-per-mm";
+      } else if (gj.contains("options") && gj["options"].is_object() &&
+                 gj["options"].contains("px_per_mm") && gj["options"]["px_per_mm"].is_number() &&
+                 gj["options"]["px_per_mm"].get<double>() > 0.0) {
+        scene.image.px_per_mm = gj["options"]["px_per_mm"].get<double>();
+        scale_source = grains_path;
+      }
+      std::vector<ContactGuess> guess;
+      if (!contacts_path.empty()) {
+        guess = ReadContactGuess(contacts_path, grains, step);
+        guess_report = {{"source", contacts_path}, {"contacts", guess.size()}};
+      } else {
+        const ContactOptions co;
+        std::optional<Walls> walls;
+        if (walls_mode == "packing") walls = WallsFromPacking(grains);
+        ContactRule rule;
+        std::vector<GrainContact> found = FindContacts(grains, walls, co, &rule);
+        ConfirmContacts(grains, ContactG2Map(image), co, &found, &rule);
+        for (const GrainContact& c : found) {
+          if (!c.confirmed.value_or(false)) continue;
+          ContactGuess g;
+          g.a = c.a;
+          g.b = c.b;
+          g.wall = SceneWall(c.wall);
+          guess.push_back(g);
+        }
+        guess_report = {{"source", "rule"},
+                        {"walls", walls_mode},
+                        {"candidates", found.size()},
+                        {"contacts", guess.size()},
+                        {"offset_px", rule.offset_px},
+                        {"tolerance_px", rule.tolerance_px},
+                        {"baseline_g2", rule.baseline_g2},
+                        {"threshold_g2", rule.threshold_g2}};
+      }
+      guess_report["px_per_mm"] = scene.image.px_per_mm;
+      guess_report["px_per_mm_from"] = scale_source;
+      try {
+        scene = SceneFromDetection(grains, guess, scene);
+      } catch (const std::invalid_argument& e) {
+        throw std::runtime_error((contacts_path.empty() ? grains_path : contacts_path) + ": " +
+                                 e.what());
+      }
+      if (scene_path.empty()) scene_path = grains_path;
+    }
     if (image.cols != scene.image.width || image.rows != scene.image.height) {
       std::ostringstream m;
       m << polarized << ": " << image.cols << " x " << image.rows << " px, but " << scene_path
@@ -96,6 +255,7 @@ int RunForces(int argc, char** argv) {
         {"schema", "fringe.forces/1"},
         {"polarized", polarized},
         {"scene", scene_path},
+        {"guess", guess_report},
         {"options", ForceFitOptionsToJson(options)},
         {"network", options.network ? NetworkReportToJson(network) : nlohmann::json(nullptr)},
         {"grains", per_grain}};
@@ -112,7 +272,22 @@ int RunForces(int argc, char** argv) {
       redraw.polarized->bit_depth = 32;
       RenderOptions ro;
       ro.white = ro.uv = false;
-      const cv::Mat model = RenderScene(redraw, ro).polarized;
+      cv::Mat model = RenderScene(redraw, ro).polarized;
+      // Each fitted grain's light as the fit found it: gain x model + offset inside the grain.
+      for (const GrainForceFit& f : fits) {
+        const Grain& g = fitted.grains[f.grain_index];
+        const int x0 = std::max(0, static_cast<int>(std::floor(g.x_px - g.radius_px)));
+        const int x1 = std::min(model.cols - 1, static_cast<int>(std::ceil(g.x_px + g.radius_px)));
+        const int y0 = std::max(0, static_cast<int>(std::floor(g.y_px - g.radius_px)));
+        const int y1 = std::min(model.rows - 1, static_cast<int>(std::ceil(g.y_px + g.radius_px)));
+        for (int y = y0; y <= y1; ++y) {
+          float* row = model.ptr<float>(y);
+          for (int x = x0; x <= x1; ++x) {
+            if (std::hypot(x - g.x_px, y - g.y_px) <= g.radius_px)
+              row[x] = static_cast<float>(f.gain * row[x] + f.offset);
+          }
+        }
+      }
       const cv::Mat measured = ToUnitFloat(image);
       cv::Mat diff = (measured - model) * 4.0 + 0.5;
       cv::Mat strip;

@@ -30,7 +30,9 @@ int RunTrack(int argc, char** argv) {
   app.add_option("--out", out, "folder for the tables (created if missing)")->required();
   app.add_option("--config", config,
                  "options JSON: {\"link\": {...}, \"contacts\": {...}, \"detect\": {...}}");
-  app.add_option("--gap", gap, "contact when centre distance < R_i + R_j + gap, px (default 1)")
+  app.add_option("--gap", gap,
+                 "contact when centre distance < R_i + R_j + gap, px (default: from the frame, "
+                 "docs/tracking.md)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--gate", gate, "largest link residual, px (default: one median grain radius)")
       ->check(CLI::PositiveNumber);
@@ -49,7 +51,10 @@ int RunTrack(int argc, char** argv) {
     const Experiment experiment = LoadExperiment(manifest);
     TrackOptions options;
     if (!config.empty()) options = TrackOptionsFromJson(LoadJsonFile(config), config);
-    if (gap >= 0.0) options.contacts.gap_px = gap;
+    if (gap >= 0.0) {
+      options.contacts.gap_px = gap;
+      options.contacts.gap_auto = false;
+    }
     if (gate > 0.0) options.link.gate_px = gate;
     if (!affine.empty()) options.link.affine = AffineSourceFromString(affine);
     if (confirm_g2 >= 0.0) options.contacts.confirm_g2 = confirm_g2;

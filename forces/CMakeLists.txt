@@ -4,6 +4,7 @@
 fringe_library(forces
   SOURCES
     contact_forces.cc
+    scene_guess.cc
   LINKS
     fringe::synthetic fringe::imaging Eigen3::Eigen opencv_imgproc nlohmann_json::nlohmann_json
     Threads::Threads)

@@ -42,7 +42,7 @@ fringe_test(synthetic_test
   imaging/synthetic/crowded_frame_test.cc)
 
 fringe_test(forces_test forces/contact_forces_test.cc)
-target_link_libraries(forces_test PRIVATE fringe::forces)
+target_link_libraries(forces_test PRIVATE fringe::forces fringe::tracking)
 
 fringe_test(calibration_test calibration/calibration_test.cc)
 target_link_libraries(calibration_test PRIVATE fringe::calibration)

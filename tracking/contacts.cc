@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -44,6 +45,12 @@ std::string ToString(WallSide wall) {
 
 void ContactOptions::Check() const {
   if (!(gap_px >= 0.0 && gap_px <= 1000.0)) Fail("gap_px", FormatValue(gap_px), "in [0, 1000]");
+  if (!(max_gap_radius_factor > 0.0 && max_gap_radius_factor <= 1.0)) {
+    Fail("max_gap_radius_factor", FormatValue(max_gap_radius_factor), "in (0, 1]");
+  }
+  if (!(confirm_relative >= 0.0) || !std::isfinite(confirm_relative)) {
+    Fail("confirm_relative", FormatValue(confirm_relative), ">= 0");
+  }
   if (!(confirm_radius_factor > 0.0 && confirm_radius_factor <= 0.5)) {
     Fail("confirm_radius_factor", FormatValue(confirm_radius_factor), "in (0, 0.5]");
   }
@@ -52,38 +59,111 @@ void ContactOptions::Check() const {
   }
 }
 
+namespace {
+
+double MedianOf(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  double m = v[mid];
+  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
+  return m;
+}
+
+// The grains' centres and a cell list over them (the grid points into x and y: not copyable).
+struct GrainGrid {
+  GrainGrid(const std::vector<GrainRecord>& grains, double reach)
+      : x(grains.size()), y(grains.size()) {
+    for (size_t i = 0; i < grains.size(); ++i) {
+      x[i] = grains[i].x_px;
+      y[i] = grains[i].y_px;
+    }
+    grid.Build(x, y, reach);
+  }
+  GrainGrid(const GrainGrid&) = delete;
+  GrainGrid& operator=(const GrainGrid&) = delete;
+  std::vector<double> x, y;
+  PointGrid grid;
+};
+
+double MaxRadius(const std::vector<GrainRecord>& grains) {
+  double r_max = 0.0;
+  for (const GrainRecord& g : grains) r_max = std::max(r_max, g.radius_px);
+  return r_max;
+}
+
+}  // namespace
+
+Walls WallsFromPacking(const std::vector<GrainRecord>& grains) {
+  if (grains.empty()) throw std::invalid_argument("WallsFromPacking: no grains");
+  Walls w{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+          std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
+  for (const GrainRecord& g : grains) {
+    w.x_left = std::min(w.x_left, g.x_px - g.radius_px);
+    w.x_right = std::max(w.x_right, g.x_px + g.radius_px);
+    w.y_top = std::min(w.y_top, g.y_px - g.radius_px);
+    w.y_bottom = std::max(w.y_bottom, g.y_px + g.radius_px);
+  }
+  return w;
+}
+
+ContactRule ContactGapRule(const std::vector<GrainRecord>& grains, const ContactOptions& options) {
+  ContactRule rule;
+  rule.tolerance_px = options.gap_px;
+  if (!options.gap_auto || grains.size() < 2) return rule;
+  std::vector<double> radii;
+  radii.reserve(grains.size());
+  for (const GrainRecord& g : grains) radii.push_back(g.radius_px);
+  const double cap = options.max_gap_radius_factor * MedianOf(radii);
+  // Nearest-neighbour gaps within the cap: a grain whose nearest neighbour lies farther (a
+  // rattler, a grain alone) says nothing about the offset.
+  const double r_max = MaxRadius(grains);
+  const GrainGrid centres(grains, 2.0 * r_max + cap);
+  std::vector<double> nearest;
+  nearest.reserve(grains.size());
+  for (size_t i = 0; i < grains.size(); ++i) {
+    const GrainRecord& gi = grains[i];
+    double best = std::numeric_limits<double>::infinity();
+    centres.grid.ForEachWithin(gi.x_px, gi.y_px, gi.radius_px + r_max + cap, [&](int j, double d2) {
+      if (j == static_cast<int>(i)) return;
+      best = std::min(best, std::sqrt(d2) - gi.radius_px - grains[j].radius_px);
+    });
+    if (best < cap) nearest.push_back(best);
+  }
+  rule.offset_px = std::max(0.0, MedianOf(nearest));
+  rule.tolerance_px = std::max(
+      options.gap_px, std::min(cap, rule.offset_px + std::max(options.gap_px, rule.offset_px)));
+  return rule;
+}
+
 std::vector<GrainContact> FindContacts(const std::vector<GrainRecord>& grains,
                                        const std::optional<Walls>& walls,
-                                       const ContactOptions& options) {
+                                       const ContactOptions& options,
+                                       ContactRule* rule) {
   std::vector<GrainContact> out;
+  const ContactRule chosen = ContactGapRule(grains, options);
+  if (rule) *rule = chosen;
+  const double tolerance = chosen.tolerance_px;
   const int n = static_cast<int>(grains.size());
   if (n == 0) return out;
-  std::vector<double> x(n), y(n);
-  double r_max = 0.0;
-  for (int i = 0; i < n; ++i) {
-    x[i] = grains[i].x_px;
-    y[i] = grains[i].y_px;
-    r_max = std::max(r_max, grains[i].radius_px);
-  }
-  const double reach = 2.0 * r_max + options.gap_px;
-  PointGrid grid;
-  grid.Build(x, y, reach);
+  const double r_max = MaxRadius(grains);
+  const GrainGrid centres(grains, 2.0 * r_max + tolerance);
   out.reserve(static_cast<size_t>(3) * n);
   for (int i = 0; i < n; ++i) {
     const GrainRecord& gi = grains[i];
     const size_t first = out.size();
-    grid.ForEachWithin(gi.x_px, gi.y_px, gi.radius_px + r_max + options.gap_px,
-                       [&](int j, double d2) {
-                         if (j <= i) return;
-                         const double gap = std::sqrt(d2) - gi.radius_px - grains[j].radius_px;
-                         if (gap < options.gap_px) {
-                           GrainContact c;
-                           c.a = i;
-                           c.b = j;
-                           c.gap_px = gap;
-                           out.push_back(c);
-                         }
-                       });
+    centres.grid.ForEachWithin(
+        gi.x_px, gi.y_px, gi.radius_px + r_max + tolerance, [&](int j, double d2) {
+          if (j <= i) return;
+          const double gap = std::sqrt(d2) - gi.radius_px - grains[j].radius_px;
+          if (gap < tolerance) {
+            GrainContact c;
+            c.a = i;
+            c.b = j;
+            c.gap_px = gap;
+            out.push_back(c);
+          }
+        });
     std::sort(out.begin() + first, out.end(),
               [](const GrainContact& p, const GrainContact& q) { return p.b < q.b; });
   }
@@ -96,7 +176,7 @@ std::vector<GrainContact> FindContacts(const std::vector<GrainRecord>& grains,
       const WallSide sides[4] = {WallSide::kXLeft, WallSide::kXRight, WallSide::kYTop,
                                  WallSide::kYBottom};
       for (int w = 0; w < 4; ++w) {
-        if (gaps[w] < options.gap_px) {
+        if (gaps[w] < tolerance) {
           GrainContact c;
           c.a = i;
           c.b = -1;
@@ -141,16 +221,45 @@ std::optional<double> MeanInProbe(const cv::Mat& map, const ProbeDisk& disk) {
   return sum / count;
 }
 
+double RimBaselineG2(const std::vector<GrainRecord>& grains,
+                     const cv::Mat& g2_map,
+                     const ContactOptions& options) {
+  constexpr int kAngles = 16;
+  std::vector<double> means;
+  means.reserve(grains.size() * kAngles);
+  for (const GrainRecord& g : grains) {
+    for (int k = 0; k < kAngles; ++k) {
+      const double a = 2.0 * M_PI * k / kAngles;
+      const std::optional<double> mean =
+          MeanInProbe(g2_map, ContactProbe(g, std::cos(a), std::sin(a), options));
+      if (mean) means.push_back(*mean);
+    }
+  }
+  if (means.empty()) return 0.0;
+  const size_t q = means.size() / 10;
+  std::nth_element(means.begin(), means.begin() + q, means.end());
+  return means[q];
+}
+
 void ConfirmContacts(const std::vector<GrainRecord>& grains,
                      const cv::Mat& g2_map,
                      const ContactOptions& options,
-                     std::vector<GrainContact>* contacts) {
+                     std::vector<GrainContact>* contacts,
+                     ContactRule* rule) {
   if (g2_map.empty() || g2_map.type() != CV_32FC1) {
     throw std::invalid_argument("ConfirmContacts: the G^2 map must be a non-empty CV_32FC1 image");
   }
+  const double baseline = options.confirm_relative > 0.0 && !contacts->empty()
+                              ? RimBaselineG2(grains, g2_map, options)
+                              : 0.0;
+  const double threshold = std::max(options.confirm_g2, options.confirm_relative * baseline);
+  if (rule) {
+    rule->baseline_g2 = baseline;
+    rule->threshold_g2 = threshold;
+  }
   auto strong = [&](const GrainRecord& g, double ux, double uy) {
     const std::optional<double> mean = MeanInProbe(g2_map, ContactProbe(g, ux, uy, options));
-    return mean && *mean >= options.confirm_g2;
+    return mean && *mean >= threshold;
   };
   for (GrainContact& c : *contacts) {
     const GrainRecord& a = grains[c.a];

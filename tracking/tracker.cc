@@ -53,21 +53,28 @@ LinkOptions LinkOptionsFromJson(JsonObjectReader r) {
 
 nlohmann::json ContactOptionsToJson(const ContactOptions& o) {
   return {{"gap_px", o.gap_px},
+          {"gap_auto", o.gap_auto},
+          {"max_gap_radius_factor", o.max_gap_radius_factor},
           {"walls", o.walls},
           {"confirm", o.confirm},
           {"confirm_radius_factor", o.confirm_radius_factor},
-          {"confirm_g2", o.confirm_g2}};
+          {"confirm_g2", o.confirm_g2},
+          {"confirm_relative", o.confirm_relative}};
 }
 
 ContactOptions ContactOptionsFromJson(JsonObjectReader r) {
   const ContactOptions d;
   ContactOptions o;
   o.gap_px = r.Number("gap_px", d.gap_px, Bounds::Any());
+  o.gap_auto = r.Bool("gap_auto", d.gap_auto);
+  o.max_gap_radius_factor =
+      r.Number("max_gap_radius_factor", d.max_gap_radius_factor, Bounds::Any());
   o.walls = r.Bool("walls", d.walls);
   o.confirm = r.Bool("confirm", d.confirm);
   o.confirm_radius_factor =
       r.Number("confirm_radius_factor", d.confirm_radius_factor, Bounds::Any());
   o.confirm_g2 = r.Number("confirm_g2", d.confirm_g2, Bounds::Any());
+  o.confirm_relative = r.Number("confirm_relative", d.confirm_relative, Bounds::Any());
   r.Finish();
   return o;
 }

@@ -3,12 +3,17 @@
 // one line naming the file and field and leave nothing behind.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <string>
 
 #include "imaging/image_io.h"
+#include "imaging/step_detector.h"
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
@@ -93,6 +98,65 @@ TEST(ForcesCli, FitsARenderedSceneBack) {
   EXPECT_EQ(redraw.exit_code, 0) << redraw.err;
 }
 
+// The PeGS frame (K. E. Daniels, J. E. Kollmer, J. G. Puckett, Rev. Sci. Instrum. 88, 051808
+// (2017); ../shared/data/real/pegs_step09-0001.jpg), as a user runs it: detect on the red
+// channel, then fit the green channel's fringes from the detected step. No forces ship with the
+// frame; what must hold: the contacts the rule confirms (38: tracking's ContactsOnRealFrame), the
+// network balanced, and the fitted forces ranked as the grains' G^2 ranks them (independent: G^2
+// is measured by detection, the forces by the fit).
+TEST(ForcesCli, FitsTheRealPegsFrameFromItsDetectedStep) {
+  const std::string frame = testing::SharedDataPath("real/pegs_step09-0001.jpg");
+  if (!std::filesystem::exists(frame)) GTEST_SKIP() << "no " << frame;
+  testing::TempDir tmp;
+  const auto d = Fringe("detect --white " + frame + ":red --polarized " + frame + ":green --out " +
+                        tmp.File("grains.json"));
+  ASSERT_EQ(d.exit_code, 0) << d.err;
+  const auto r = Fringe("forces --polarized " + frame + ":green --grains " +
+                        tmp.File("grains.json") + " --out " + tmp.File("fitted.json") +
+                        " --threads 2 --overlay " + tmp.File("overlay.png"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::printf("%s", r.out.c_str());
+  const nlohmann::json report = nlohmann::json::parse(Slurp(tmp.File("fitted.json.fit.json")));
+  EXPECT_EQ(report["guess"]["source"], "rule");
+  EXPECT_GE(report["guess"]["contacts"].get<int>(), 34);
+  EXPECT_LE(report["guess"]["contacts"].get<int>(), 42);
+  EXPECT_LT(report["network"]["imbalance_after"].get<double>(), 0.1);
+  // Spearman rank correlation of each grain's sum F_n / R and its G^2.
+  const nlohmann::json grains = nlohmann::json::parse(Slurp(tmp.File("grains.json")));
+  std::map<int, double> g2;
+  for (const auto& g : grains["grains"]) g2[g["id"].get<int>()] = g["g2"].get<double>();
+  const Scene fitted = LoadScene(tmp.File("fitted.json"));
+  std::vector<double> load, measured;
+  for (const Grain& g : fitted.grains) {
+    double sum = 0.0;
+    for (const Contact& c : g.contacts) sum += c.normal_N;
+    load.push_back(sum / g.radius_px);
+    measured.push_back(g2.at(g.id));
+  }
+  auto ranks = [](const std::vector<double>& v) {
+    std::vector<size_t> order(v.size());
+    for (size_t i = 0; i < v.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return v[a] < v[b]; });
+    std::vector<double> rank(v.size());
+    for (size_t k = 0; k < order.size(); ++k) rank[order[k]] = static_cast<double>(k);
+    return rank;
+  };
+  const std::vector<double> a = ranks(load), b = ranks(measured);
+  double num = 0.0, da = 0.0, db = 0.0;
+  const double mean = (a.size() - 1) / 2.0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    num += (a[i] - mean) * (b[i] - mean);
+    da += (a[i] - mean) * (a[i] - mean);
+    db += (b[i] - mean) * (b[i] - mean);
+  }
+  const double spearman = num / std::sqrt(da * db);
+  std::printf("pegs forces: %zu grains, Spearman(sum F_n / R, G^2) = %.3f\n", fitted.grains.size(),
+              spearman);
+  EXPECT_EQ(fitted.grains.size(), 29u);
+  EXPECT_GT(spearman, 0.9);
+  EXPECT_TRUE(std::filesystem::exists(tmp.File("overlay.png")));
+}
+
 TEST(ForcesCli, BadInputsFailWithOneLineAndWriteNothing) {
   testing::TempDir tmp;
   const Scene truth = ThreeGrains();
@@ -112,6 +176,23 @@ TEST(ForcesCli, BadInputsFailWithOneLineAndWriteNothing) {
   for (Grain& g : small.grains) g.x_px = std::min(g.x_px, 60.0);
   small.grains.resize(1);
   SaveScene(small, tmp.File("small.json"));
+  // A detected step and a contacts table naming a grain it does not have.
+  StepImages step_images;
+  step_images.polarized = RenderScene(truth).polarized;
+  std::vector<GrainRecord> records;
+  for (const Grain& g : truth.grains) {
+    GrainRecord rec;
+    rec.id = g.id;
+    rec.x_px = g.x_px;
+    rec.y_px = g.y_px;
+    rec.radius_px = g.radius_px;
+    records.push_back(rec);
+  }
+  StepResult step;
+  step.grains = records;
+  testing::Spit(tmp.File("grains.json"), GrainsToJson(step, StepOptions{}, nullptr).dump());
+  testing::Spit(tmp.File("contacts.csv"),
+                "step,grain_a,grain_b,wall,confirmed,gap_px\n0,10,11,,1,0\n0,11,99,,1,0\n");
   struct Case {
     std::string args, names;
   };
@@ -129,6 +210,13 @@ TEST(ForcesCli, BadInputsFailWithOneLineAndWriteNothing) {
                 "ForceFitOptions.sampling = 20"},
            Case{"forces" + img + " --scene " + tmp.File("guess.json") + out + " --threads 0x",
                 "threads"},
+           Case{"forces" + img + out, "--scene"},
+           Case{"forces" + img + " --scene " + tmp.File("guess.json") + out + " --contacts " +
+                    tmp.File("contacts.csv"),
+                "--grains"},
+           Case{"forces" + img + " --grains " + tmp.File("grains.json") + out + " --contacts " +
+                    tmp.File("contacts.csv"),
+                "contacts.csv: line 3, column 'grain_b'"},
        }) {
     const auto r = Fringe(c.args);
     EXPECT_NE(r.exit_code, 0) << c.args;

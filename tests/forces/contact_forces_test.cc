@@ -11,9 +11,12 @@
 #include <map>
 #include <random>
 
+#include "forces/scene_guess.h"
+#include "imaging/step_detector.h"
 #include "imaging/synthetic/crowded_frame.h"
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/renderer.h"
+#include "tracking/contacts.h"
 
 namespace fringe {
 namespace {
@@ -317,6 +320,97 @@ TEST(ContactForces, PackingForcesAndFlaggedFailures) {
     EXPECT_LE(Quantile(rel, 0.9), 0.05) << pressure;
     if (pressure == 60.0) CheckNetworkPass(scene, truth, fo, &fits);
   }
+}
+
+// Everything detected: centres and radii found on the white image, contacts by the tracking rule
+// (the frame's own tolerance, confirmed on G^2), forces fitted on the guess those make. Scored
+// against the packing's truth: every truth contact between two grains wholly in view, the
+// detected grains matched to the truth within half a radius.
+TEST(ContactForces, EverythingDetected) {
+  CrowdedFrameOptions po = PackingOptions(100, 3);
+  po.white = true;
+  const Scene truth = CrowdedFrameScene(po);
+  const RenderedScene rendered = RenderScene(truth);
+  StepImages images;
+  images.white = rendered.white;
+  images.polarized = rendered.polarized;
+  const std::vector<GrainRecord> grains = DetectStep(images, StepOptions{}).grains;
+  ContactOptions co;
+  ContactRule rule;
+  std::vector<GrainContact> found = FindContacts(grains, std::nullopt, co, &rule);
+  ConfirmContacts(grains, ContactG2Map(rendered.polarized), co, &found, &rule);
+  std::vector<ContactGuess> guess;
+  for (const GrainContact& c : found) {
+    if (*c.confirmed) guess.push_back({c.a, c.b, Wall::kNone});
+  }
+  Scene scene = SceneFromDetection(grains, guess, truth);
+  // The detected grain of each truth grain.
+  std::map<int, int> detected_of;  // truth id -> detected index
+  std::map<int, int> truth_of;     // detected id -> truth index
+  for (size_t i = 0; i < truth.grains.size(); ++i) {
+    const Grain& t = truth.grains[i];
+    for (size_t j = 0; j < grains.size(); ++j) {
+      if (std::hypot(grains[j].x_px - t.x_px, grains[j].y_px - t.y_px) < 0.5 * t.radius_px) {
+        detected_of[t.id] = static_cast<int>(j);
+        truth_of[grains[j].id] = static_cast<int>(i);
+      }
+    }
+  }
+  for (Grain& g : scene.grains) {
+    if (!WhollyInView(g, scene) || g.contacts.size() < 2) g.contacts.clear();
+  }
+  ForceFitOptions fo;
+  fo.threads = 2;
+  std::vector<GrainForceFit> fits = FitForces(rendered.polarized, scene, fo);
+  ReconcileContacts(scene, fo, &fits);
+  std::map<std::pair<int, int>, double> fitted;  // (detected id, partner detected id) -> F_n
+  for (const GrainForceFit& f : fits) {
+    const Grain& g = scene.grains[f.grain_index];
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      fitted[{g.id, g.contacts[k].partner_id}] = f.contacts[k].normal_N;
+    }
+  }
+  std::vector<double> rel;
+  int truth_contacts = 0, missed = 0, fitted_contacts = 0, invented = 0;
+  for (const Grain& t : truth.grains) {
+    if (!WhollyInView(t, truth) || !detected_of.count(t.id)) continue;
+    const int dg = grains[detected_of[t.id]].id;
+    double top = 0.0;
+    for (const Contact& c : t.contacts) top = std::max(top, c.normal_N);
+    for (const Contact& c : t.contacts) {
+      if (c.partner_id < 0 || !detected_of.count(c.partner_id) || c.normal_N < 0.05 * top) {
+        continue;
+      }
+      ++truth_contacts;
+      const auto it = fitted.find({dg, grains[detected_of[c.partner_id]].id});
+      if (it == fitted.end()) {
+        ++missed;
+        continue;
+      }
+      rel.push_back(Relative(it->second, c.normal_N));
+    }
+  }
+  for (const auto& [key, force] : fitted) {
+    ++fitted_contacts;
+    const Grain& t = truth.grains[truth_of.at(key.first)];
+    const int partner = truth.grains[truth_of.at(key.second)].id;
+    bool real = false;
+    for (const Contact& c : t.contacts) real = real || c.partner_id == partner;
+    if (!real) {
+      ++invented;
+      EXPECT_LT(force, 0.05) << "an invented contact carries " << force << " N";
+    }
+  }
+  std::printf(
+      "everything detected: %zu grains, contact offset %.2f px, tolerance %.2f px; %d truth "
+      "contacts (>= 5 %% of their grain's largest), %d missed; %d fitted, %d invented; normal "
+      "force error median %.4f, 90th %.4f over %zu\n",
+      grains.size(), rule.offset_px, rule.tolerance_px, truth_contacts, missed, fitted_contacts,
+      invented, Quantile(rel, 0.5), Quantile(rel, 0.9), rel.size());
+  ASSERT_GT(truth_contacts, 100);
+  EXPECT_LE(missed, 0.05 * truth_contacts);
+  EXPECT_LE(Quantile(rel, 0.5), 0.02);
+  EXPECT_LE(Quantile(rel, 0.9), 0.1);
 }
 
 // A rig-sized grain (r 60 px: 12.7 mm at 9.4 px/mm) is searched on a 3x binned copy and refined
