@@ -79,5 +79,41 @@ BENCHMARK(BM_FitGrainForces)
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 
+// A sequence's next step: the frame with every force 3 % larger (still balanced), fitted warm
+// from the step before's forces (warm_start), against the same fit cold. Arg: radius px, warm
+// (0/1).
+void BM_FitGrainForcesNextStep(benchmark::State& state) {
+  const Frame& f = LoadedFrame(static_cast<double>(state.range(0)));
+  static std::map<double, cv::Mat> next_images;
+  Scene next = f.scene;
+  for (Grain& g : next.grains) {
+    for (Contact& c : g.contacts) {
+      c.normal_N *= 1.03;
+      c.tangential_N *= 1.03;
+    }
+  }
+  cv::Mat& image = next_images[static_cast<double>(state.range(0))];
+  if (image.empty()) image = RenderScene(next).polarized;
+  ForceFitOptions o;
+  o.warm_start = state.range(1) != 0;
+  for (auto _ : state) {
+    for (size_t i : f.grains) {
+      const GrainForceFit fit = FitGrainForces(image, f.scene, i, o);  // starts at step 1's forces
+      benchmark::DoNotOptimize(fit.chi2);
+    }
+  }
+  state.counters["grains"] = static_cast<double>(f.grains.size());
+  state.counters["s_per_grain"] = benchmark::Counter(
+      static_cast<double>(f.grains.size()),
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_FitGrainForcesNextStep)
+    ->Args({20, 0})
+    ->Args({20, 1})
+    ->Args({60, 0})
+    ->Args({60, 1})
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
+
 }  // namespace
 }  // namespace fringe

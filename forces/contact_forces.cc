@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 
@@ -721,7 +722,9 @@ nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& o) {
           {"rim_pad_px", o.rim_pad_px},   {"balance_tolerance", o.balance_tolerance},
           {"restarts", o.restarts},       {"max_iterations", o.max_iterations},
           {"fit_light", o.fit_light},     {"ambiguity_tolerance", o.ambiguity_tolerance},
-          {"noise_sigma", o.noise_sigma}, {"threads", o.threads}};
+          {"noise_sigma", o.noise_sigma}, {"threads", o.threads},
+          {"network", o.network},         {"coarse_radius_px", o.coarse_radius_px},
+          {"warm_start", o.warm_start}};
 }
 
 ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::string& source) {
@@ -739,6 +742,7 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
   o.threads = r.Integer("threads", o.threads, -1000, 1000);
   o.network = r.Bool("network", o.network);
   o.coarse_radius_px = r.Number("coarse_radius_px", o.coarse_radius_px, Bounds::Any());
+  o.warm_start = r.Bool("warm_start", o.warm_start);
   r.Finish();
   try {
     o.Check();
@@ -783,151 +787,186 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     fit.flags.push_back("poor_fit");
     return fit;
   }
-  // Grid of equal normal forces, each on the pixels it resolves.
-  const double d_m = 2.0 * g.radius_px / (scene.image.px_per_mm * 1e3);
-  std::vector<double> grid_f, grid_cost, grid_gain, grid_offset;
-  for (int k = 0; k < kGridPoints; ++k) {
-    const double order =
-        kGridLowestOrder * std::pow(kGridHighestOrder / kGridLowestOrder, k / (kGridPoints - 1.0));
-    const double f = order * kPi * d_m * m.f_sigma() / 8.0;
-    std::vector<double> p(m.params(), 0.0);
-    for (int q = 0; q < m.params(); ++q) {
-      if (m.IsNormal(q)) p[q] = f;
-    }
-    double gn = 1, of = 0;
-    const double c = solver.GridCost(f, m.inner(), &gn, &of);
-    grid_f.push_back(f);
-    grid_cost.push_back(c);
-    grid_gain.push_back(gn);
-    grid_offset.push_back(of);
-  }
-  std::vector<int> minima;
-  for (int k = 0; k < kGridPoints; ++k) {
-    const bool left = k == 0 || grid_cost[k] <= grid_cost[k - 1];
-    const bool right = k + 1 == kGridPoints || grid_cost[k] <= grid_cost[k + 1];
-    if (left && right) minima.push_back(k);
-  }
-  std::sort(minima.begin(), minima.end(),
-            [&](int a, int b) { return grid_cost[a] < grid_cost[b]; });
-  if (minima.size() > static_cast<size_t>(options.restarts)) minima.resize(options.restarts);
   std::vector<Solution> solutions;
-  auto start_from = [&](const std::vector<double>& weights, int k) {
-    std::vector<double> p(m.params(), 0.0);
-    for (int q = 0; q < m.params(); ++q) {
-      if (m.IsNormal(q)) p[q] = grid_f[k] * weights[m.ContactOf(q)];
-    }
-    solutions.push_back(solver.Run(p, options.fit_light ? grid_gain[k] : 1.0,
-                                   options.fit_light ? grid_offset[k] : 0.0));
-  };
-  // No load at all: exact for an unloaded grain, where every loaded start could end in forces so
-  // large that no fringe is resolved, dimmed to the grain's level (a tie in the likelihood).
-  {
-    Solution zero;
-    zero.p.assign(m.params(), 0.0);
-    solver.LinearLightCost(zero.p, m.inner(), &zero.gain, &zero.offset);
-    zero.pixels = m.inner();
-    Eigen::MatrixXd j;
-    const Eigen::VectorXd r = solver.Residual(zero.p, zero.gain, zero.offset, zero.pixels, 1.0, &j);
-    zero.cost = r.squaredNorm();
-    zero.jtj = j.transpose() * j;
-    solutions.push_back(std::move(zero));
-  }
-  const std::vector<double> equal(m.contacts(), 1.0);
-  for (int k : minima) start_from(equal, k);
-  if (!minima.empty() && m.contacts() > 1) {
-    // The best grid start reweighted per contact by the fringe energy near it (G^2 grows as the
-    // square of the load there).
-    const std::vector<double> g2 = m.ContactG2();
-    double mean = 0.0;
-    for (double v : g2) mean += std::sqrt(v);
-    mean /= g2.size();
-    if (mean > 0) {
-      std::vector<double> w;
-      for (double v : g2) w.push_back(std::sqrt(v) / mean);
-      start_from(w, minima.front());
-    }
-  }
   auto by_cost = [](const Solution& a, const Solution& b) { return a.cost < b.cost; };
-  std::sort(solutions.begin(), solutions.end(), by_cost);
-  if (solutions.empty() || !std::isfinite(solutions.front().cost)) {
-    fit.flags.push_back("poor_fit");
-    return fit;
+  // The full-resolution model: the search may run on the binned copy, every figure comes from here.
+  std::unique_ptr<GrainModel> fine_model;
+  std::unique_ptr<Solver> fine_solver;
+  const GrainModel* fm = &m;
+  const Solver* fs = &solver;
+  if (bin > 1) {
+    fine_model = std::make_unique<GrainModel>(unit, scene, g, options, 1);
+    fine_solver = std::make_unique<Solver>(*fine_model, options, noise, noise);
+    fm = fine_model.get();
+    fs = fine_solver.get();
   }
-  // G^2 matching: each contact's normal force alone over the log grid so that the model's G^2
-  // near it (gain^2 x, plus the noise's own 0.375 sigma^2 of this Sobel) equals the image's.
-  // G^2 grows with the load where sin^2 repeats: a start that fringe matching alone cannot give
-  // a grain with many fringes.
-  // Only where the fits so far leave the grain poorly explained (chi^2 above kPoorChi2): a grain
-  // whose fit reaches the noise needs no other basin, and the scans cost as much as the rest.
-  auto best_chi2 = [&] {
-    double best = std::numeric_limits<double>::infinity();
-    for (const Solution& x : solutions)
-      best = std::min(best, x.cost / std::max<size_t>(1, x.pixels.size()));
-    return best;
-  };
-  if (!minima.empty() && m.contacts() > 1 && best_chi2() > kPoorChi2) {
-    const std::vector<double> observed_g2 = m.ContactG2();
-    std::vector<double> p(m.params(), 0.0);
-    const double f0 = grid_f[minima.front()],
-                 gain = options.fit_light ? grid_gain[minima.front()] : 1.0;
-    for (int q = 0; q < m.params(); ++q) {
-      if (m.IsNormal(q)) p[q] = f0;
+  // The warm start: the scene's forces, light solved for them, refined at full resolution.
+  std::optional<Solution> warm;
+  if (options.warm_start) {
+    std::vector<double> p(fm->params(), 0.0);
+    bool any = false;
+    for (int q = 0; q < fm->params(); ++q) {
+      const Contact& c = g.contacts[fm->ContactOf(q)];
+      p[q] = fm->IsNormal(q) ? std::max(0.0, c.normal_N) : c.tangential_N;
+      any = any || p[q] != 0.0;
     }
-    const double noise_g2 = 0.375 * (noise / bin) * (noise / bin);
-    p = ScanContacts(m, p, f0, false,
-                     [&](const std::vector<double>& trial, int k, const std::vector<int>&,
-                         const cv::Rect& window) {
-                       const cv::Mat model = m.Render(trial, nullptr, &window);
-                       const double g2 = gain * gain * m.ContactG2Of(model, k)[k] + noise_g2;
-                       return std::abs(std::log(g2 + 1e-12) - std::log(observed_g2[k] + 1e-12));
-                     });
-    double gn = 1.0, of = 0.0;
-    solver.LinearLightCost(p, m.inner(), &gn, &of);
-    solutions.push_back(solver.Run(p, gn, of));
+    if (any) {
+      double gn = 1.0, of = 0.0;
+      if (options.fit_light) fs->LinearLightCost(p, fm->inner(), &gn, &of);
+      warm = fs->Run(p, gn, of);
+    }
+  }
+  const bool warm_fits = warm && std::isfinite(warm->cost) &&
+                         warm->cost / std::max<size_t>(1, warm->pixels.size()) <= kPoorChi2;
+  if (!warm_fits) {
+    // Grid of equal normal forces, each on the pixels it resolves.
+    const double d_m = 2.0 * g.radius_px / (scene.image.px_per_mm * 1e3);
+    std::vector<double> grid_f, grid_cost, grid_gain, grid_offset;
+    for (int k = 0; k < kGridPoints; ++k) {
+      const double order = kGridLowestOrder *
+                           std::pow(kGridHighestOrder / kGridLowestOrder, k / (kGridPoints - 1.0));
+      const double f = order * kPi * d_m * m.f_sigma() / 8.0;
+      std::vector<double> p(m.params(), 0.0);
+      for (int q = 0; q < m.params(); ++q) {
+        if (m.IsNormal(q)) p[q] = f;
+      }
+      double gn = 1, of = 0;
+      const double c = solver.GridCost(f, m.inner(), &gn, &of);
+      grid_f.push_back(f);
+      grid_cost.push_back(c);
+      grid_gain.push_back(gn);
+      grid_offset.push_back(of);
+    }
+    std::vector<int> minima;
+    for (int k = 0; k < kGridPoints; ++k) {
+      const bool left = k == 0 || grid_cost[k] <= grid_cost[k - 1];
+      const bool right = k + 1 == kGridPoints || grid_cost[k] <= grid_cost[k + 1];
+      if (left && right) minima.push_back(k);
+    }
+    std::sort(minima.begin(), minima.end(),
+              [&](int a, int b) { return grid_cost[a] < grid_cost[b]; });
+    if (minima.size() > static_cast<size_t>(options.restarts)) minima.resize(options.restarts);
+    auto start_from = [&](const std::vector<double>& weights, int k) {
+      std::vector<double> p(m.params(), 0.0);
+      for (int q = 0; q < m.params(); ++q) {
+        if (m.IsNormal(q)) p[q] = grid_f[k] * weights[m.ContactOf(q)];
+      }
+      solutions.push_back(solver.Run(p, options.fit_light ? grid_gain[k] : 1.0,
+                                     options.fit_light ? grid_offset[k] : 0.0));
+    };
+    // No load at all: exact for an unloaded grain, where every loaded start could end in forces so
+    // large that no fringe is resolved, dimmed to the grain's level (a tie in the likelihood).
+    {
+      Solution zero;
+      zero.p.assign(m.params(), 0.0);
+      solver.LinearLightCost(zero.p, m.inner(), &zero.gain, &zero.offset);
+      zero.pixels = m.inner();
+      Eigen::MatrixXd j;
+      const Eigen::VectorXd r =
+          solver.Residual(zero.p, zero.gain, zero.offset, zero.pixels, 1.0, &j);
+      zero.cost = r.squaredNorm();
+      zero.jtj = j.transpose() * j;
+      solutions.push_back(std::move(zero));
+    }
+    const std::vector<double> equal(m.contacts(), 1.0);
+    for (int k : minima) start_from(equal, k);
+    if (!minima.empty() && m.contacts() > 1) {
+      // The best grid start reweighted per contact by the fringe energy near it (G^2 grows as the
+      // square of the load there).
+      const std::vector<double> g2 = m.ContactG2();
+      double mean = 0.0;
+      for (double v : g2) mean += std::sqrt(v);
+      mean /= g2.size();
+      if (mean > 0) {
+        std::vector<double> w;
+        for (double v : g2) w.push_back(std::sqrt(v) / mean);
+        start_from(w, minima.front());
+      }
+    }
     std::sort(solutions.begin(), solutions.end(), by_cost);
-  }
-  // Contact by contact from the best solution: each contact's normal force alone over a log grid
-  // (0 and 1/30 to 30 x the grain's mean), the others held, scored on the pixels near that
-  // contact only (within 0.45 R of it: its own Flamant field dominates there), two sweeps; then
-  // Levenberg-Marquardt on the whole grain. Equal-force starts leave grains whose contacts
-  // differ by 20x, with many fringes, in a wrong basin.
-  if (m.contacts() > 1) {
-    std::vector<double> p = solutions.front().p;
-    double mean = 0.0;
-    for (int q = 0; q < m.params(); ++q) {
-      if (m.IsNormal(q))
-        mean += p[q] / m.contacts();
-      else
-        p[q] = 0.0;  // scanned as normal loads; the tangential ones come back in the fit
+    if (solutions.empty() || !std::isfinite(solutions.front().cost)) {
+      fit.flags.push_back("poor_fit");
+      return fit;
     }
-    if (mean > 0.0) {
-      p = ScanContacts(m, p, mean, true,
-                       [&](const std::vector<double>& trial, int, const std::vector<int>& near,
+    // G^2 matching: each contact's normal force alone over the log grid so that the model's G^2
+    // near it (gain^2 x, plus the noise's own 0.375 sigma^2 of this Sobel) equals the image's.
+    // G^2 grows with the load where sin^2 repeats: a start that fringe matching alone cannot give
+    // a grain with many fringes.
+    // Only where the fits so far leave the grain poorly explained (chi^2 above kPoorChi2): a grain
+    // whose fit reaches the noise needs no other basin, and the scans cost as much as the rest.
+    auto best_chi2 = [&] {
+      double best = std::numeric_limits<double>::infinity();
+      for (const Solution& x : solutions)
+        best = std::min(best, x.cost / std::max<size_t>(1, x.pixels.size()));
+      return best;
+    };
+    if (!minima.empty() && m.contacts() > 1 && best_chi2() > kPoorChi2) {
+      const std::vector<double> observed_g2 = m.ContactG2();
+      std::vector<double> p(m.params(), 0.0);
+      const double f0 = grid_f[minima.front()],
+                   gain = options.fit_light ? grid_gain[minima.front()] : 1.0;
+      for (int q = 0; q < m.params(); ++q) {
+        if (m.IsNormal(q)) p[q] = f0;
+      }
+      const double noise_g2 = 0.375 * (noise / bin) * (noise / bin);
+      p = ScanContacts(m, p, f0, false,
+                       [&](const std::vector<double>& trial, int k, const std::vector<int>&,
                            const cv::Rect& window) {
-                         double g2 = 1, o2 = 0;
-                         return solver.LinearLightCost(trial, near, &g2, &o2, &window);
+                         const cv::Mat model = m.Render(trial, nullptr, &window);
+                         const double g2 = gain * gain * m.ContactG2Of(model, k)[k] + noise_g2;
+                         return std::abs(std::log(g2 + 1e-12) - std::log(observed_g2[k] + 1e-12));
                        });
       double gn = 1.0, of = 0.0;
       solver.LinearLightCost(p, m.inner(), &gn, &of);
       solutions.push_back(solver.Run(p, gn, of));
       std::sort(solutions.begin(), solutions.end(), by_cost);
     }
+    // Contact by contact from the best solution: each contact's normal force alone over a log grid
+    // (0 and 1/30 to 30 x the grain's mean), the others held, scored on the pixels near that
+    // contact only (within 0.45 R of it: its own Flamant field dominates there), two sweeps; then
+    // Levenberg-Marquardt on the whole grain. Equal-force starts leave grains whose contacts
+    // differ by 20x, with many fringes, in a wrong basin.
+    if (m.contacts() > 1) {
+      std::vector<double> p = solutions.front().p;
+      double mean = 0.0;
+      for (int q = 0; q < m.params(); ++q) {
+        if (m.IsNormal(q))
+          mean += p[q] / m.contacts();
+        else
+          p[q] = 0.0;  // scanned as normal loads; the tangential ones come back in the fit
+      }
+      if (mean > 0.0) {
+        p = ScanContacts(m, p, mean, true,
+                         [&](const std::vector<double>& trial, int, const std::vector<int>& near,
+                             const cv::Rect& window) {
+                           double g2 = 1, o2 = 0;
+                           return solver.LinearLightCost(trial, near, &g2, &o2, &window);
+                         });
+        double gn = 1.0, of = 0.0;
+        solver.LinearLightCost(p, m.inner(), &gn, &of);
+        solutions.push_back(solver.Run(p, gn, of));
+        std::sort(solutions.begin(), solutions.end(), by_cost);
+      }
+    }
   }
-  // Full resolution: the kept solution refined there, and every figure from there.
-  std::unique_ptr<GrainModel> fine_model;
-  std::unique_ptr<Solver> fine_solver;
-  const GrainModel* fm = &m;
-  const Solver* fs = &solver;
-  Solution refined;
-  if (bin > 1) {
-    fine_model = std::make_unique<GrainModel>(unit, scene, g, options, 1);
-    fine_solver = std::make_unique<Solver>(*fine_model, options, noise, noise);
-    fm = fine_model.get();
-    fs = fine_solver.get();
-    refined = fs->Run(solutions.front().p, solutions.front().gain, solutions.front().offset);
-    refined.iterations += solutions.front().iterations;
+  // The kept solution at full resolution: the warm one when it reaches the noise; otherwise the
+  // search's best, refined, unless the warm one is within the ambiguity tolerance of it (forces
+  // keep their identities from step to step).
+  Solution best;
+  if (warm_fits) {
+    best = std::move(*warm);
+  } else {
+    std::sort(solutions.begin(), solutions.end(), by_cost);
+    if (bin > 1) {
+      best = fs->Run(solutions.front().p, solutions.front().gain, solutions.front().offset);
+      best.iterations += solutions.front().iterations;
+    } else {
+      best = solutions.front();
+    }
+    if (warm && warm->cost <= best.cost * (1.0 + options.ambiguity_tolerance)) {
+      best = std::move(*warm);
+    }
   }
-  const Solution& best = bin > 1 ? refined : solutions.front();
   fit.iterations = best.iterations;
   fit.pixels = static_cast<int>(best.pixels.size());
   fit.excluded = fm->UnresolvedInner(best.p);
@@ -952,9 +991,10 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   }
   fit.contacts = ToContacts(*fm, best.p, se);
   fit.imbalance = Imbalance(g, fit.contacts);
+  // Two solutions of the search (on one model: costs compare) that fit equally well.
   for (size_t k = 1; k < solutions.size(); ++k) {
-    if (solutions[k].cost <= best.cost * (1.0 + options.ambiguity_tolerance) &&
-        Distinct(solutions[k].p, best.p)) {
+    if (solutions[k].cost <= solutions.front().cost * (1.0 + options.ambiguity_tolerance) &&
+        Distinct(solutions[k].p, solutions.front().p)) {
       fit.flags.push_back("ambiguous");
       fit.alternative = ToContacts(*fm, solutions[k].p, {});
       break;

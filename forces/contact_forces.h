@@ -52,6 +52,11 @@ struct ForceFitOptions {
   // Grains larger than 1.5 x this are searched on a copy binned to about this radius, then
   // refined at full resolution; 0: always full resolution. [0, 1000] px.
   double coarse_radius_px = 20.0;
+  // Start from the scene's forces (in a sequence: the previous step's fit of the same grain). A
+  // fit from them that reaches the noise (chi^2 <= 2) is kept without the search; otherwise they
+  // are one more start. Either way their solution is kept over any other whose cost is within
+  // ambiguity_tolerance of it, so forces keep their identities from step to step.
+  bool warm_start = false;
 
   // Throws std::invalid_argument "ForceFitOptions.<field> = <value>: must be <bound>".
   void Check() const;

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <map>
 #include <random>
+#include <set>
 
 #include "forces/scene_guess.h"
 #include "imaging/step_detector.h"
@@ -320,6 +321,56 @@ TEST(ContactForces, PackingForcesAndFlaggedFailures) {
     EXPECT_LE(Quantile(rel, 0.9), 0.05) << pressure;
     if (pressure == 60.0) CheckNetworkPass(scene, truth, fo, &fits);
   }
+}
+
+// A sequence: the next step's forces 3 % larger on most grains and redistributed on a few,
+// fitted warm from the step before's fit. The warm fits are as accurate as cold ones, and a grain
+// whose load changed is still found (the warm start is only one start when it does not fit).
+TEST(ContactForces, WarmStartFollowsASequence) {
+  const LoadedFrame f = RandomLoadFrame(3);
+  Scene only = f.scene;
+  for (size_t i = 0; i < only.grains.size(); ++i) {
+    if (std::find(f.fitted.begin(), f.fitted.end(), i) == f.fitted.end())
+      only.grains[i].contacts.clear();
+  }
+  ForceFitOptions o;
+  o.threads = 2;
+  const std::vector<GrainForceFit> first = FitForces(RenderScene(f.scene).polarized, only, o);
+  Scene next = f.scene;
+  std::mt19937 rng(11);
+  std::set<size_t> changed;
+  for (size_t k = 0; k < f.fitted.size(); ++k) {
+    Grain& g = next.grains[f.fitted[k]];
+    if (k % 5 == 0 && BalancedLoads(&rng, &g.contacts, 0.4)) {
+      changed.insert(f.fitted[k]);
+      continue;
+    }
+    for (Contact& c : g.contacts) {
+      c.normal_N *= 1.03;
+      c.tangential_N *= 1.03;
+    }
+  }
+  const cv::Mat image = RenderScene(next).polarized;
+  Scene guess = WithFittedForces(only, first);  // the step before's forces as the start
+  o.warm_start = true;
+  const std::vector<GrainForceFit> warm = FitForces(image, guess, o);
+  std::vector<double> kept, redone;
+  for (const GrainForceFit& fit : warm) {
+    const Grain& g = next.grains[fit.grain_index];
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      (changed.count(fit.grain_index) ? redone : kept)
+          .push_back(Relative(fit.contacts[k].normal_N, g.contacts[k].normal_N));
+    }
+  }
+  std::printf(
+      "warm start: %zu contacts 3 %% up, median %.4f, 90th %.4f; %zu contacts re-drawn, median "
+      "%.4f, 90th %.4f\n",
+      kept.size(), Quantile(kept, 0.5), Quantile(kept, 0.9), redone.size(), Quantile(redone, 0.5),
+      Quantile(redone, 0.9));
+  ASSERT_GT(redone.size(), 10u);
+  EXPECT_LE(Quantile(kept, 0.5), 0.01);
+  EXPECT_LE(Quantile(kept, 0.9), 0.05);
+  EXPECT_LE(Quantile(redone, 0.5), 0.02);
 }
 
 // Everything detected: centres and radii found on the white image, contacts by the tracking rule
