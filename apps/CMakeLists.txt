@@ -28,11 +28,12 @@ target_link_libraries(fringe PRIVATE fringe::forces fringe::tracking fringe::cal
                       CLI11::CLI11 fringe_options fringe_executable_options)
 
 # fringe bench accuracy: the sweep, its baselines and the Pareto front (tests and bench link it).
+# Its forces stage times fringe::forces.
 add_library(fringe_accuracy accuracy_sweep.cc accuracy_baselines.cc pareto.cc g2_operator_sweep.cc
             ${PROJECT_SOURCE_DIR}/bench/bench_scenes.cc)
 target_include_directories(fringe_accuracy PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fringe_accuracy PUBLIC fringe::synthetic fringe::imaging opencv_imgproc
-                      PRIVATE fringe_options)
+                      PRIVATE fringe::forces fringe_options)
 target_sources(fringe PRIVATE bench_command.cc)
 target_link_libraries(fringe PRIVATE fringe_accuracy)
 # fringe avalanches: the avalanche library and the figures module (plot.h, shared by every figure).

@@ -7,14 +7,17 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <random>
 #include <set>
 #include <stdexcept>
 
 #include "apps/accuracy_baselines.h"
 #include "apps/pareto.h"
 #include "bench/bench_scenes.h"
+#include "forces/contact_forces.h"
 #include "imaging/disk_finder.h"
 #include "imaging/grain_g2.h"
+#include "imaging/image_io.h"
 #include "imaging/option_util.h"
 #include "imaging/orientation.h"
 #include "imaging/step_detector.h"
@@ -35,12 +38,30 @@ constexpr unsigned long long kNoiseSeed = 1;
 constexpr double kRigBlurPx = 1.0;
 constexpr double kRigNoiseSigma = 0.02;
 constexpr int kSmallWidthPx = 1296, kSmallHeightPx = 864, kSmallGrains = 50;
+// The forces stage fits a seeded subset of the interior grains: enough contacts for a median and
+// a 90th percentile (~3 a grain), a call of seconds at the rig's r ~ 60 px.
+constexpr int kForceGrainsFull = 40, kForceGrainsSmall = 20;
+constexpr unsigned long long kForceGrainSeed = 1;
+// Contacts whose true normal force is below this share of the median are left out of the force
+// errors: a relative error of a near-zero force is meaningless (the packing's weakest contacts
+// carry 1e-3 of the median and less).
+constexpr double kForceFloorOfMedian = 0.02;
 
 double Median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
   const size_t n = v.size();
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// Linear interpolation between order statistics; q in [0, 1].
+double Quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double at = q * static_cast<double>(v.size() - 1);
+  const size_t lo = static_cast<size_t>(std::floor(at));
+  const size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (at - static_cast<double>(lo)) * (v[hi] - v[lo]);
 }
 
 double Seconds(std::chrono::steady_clock::time_point since) {
@@ -195,6 +216,7 @@ class Sweep {
       if (stage == "renderer_polarized") RendererPolarized();
       if (stage == "renderer_uv") RendererUv();
       if (stage == "step") Step();
+      if (stage == "forces") Forces();
       TimePending();
     }
     MarkParetoFronts(options_.timing_tolerance, options_.error_tolerance, &result_->rows);
@@ -787,6 +809,126 @@ class Sweep {
     }
   }
 
+  // The forces stage's grains: wholly in view (2 px margin), no wall contact, loaded, two
+  // contacts or more; a seeded subset, in scene order. Fisher-Yates with std::mt19937_64 and a
+  // modulo, so every standard library picks the same grains (std::shuffle's algorithm is
+  // unspecified).
+  std::vector<size_t> ForceGrains() const {
+    std::vector<size_t> chosen;
+    for (size_t i = 0; i < scene_.grains.size(); ++i) {
+      const Grain& g = scene_.grains[i];
+      const double m = g.radius_px + 2.0;
+      bool wall = false;
+      for (const Contact& c : g.contacts) wall = wall || c.wall != Wall::kNone;
+      if (wall || g.contacts.size() < 2 || !g.Loaded() || g.x_px < m || g.y_px < m ||
+          g.x_px > scene_.image.width - m || g.y_px > scene_.image.height - m)
+        continue;
+      chosen.push_back(i);
+    }
+    std::mt19937_64 rng(kForceGrainSeed);
+    for (size_t k = chosen.size(); k > 1; --k) std::swap(chosen[k - 1], chosen[rng() % k]);
+    const size_t n = options_.size == BenchSize::kFull ? kForceGrainsFull : kForceGrainsSmall;
+    chosen.resize(std::min(n, chosen.size()));
+    std::sort(chosen.begin(), chosen.end());
+    return chosen;
+  }
+
+  void Forces() {
+    const std::vector<size_t> chosen = ForceGrains();
+    if (chosen.empty()) throw std::logic_error("forces: the scene has no interior loaded grain");
+    // Converted once, as FitForces does for all its grains: the time is the fits'.
+    const cv::Mat image = ToUnitFloat(images_.polarized);
+    std::vector<double> true_normal;
+    std::vector<int> ids;
+    for (size_t i : chosen) {
+      ids.push_back(scene_.grains[i].id);
+      for (const Contact& c : scene_.grains[i].contacts) true_normal.push_back(c.normal_N);
+    }
+    const double floor_N = kForceFloorOfMedian * Median(true_normal);
+    int scored = 0;
+    for (double f : true_normal) scored += f > floor_N;
+    result_->scene["forces"] = {{"grains", chosen.size()},
+                                {"grain_ids", ids},
+                                {"grain_seed", kForceGrainSeed},
+                                {"contacts", true_normal.size()},
+                                {"contacts_scored", scored},
+                                {"normal_floor_N", floor_N},
+                                {"true_normal_median_N", Median(true_normal)},
+                                {"true_normal_max_N", Quantile(true_normal, 1.0)}};
+
+    const ForceFitOptions base;
+    const nlohmann::json base_json = ForceFitOptionsToJson(base);
+    std::vector<ForceFitOptions> variants;
+    AddVariant(base, ForceFitOptionsToJson, &variants);
+    auto with = [&](auto&& mutate) {
+      ForceFitOptions o = base;
+      mutate(o);
+      AddVariant(o, ForceFitOptionsToJson, &variants);
+    };
+    with([](ForceFitOptions& o) { o.sampling = 1; });
+    if (!options_.quick) {
+      with([](ForceFitOptions& o) { o.sampling = 3; });
+      with([](ForceFitOptions& o) { o.restarts = 3; });
+      with([](ForceFitOptions& o) { o.tangential = false; });
+      with([](ForceFitOptions& o) { o.coarse_radius_px = 0.0; });
+    }
+    // Each grain is fitted once per configuration (FitGrainForces, what FitForces runs per grain
+    // on one thread; the rig's scene gives the fit its optics and noise), the configurations
+    // interleaved grain by grain, each grain starting at another, so a drift in the machine's
+    // load hits every row alike. The scored fits are the timed ones: a fit is 0.1-1 s, long
+    // against the clock and the page faults a warm-up absorbs, and `runs` rounds would make the
+    // stage minutes long on the small scene. A row's one time is the sum over its grains.
+    const size_t n = variants.size();
+    std::vector<std::vector<GrainForceFit>> fits(n);
+    std::vector<double> cpu_s(n, 0.0), wall_s(n, 0.0);
+    for (size_t k = 0; k < chosen.size(); ++k) {
+      Progress("forces: grain " + std::to_string(k + 1) + " of " + std::to_string(chosen.size()) +
+               ", " + std::to_string(n) + " configurations");
+      for (size_t j = 0; j < n; ++j) {
+        const size_t v = (k + j) % n;
+        std::vector<double> cpu, wall;
+        TimeCalls(
+            1, [&] { fits[v].push_back(FitGrainForces(image, rig_, chosen[k], variants[v])); },
+            &cpu, &wall);
+        cpu_s[v] += cpu[0];
+        wall_s[v] += wall[0];
+      }
+    }
+    for (size_t v = 0; v < n; ++v) {
+      const ForceFitOptions& o = variants[v];
+      SweepRow row;
+      row.stage = "forces";
+      row.knobs = ForceFitOptionsToJson(o);
+      row.config = ConfigLabel(row.knobs, base_json);
+      row.times_s = {cpu_s[v]};
+      row.wall_times_s = {wall_s[v]};
+      row.time_s = cpu_s[v];
+      row.wall_time_s = wall_s[v];
+      std::vector<double> normal, tangential;
+      int flagged = 0;
+      for (const GrainForceFit& fit : fits[v]) {
+        const Grain& g = scene_.grains.at(fit.grain_index);
+        flagged += !fit.flags.empty();
+        for (size_t k = 0; k < g.contacts.size() && k < fit.contacts.size(); ++k) {
+          const Contact& c = g.contacts[k];
+          if (c.normal_N <= floor_N) continue;
+          normal.push_back(std::abs(fit.contacts[k].normal_N - c.normal_N) / c.normal_N);
+          tangential.push_back(std::abs(fit.contacts[k].tangential_N - c.tangential_N) /
+                               c.normal_N);
+        }
+      }
+      row.error_name = "normal_rel_median";
+      row.error = Quantile(normal, 0.5);
+      row.metrics = {{"normal_rel_median", row.error}, {"normal_rel_p90", Quantile(normal, 0.9)}};
+      // Without tangential fits the fitted tangential forces are 0, as the packing's are.
+      if (o.tangential) row.metrics.push_back({"tangential_rel_median", Quantile(tangential, 0.5)});
+      row.metrics.push_back({"flagged_share", static_cast<double>(flagged) / chosen.size()});
+      row.metrics.push_back({"contacts_scored", static_cast<double>(normal.size())});
+      row.metrics.push_back({"cpu_ms_per_grain", 1e3 * row.time_s / chosen.size()});
+      result_->rows.push_back(row);
+    }
+  }
+
   const AccuracySweepOptions& options_;
   AccuracySweepResult* result_;
   Scene scene_, rig_;
@@ -808,6 +950,15 @@ struct StageText {
 };
 
 StageText TextOf(const std::string& stage) {
+  if (stage == "forces") {
+    return {
+        "Contact forces: FitGrainForces on the noisy 16-bit polarized image, true centres, "
+        "radii and contact angles",
+        "median |F_n − true| / true over the contacts of a seeded subset of interior grains "
+        "(40 full, 20 small) whose true normal force exceeds 2 % of their median; also the "
+        "90th percentile, the median |F_t − true| / true F_n (the packing is frictionless), "
+        "the share of grains flagged and the CPU time per grain (one thread)"};
+  }
   if (stage == "detection") {
     return {"Centres: FindGrains on the white image (radii estimated)",
             "centre RMS over grains matched within half a radius, px; only rows that miss and "
@@ -841,7 +992,7 @@ std::string FormatMetric(const std::string& name, double v) {
   char buf[64];
   if (name == "missed" || name == "false" || name == "no_bar" || name == "measured" ||
       name == "grains_compared" || name == "coarse_scale_used" || name == "unresolved_px" ||
-      name == "supersampled_px") {
+      name == "supersampled_px" || name == "contacts_scored") {
     std::snprintf(buf, sizeof buf, "%.0f", v);
   } else {
     std::snprintf(buf, sizeof buf, "%.3g", v);
@@ -870,7 +1021,7 @@ BenchSize BenchSizeFromString(const std::string& name) {
 
 const std::vector<std::string>& AccuracyStages() {
   static const std::vector<std::string> kStages = {
-      "detection", "g2", "orientation", "renderer_polarized", "renderer_uv", "step"};
+      "detection", "g2", "orientation", "renderer_polarized", "renderer_uv", "step", "forces"};
   return kStages;
 }
 
@@ -950,9 +1101,13 @@ std::string StageMarkdown(const AccuracySweepResult& result, const std::string& 
   if (rows.empty()) return "";
   const StageText text = TextOf(stage);
   const SweepRow* base = DefaultRow(result.rows, stage);
+  const std::string timing = stage == "forces"
+                                 ? "CPU time of one fit of every chosen grain, the configurations "
+                                   "interleaved grain by grain (the scored fits)"
+                                 : "median CPU time of " + std::to_string(result.runs) + " calls";
   std::string md = "### " + std::string(text.title) + "\n\nError: " + text.error +
-                   ". Time: median CPU time of " + std::to_string(result.runs) +
-                   " calls, one thread; × default = time / the default row's. Front: **yes** "
+                   ". Time: " + timing +
+                   ", one thread; × default = time / the default row's. Front: **yes** "
                    "on the Pareto front of time and error; *noise* on it when times within " +
                    FormatValue(100 * result.timing_tolerance) + " % and errors within " +
                    FormatValue(100 * result.error_tolerance) + " % count as equal.\n\n";
@@ -1015,10 +1170,13 @@ std::string AccuracyMarkdown(const AccuracySweepResult& result) {
           " missed + false, centre RMS " +
           FormatMetric("", result.hough_tuning.value("best_centre_rms_px", 0.0)) + " px.\n\n";
   }
-  md += "Time: median process CPU time of " + std::to_string(result.runs) +
-        " calls in one process with OpenCV's thread pool off (one thread), after one untimed "
-        "call (wall-clock medians are in accuracy.json). Compare the × default ratios: absolute "
-        "times move with the machine's load.\n\n";
+  md +=
+      "Time: median process CPU time of " + std::to_string(result.runs) +
+      " calls in one process with OpenCV's thread pool off (one thread), after one untimed "
+      "call (wall-clock medians are in accuracy.json); the forces stage times the fits it scores, "
+      "one a grain and configuration, interleaved grain by grain. Compare the × default ratios: "
+      "absolute "
+      "times move with the machine's load.\n\n";
   for (const std::string& stage : AccuracyStages()) md += StageMarkdown(result, stage);
   return md;
 }

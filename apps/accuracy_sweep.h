@@ -1,8 +1,9 @@
 // `fringe bench accuracy`: what accuracy costs in time. Renders a seeded reference scene, then for
-// every accuracy knob of the image stages measures the error against the truth the renderer knows
-// and the time per call (median of `runs` timed calls in this process, after one untimed warm-up
-// call whose output is the one scored; every call is deterministic, so the scored output is the
-// output of every call). Time is process CPU time with OpenCV's thread pool switched off for the
+// every accuracy knob of the image stages and of the contact-force fit measures the error against
+// the truth the renderer knows and the time per call (median of `runs` timed calls in this
+// process, after one untimed warm-up call whose output is the one scored; every call is
+// deterministic, so the scored output is the output of every call; the forces stage differs,
+// see below). Time is process CPU time with OpenCV's thread pool switched off for the
 // sweep (every stage then runs on one thread), so other jobs on a shared machine inflate it far
 // less than wall time; the wall times of the same calls are kept too.
 //
@@ -39,6 +40,21 @@
 //  renderer_uv  The UV image alone, noise-free float, UvImageSpec.supersampling against 64.
 //  step       DetectStep with each named preset (StepOptionsPreset): whole-step time and every
 //             error at the detected circles. No front (two rows).
+//  forces     FitGrainForces (forces/contact_forces.h) on the noisy 16-bit polarized image, given
+//             true centres, radii and contact angles, on a seeded subset of the interior grains
+//             (wholly in view, no wall contact, loaded, two contacts or more): 40 grains on full,
+//             20 on small (seed 1). The packing's forces are physical (F = k overlap,
+//             frictionless: no tangential loads). Knobs: the default, then one changed at a time:
+//             sampling 1 / 3, restarts 3, tangential off, coarse_radius_px 0 (full resolution).
+//             Errors over the fitted grains' contacts whose true normal force exceeds 2 % of their
+//             median: median (primary) and 90th percentile of |F_n - true| / true; median of
+//             |F_t - true| / true F_n (tangential rows only); the share of grains flagged (any
+//             flag). Time: CPU of FitGrainForces (what FitForces runs per grain, one thread)
+//             summed over the chosen grains, and per grain. Each grain is fitted once per
+//             configuration, the configurations interleaved grain by grain, and the timed fits
+//             are the scored ones (no warm-up, and `runs` does not apply: a fit is 0.1-1 s, and
+//             `runs` rounds would make the stage minutes long on small). The network pass
+//             (ReconcileContacts) is not part of it: few partners of a subset are fitted.
 //
 // Library code: never prints; progress goes through the callback. Uses fringe::synthetic, which
 // is why it lives in apps/ (measurement libraries do not link the renderer).
@@ -59,7 +75,8 @@ enum class BenchSize { kFull, kSmall };
 std::string ToString(BenchSize size);                    // "full", "small"
 BenchSize BenchSizeFromString(const std::string& name);  // throws std::invalid_argument
 
-// The stages in table order: detection, g2, orientation, renderer_polarized, renderer_uv, step.
+// The stages in table order: detection, g2, orientation, renderer_polarized, renderer_uv, step,
+// forces.
 const std::vector<std::string>& AccuracyStages();
 
 struct AccuracySweepOptions {
@@ -68,8 +85,8 @@ struct AccuracySweepOptions {
   // Stages to run, a subset of AccuracyStages() ("renderer" stands for both renderer stages);
   // empty: all.
   std::vector<std::string> stages;
-  // Two or three configurations per stage, a 4-point HoughCircles grid and no full-resolution
-  // score baselines (tests).
+  // Two or three configurations per stage (forces: the default and sampling 1), a 4-point
+  // HoughCircles grid and no full-resolution score baselines (tests).
   bool quick = false;
   // Relative timing jitter tolerated by SweepRow::on_front_within_noise, [0, 10].
   double timing_tolerance = 0.15;

@@ -1,5 +1,6 @@
-// fringe bench accuracy: sweeps every accuracy knob of the image stages and the renderer on a
-// seeded reference scene, and writes what each costs in time (apps/accuracy_sweep.h).
+// fringe bench accuracy: sweeps every accuracy knob of the image stages, the renderer and the
+// contact-force fit on a seeded reference scene, and writes what each costs in time
+// (apps/accuracy_sweep.h).
 // fringe bench g2-operators: how well each G^2 operator ranks the load on images that are not
 // clean (apps/g2_operator_sweep.h).
 #include <algorithm>
@@ -43,6 +44,7 @@ plot::Figure AccuracyFigure(const AccuracySweepResult& result) {
       {"orientation", "orientation (MeasureOrientations)", "theta RMS error, deg"},
       {"renderer_polarized", "renderer: polarized image", "RMS intensity error"},
       {"renderer_uv", "renderer: UV image", "RMS intensity error"},
+      {"forces", "contact forces (FitGrainForces, true contacts)", "median relative normal error"},
   };
   plot::Figure f;
   f.title = "fringe bench accuracy (" + ToString(result.size) + "): time against error";
@@ -124,10 +126,11 @@ plot::Figure AccuracyFigure(const AccuracySweepResult& result) {
 int RunBenchAccuracy(int argc, char** argv) {
   CLI::App app(
       "Measure what accuracy costs in time: render a seeded reference scene, then time every "
-      "accuracy knob of centres, G2, orientation and the renderer (median of --runs calls) and "
-      "score it against the truth. Writes accuracy.md, accuracy_<stage>.md, accuracy.json and "
-      "a plot of time against error (accuracy.png, accuracy.svg) into --out, with the Pareto "
-      "front of time and error marked per stage.",
+      "accuracy knob of centres, G2, orientation, the renderer and the contact-force fit (median "
+      "of --runs calls; forces: each grain fitted once per configuration) and score it against "
+      "the truth. Writes accuracy.md, accuracy_<stage>.md, accuracy.json and a plot of time "
+      "against error (accuracy.png, accuracy.svg) into --out, with the Pareto front of time and "
+      "error marked per stage.",
       argv[0]);
   AccuracySweepOptions options;
   std::string size = "full", out = "bench-accuracy", stages;
@@ -143,9 +146,10 @@ int RunBenchAccuracy(int argc, char** argv) {
       ->check(CLI::Range(1, 1000));
   app.add_option("--stages", stages,
                  "comma-separated subset: detection, g2, orientation, renderer (or "
-                 "renderer_polarized, renderer_uv), step; default all");
+                 "renderer_polarized, renderer_uv), step, forces; default all");
   app.add_flag("--quick", options.quick,
-               "two or three configurations per stage and a 4-setting HoughCircles grid (tests)");
+               "two or three configurations per stage (forces: two) and a 4-setting HoughCircles "
+               "grid (tests)");
   app.add_option("--error-tolerance", options.error_tolerance,
                  "relative error difference for the 'front within noise' mark")
       ->capture_default_str()

@@ -67,7 +67,7 @@ fringe_test(tracking_test
 target_link_libraries(tracking_test PRIVATE fringe::tracking)
 
 fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.cc
-  apps/g2_operator_sweep_test.cc
+  apps/accuracy_sweep_test.cc apps/g2_operator_sweep_test.cc
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
   apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche)

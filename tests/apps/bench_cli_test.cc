@@ -31,8 +31,8 @@ Result Fringe(const std::string& args) {
   return testing::RunCommandLine(std::string(FRINGE_BINARY) + " " + args);
 }
 
-const std::vector<std::string> kStages = {"detection",          "g2",          "orientation",
-                                          "renderer_polarized", "renderer_uv", "step"};
+const std::vector<std::string> kStages = {
+    "detection", "g2", "orientation", "renderer_polarized", "renderer_uv", "step", "forces"};
 constexpr int kRuns = 3;
 // The test checks the bookkeeping, not the machine: the fronts are recomputed from the times the
 // run recorded with this tolerance, so any value would do; 0.5 exercises a non-default one.
@@ -111,10 +111,12 @@ TEST_F(BenchAccuracy, JsonRowsAreWellFormed) {
   for (const auto& r : (*json_)["rows"]) {
     const std::string where = r["stage"].get<std::string>() + ": " + r["config"].get<std::string>();
     EXPECT_NE(std::find(kStages.begin(), kStages.end(), r["stage"]), kStages.end()) << where;
-    ASSERT_EQ(r["times_s"].size(), static_cast<size_t>(kRuns)) << where;
+    // The forces stage has one time a row: its scored fits, one a grain (apps/accuracy_sweep.h).
+    const size_t runs = r["stage"] == "forces" ? 1 : kRuns;
+    ASSERT_EQ(r["times_s"].size(), runs) << where;
     std::vector<double> t = r["times_s"].get<std::vector<double>>();
     std::sort(t.begin(), t.end());
-    EXPECT_DOUBLE_EQ(r["time_s"].get<double>(), t[kRuns / 2]) << where;  // the median
+    EXPECT_DOUBLE_EQ(r["time_s"].get<double>(), t[runs / 2]) << where;  // the median
     EXPECT_GT(t.front(), 0.0) << where;
     const double error = r["error"];
     EXPECT_TRUE(std::isfinite(error) && error >= 0.0) << where;
