@@ -18,10 +18,10 @@ add_executable(fringe
   track_command.cc)
 # The detection stage of fringe process and what it shares with other commands (benchmarks link
 # it too).
-add_library(fringe_pipeline step_runner.cc overlay.cc progress.cc html_report.cc)
+add_library(fringe_pipeline step_runner.cc forces_stage.cc overlay.cc progress.cc html_report.cc)
 target_include_directories(fringe_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fringe_pipeline PUBLIC fringe::tracking fringe::calibration fringe::imaging
-                      opencv_imgproc PRIVATE fringe_options)
+target_link_libraries(fringe_pipeline PUBLIC fringe::forces fringe::tracking fringe::calibration
+                      fringe::imaging opencv_imgproc PRIVATE fringe_options)
 target_compile_definitions(fringe_pipeline PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(fringe PRIVATE fringe_pipeline)
 target_link_libraries(fringe PRIVATE fringe::forces fringe::tracking fringe::calibration fringe::synthetic fringe::imaging

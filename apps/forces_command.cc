@@ -14,6 +14,7 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
+#include "apps/forces_stage.h"
 #include "forces/contact_forces.h"
 #include "forces/scene_guess.h"
 #include "imaging/atomic_file.h"
@@ -26,22 +27,6 @@
 
 namespace fringe {
 namespace {
-
-Wall SceneWall(WallSide side) {
-  switch (side) {
-    case WallSide::kXLeft:
-      return Wall::kLeft;
-    case WallSide::kXRight:
-      return Wall::kRight;
-    case WallSide::kYTop:
-      return Wall::kTop;
-    case WallSide::kYBottom:
-      return Wall::kBottom;
-    case WallSide::kNone:
-      break;
-  }
-  return Wall::kNone;
-}
 
 // contacts.csv (the columns `fringe track` writes: grain_a, grain_b, wall, confirmed; grain ids
 // those of the grains.json): rows not confirmed ("0") are left out. With a step column naming
@@ -106,6 +91,7 @@ int RunForces(int argc, char** argv) {
   std::string grains_path, contacts_path, walls_mode = "packing";
   int threads = 0, step = -1;
   double px_per_mm = 0.0;
+  bool confirmed_only = false;
   app.add_option("--polarized", polarized, "polarized image (file or file:channel)")->required();
   app.add_option("--scene", scene_path,
                  "guess: a fringe.scene/1 with grains, radii and contact angles (forces ignored) "
@@ -117,6 +103,10 @@ int RunForces(int argc, char** argv) {
   app.add_option("--contacts", contacts_path,
                  "with --grains: contacts.csv (grain_a, grain_b, wall, confirmed; the grains' "
                  "ids) instead of the rule");
+  app.add_flag("--confirmed-only", confirmed_only,
+               "with --grains and the rule: only the contacts G2 confirms (default: every "
+               "candidate, the fit decides; G2 misses the strongest contacts, whose fringes the "
+               "camera does not resolve)");
   app.add_option("--step", step, "with --contacts: the step of contacts.csv to use");
   app.add_option("--walls", walls_mode,
                  "with --grains: packing (walls at the packing's extremes) or none")
@@ -152,8 +142,10 @@ int RunForces(int argc, char** argv) {
     }
     if (scene_path.empty() && grains_path.empty())
       throw std::runtime_error("give --scene (a guess) or --grains (a detected step)");
-    if (grains_path.empty() && (!contacts_path.empty() || px_per_mm > 0.0 || step >= 0))
-      throw std::runtime_error("--contacts, --step and --px-per-mm go with --grains");
+    if (grains_path.empty() &&
+        (!contacts_path.empty() || px_per_mm > 0.0 || step >= 0 || confirmed_only))
+      throw std::runtime_error(
+          "--contacts, --step, --px-per-mm and --confirmed-only go with --grains");
     const cv::Mat image = ReadImage(polarized);
     if (image.channels() != 1)
       throw std::runtime_error(polarized + ": " + std::to_string(image.channels()) +
@@ -197,9 +189,11 @@ int RunForces(int argc, char** argv) {
         if (walls_mode == "packing") walls = WallsFromPacking(grains);
         ContactRule rule;
         std::vector<GrainContact> found = FindContacts(grains, walls, co, &rule);
+        int confirmed = 0;
         ConfirmContacts(grains, ContactG2Map(image), co, &found, &rule);
         for (const GrainContact& c : found) {
-          if (!c.confirmed.value_or(false)) continue;
+          confirmed += c.confirmed.value_or(false);
+          if (confirmed_only && !c.confirmed.value_or(false)) continue;
           ContactGuess g;
           g.a = c.a;
           g.b = c.b;
@@ -209,6 +203,8 @@ int RunForces(int argc, char** argv) {
         guess_report = {{"source", "rule"},
                         {"walls", walls_mode},
                         {"candidates", found.size()},
+                        {"confirmed", confirmed},
+                        {"confirmed_only", confirmed_only},
                         {"contacts", guess.size()},
                         {"offset_px", rule.offset_px},
                         {"tolerance_px", rule.tolerance_px},

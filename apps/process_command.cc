@@ -13,12 +13,15 @@
 #include "apps/avalanche_stage.h"
 #include "apps/command_util.h"
 #include "apps/commands.h"
+#include "apps/forces_stage.h"
 #include "apps/html_report.h"
 #include "apps/manifest_options.h"
 #include "apps/progress.h"
 #include "apps/step_runner.h"
 #include "imaging/atomic_file.h"
+#include "imaging/image_io.h"
 #include "imaging/json_reader.h"
+#include "tracking/contacts.h"
 #include "tracking/tables.h"
 #include "tracking/tracker.h"
 
@@ -32,9 +35,10 @@ constexpr int kExitPartial = 3;
 
 struct ProcessConfig {
   StepOptions detect;
-  json track = json::object();  // TrackOptions JSON without "detect"
-  json avalanche = nullptr;     // `fringe avalanches --config` JSON
-  int overlays = 3;             // step overlays in the report
+  json track = json::object();              // TrackOptions JSON without "detect"
+  json avalanche = nullptr;                 // `fringe avalanches --config` JSON
+  int overlays = 3;                         // step overlays in the report
+  std::optional<ForcesStageConfig> forces;  // the forces stage, off unless configured
 };
 
 ProcessConfig LoadProcessConfig(const std::string& path) {
@@ -50,6 +54,9 @@ ProcessConfig LoadProcessConfig(const std::string& path) {
   if (const json* t = r.Get("track")) c.track = *t;
   if (const json* a = r.Get("avalanche")) c.avalanche = *a;
   c.overlays = r.Integer("overlays", c.overlays, 0, 1000);
+  if (const json* f = r.Get("forces")) {
+    c.forces = ForcesStageConfigFromJson(*f, path, fs::path(path).parent_path().string());
+  }
   r.Finish();
   return c;
 }
@@ -176,6 +183,7 @@ int RunProcess(int argc, char** argv) {
     json failed_json = json::array();
     Experiment tracked = experiment;
     tracked.steps.clear();
+    std::vector<size_t> tracked_from;  // each tracked step's position in experiment.steps
     for (size_t k = 0; k < outcomes.size(); ++k) {
       const StepOutcome& o = outcomes[k];
       if (o.status == StepStatus::kFailed) {
@@ -189,6 +197,7 @@ int RunProcess(int argc, char** argv) {
         compute_s += o.seconds;
       }
       ExperimentStep s = experiment.steps[which[k]];
+      tracked_from.push_back(which[k]);
       s.images.reset();
       s.grains = fs::absolute(o.grains_path).string();
       tracked.steps.push_back(s);
@@ -201,6 +210,17 @@ int RunProcess(int argc, char** argv) {
     // 2. Tracking.
     const auto track_start = std::chrono::steady_clock::now();
     Tracker tracker(experiment.px_per_mm, track);
+    std::optional<ForcesStage> forces;
+    if (config.forces) {
+      ForcesStageConfig fc = *config.forces;
+      fc.fit.threads = threads;
+      forces.emplace(fc, experiment.px_per_mm);
+    }
+    ProgressReporter forces_bar("forces", forces ? static_cast<int>(tracked.steps.size()) : 0);
+    bool forces_skipped_warned = false;
+    const int network_k = static_cast<int>(tracked.steps.size()) / 2;  // the report's step
+    std::optional<StepTables> network_tables;
+    cv::Mat network_image;
     std::vector<int> poor_steps;  // steps.csv poor_detection = 1
     {
       TrackTableFiles files(out);
@@ -211,13 +231,39 @@ int RunProcess(int argc, char** argv) {
       };
       for (size_t k = 0; k < tracked.steps.size(); ++k) {
         const LoadedStep loaded = LoadStep(tracked, k, track);
-        if (auto done =
-                gate.Push(tracker.Add(tracked.steps[k], loaded.grains), loaded.poor_detection)) {
-          write(*done);
+        // The forces stage: the step's polarized image confirms its contacts, then its forces.
+        cv::Mat polarized, g2_map;
+        const ExperimentStep& original = experiment.steps[tracked_from[k]];
+        if (forces && original.images && !original.images->polarized.empty()) {
+          polarized = ReadImage(ResolveExperimentPath(experiment, original.images->polarized));
+          if (track.contacts.confirm) g2_map = ContactG2Map(polarized);
+        } else if (forces && !forces_skipped_warned) {
+          warnings.push_back("forces: steps without a polarized image are not fitted (step " +
+                             std::to_string(original.index) + " and any others)");
+          forces_skipped_warned = true;
         }
+        StepTables tables =
+            tracker.Add(tracked.steps[k], loaded.grains, g2_map.empty() ? nullptr : &g2_map);
+        if (!polarized.empty()) {
+          forces->Run(polarized, &tables, StepDir(out, tables.step.step));
+          forces_bar.Update(static_cast<int>(forces->steps().size()), 0, 0);
+          if (static_cast<int>(k) == network_k) {
+            network_tables = tables;
+            network_image = polarized;
+          }
+        }
+        if (auto done = gate.Push(std::move(tables), loaded.poor_detection)) write(*done);
       }
+      if (forces) forces_bar.Finish();
       if (auto last = gate.Flush()) write(*last);
       files.Commit();
+    }
+    std::string network_png;
+    if (network_tables) {
+      network_png = out + "/force_network.png";
+      const std::string tmp = out + "/force_network.tmp.png";
+      WriteImage(tmp, DrawForceNetwork(network_image, *network_tables, 1600));
+      fs::rename(tmp, network_png);
     }
     json track_summary = TrackSummaryToJson(tracker.totals(), track, experiment.px_per_mm);
     WriteFileAtomic(out + "/summary.json", track_summary.dump(1) + "\n");
@@ -266,7 +312,8 @@ int RunProcess(int argc, char** argv) {
                      {"avalanche_s", aval_s},
                      {"total_s", total_s},
                      {"threads", threads},
-                     {"avalanches", aval.headline}};
+                     {"avalanches", aval.headline},
+                     {"forces", forces ? forces->SummaryJson() : json(nullptr)}};
     WriteFileAtomic(out + "/process.json",
                     json{{"headline", headline},
                          {"experiment", manifest},
@@ -327,6 +374,29 @@ int RunProcess(int argc, char** argv) {
         report.Table(rows);
         for (const std::string& p : aval.plots) {
           report.Image(p, fs::path(p).filename().string());
+        }
+      }
+      if (forces) {
+        report.Heading("Contact forces");
+        const json f = forces->SummaryJson();
+        report.Table(
+            {{"quantity", "value"},
+             {"steps fitted", f["steps"].dump()},
+             {"grains fitted (all steps)",
+              f["grains_fitted"].dump() + " (" + f["grains_flagged"].dump() + " flagged)"},
+             {"contacts fitted (both sides)", f["contacts_fitted"].dump()},
+             {"median chi2 (1 = down to the image noise)",
+              Fmt("%.3g", f["median_chi2"].get<double>())},
+             {"third law: median disagreement before the network pass",
+              Fmt("%.3g", f["median_disagreement_before"].get<double>())},
+             {"median imbalance after", Fmt("%.3g", f["median_imbalance_after"].get<double>())},
+             {"wall time per grain x threads (s)",
+              Fmt("%.3f", f["seconds_per_grain"].get<double>() * threads)}});
+        if (!network_png.empty()) {
+          report.Image(network_png,
+                       "force network of step " + std::to_string(network_tables->step.step) +
+                           " (line width proportional to the normal force)",
+                       560);
         }
       }
       report.Heading("Step overlays");

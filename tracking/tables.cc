@@ -39,10 +39,14 @@ void Comma(std::string* out) { out->push_back(','); }
 std::string TracksCsvHeader() {
   return "step,grain_id,x,y,radius,x_mm,y_mm,theta,g2,g2_sum,g4,pressure,energy,dx,dy,dx_affine,"
          "dy_affine,dx_na,dy_na,dna_mm,dtheta,dtheta_signed,dg2,dg2_sum,dg4,dpressure,denergy,edge,"
-         "bridged,source_id,size_class,contacts,rattler,pressure_sigma,out_of_range\n";
+         "bridged,source_id,size_class,contacts,rattler,pressure_sigma,out_of_range,force_sum_N,"
+         "force_pressure_N_per_m\n";
 }
 
-std::string ContactsCsvHeader() { return "step,grain_a,grain_b,wall,confirmed,gap_px\n"; }
+std::string ContactsCsvHeader() {
+  return "step,grain_a,grain_b,wall,confirmed,gap_px,normal_N,tangential_N,normal_se_N,"
+         "tangential_se_N\n";
+}
 
 std::string StepsCsvHeader() {
   return "step,strain,strain_accumulated,direction,reversal,z,matched,new,lost,max_residual_px,"
@@ -127,6 +131,10 @@ void AppendTracksCsv(const std::vector<TrackRow>& rows, double px_per_mm, std::s
     Optional(g.pressure_sigma, out);
     Comma(out);
     out->push_back(g.out_of_range ? '1' : '0');
+    Comma(out);
+    Optional(r.force_sum_N, out);
+    Comma(out);
+    Optional(r.force_pressure_N_per_m, out);
     out->push_back('\n');
   }
 }
@@ -144,6 +152,14 @@ void AppendContactsCsv(const std::vector<ContactRow>& rows, std::string* out) {
     if (r.confirmed) out->push_back(*r.confirmed ? '1' : '0');
     Comma(out);
     Number(r.gap_px, out);
+    Comma(out);
+    Optional(r.normal_N, out);
+    Comma(out);
+    Optional(r.tangential_N, out);
+    Comma(out);
+    Optional(r.normal_se_N, out);
+    Comma(out);
+    Optional(r.tangential_se_N, out);
     out->push_back('\n');
   }
 }

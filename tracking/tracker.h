@@ -46,6 +46,9 @@ struct TrackRow {
   std::optional<double> dtheta, dtheta_signed, dg2, dg2_sum, dg4, dpressure, denergy;
   int contacts = 0;  // contacts of this grain at this step, walls included
   bool rattler = true;
+  // From the contact forces (fringe process's forces stage), when fitted: the sum of the contact
+  // force magnitudes sqrt(F_n^2 + F_t^2), N, and the force-based pressure sum F_n / (2 pi R), N/m.
+  std::optional<double> force_sum_N, force_pressure_N_per_m;
 };
 
 // A row of contacts.csv.
@@ -56,6 +59,9 @@ struct ContactRow {
   WallSide wall = WallSide::kNone;
   std::optional<bool> confirmed;
   double gap_px = 0.0;
+  // From the contact forces, when fitted: on grain_a's side (the network pass makes the two
+  // sides agree), N; tangential along grain_a's (-sin alpha, cos alpha).
+  std::optional<double> normal_N, tangential_N, normal_se_N, tangential_se_N;
 };
 
 // A row of steps.csv.

@@ -101,9 +101,10 @@ TEST(ForcesCli, FitsARenderedSceneBack) {
 // The PeGS frame (K. E. Daniels, J. E. Kollmer, J. G. Puckett, Rev. Sci. Instrum. 88, 051808
 // (2017); ../shared/data/real/pegs_step09-0001.jpg), as a user runs it: detect on the red
 // channel, then fit the green channel's fringes from the detected step. No forces ship with the
-// frame; what must hold: the contacts the rule confirms (38: tracking's ContactsOnRealFrame), the
-// network balanced, and the fitted forces ranked as the grains' G^2 ranks them (independent: G^2
-// is measured by detection, the forces by the fit).
+// frame; what must hold: the contacts the rule confirms (38: tracking's ContactsOnRealFrame; all
+// 63 candidates are fitted), the network balanced, and the fitted forces ranked as the grains'
+// G^2 ranks them (independent: G^2 is measured by detection, the forces by the fit; 0.96 with
+// every candidate, 0.976 with --confirmed-only).
 TEST(ForcesCli, FitsTheRealPegsFrameFromItsDetectedStep) {
   const std::string frame = testing::SharedDataPath("real/pegs_step09-0001.jpg");
   if (!std::filesystem::exists(frame)) GTEST_SKIP() << "no " << frame;
@@ -118,8 +119,9 @@ TEST(ForcesCli, FitsTheRealPegsFrameFromItsDetectedStep) {
   std::printf("%s", r.out.c_str());
   const nlohmann::json report = nlohmann::json::parse(Slurp(tmp.File("fitted.json.fit.json")));
   EXPECT_EQ(report["guess"]["source"], "rule");
-  EXPECT_GE(report["guess"]["contacts"].get<int>(), 34);
-  EXPECT_LE(report["guess"]["contacts"].get<int>(), 42);
+  EXPECT_GE(report["guess"]["confirmed"].get<int>(), 34);
+  EXPECT_LE(report["guess"]["confirmed"].get<int>(), 42);
+  EXPECT_EQ(report["guess"]["contacts"], report["guess"]["candidates"]);  // every one fitted
   EXPECT_LT(report["network"]["imbalance_after"].get<double>(), 0.1);
   // Spearman rank correlation of each grain's sum F_n / R and its G^2.
   const nlohmann::json grains = nlohmann::json::parse(Slurp(tmp.File("grains.json")));

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <string>
@@ -17,6 +18,8 @@
 
 #include "imaging/csv_table.h"
 #include "imaging/image_io.h"
+#include "imaging/synthetic/effects.h"
+#include "imaging/synthetic/scene.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {
@@ -143,6 +146,87 @@ TEST_F(ProcessCli, TracksMatchTheTruthAndTheReportRenders) {
   std::sscanf(dom.out.c_str() + at, "images loaded %d of %d", &loaded, &total);
   EXPECT_GT(total, 3);
   EXPECT_EQ(loaded, total);
+}
+
+// The forces stage (issue 14 §2): configured by a "forces" object naming the optics, it fills
+// contacts.csv's force columns and tracks.csv's sum |f| and force-based pressure, writes each
+// step's forces.json, and the report shows the force network. Scored against the sequence's
+// truth (each step's scene.json: the forces the DEM relaxation found), grains matched by
+// position; steps after the first start from the one before (warm start).
+TEST_F(ProcessCli, ForcesStageFillsTheTablesAgainstTheTruth) {
+  testing::TempDir out;
+  Scene optics = LoadScene(Seq() + "/step_00000/scene.json");
+  optics.effects = BlurThenNoise(0.7, 0.01, 1);
+  SaveScene(optics, out.File("optics.json"));
+  Spit(out.File("c.json"), R"({"forces": {"optics": "optics.json"}})");
+  const auto r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " +
+                        out.File("c.json") + " --out " + out.File("run"));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const json forces = ReadJson(out.File("run/process.json"))["headline"]["forces"];
+  EXPECT_EQ(forces["steps"], 3);
+  EXPECT_TRUE(fs::exists(out.File("run/force_network.png")));
+  EXPECT_TRUE(fs::exists(out.File("run/steps/step_00001/forces.json")));
+  EXPECT_NE(Slurp(out.File("run/report.html")).find("Contact forces"), std::string::npos);
+  const CsvTable tracks = CsvTable::Load(out.File("run/tracks.csv"));
+  const CsvTable contacts = CsvTable::Load(out.File("run/contacts.csv"));
+  const int ts = tracks.RequiredColumn("step"), tid = tracks.RequiredColumn("grain_id"),
+            tx = tracks.RequiredColumn("x"), ty = tracks.RequiredColumn("y"),
+            tp = tracks.RequiredColumn("force_pressure_N_per_m");
+  const int cs = contacts.RequiredColumn("step"), ca = contacts.RequiredColumn("grain_a"),
+            cb = contacts.RequiredColumn("grain_b"), cw = contacts.RequiredColumn("wall"),
+            cn = contacts.RequiredColumn("normal_N");
+  std::vector<double> force_error, pressure_error;
+  for (int step = 0; step < 3; ++step) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/step_%05d/scene.json", step);
+    const Scene truth = LoadScene(Seq() + name);
+    std::map<int, const Grain*> truth_of;  // track id -> true grain
+    for (size_t i = 0; i < tracks.rows(); ++i) {
+      if (tracks.Number(i, ts) != step) continue;
+      const double x = tracks.Number(i, tx), y = tracks.Number(i, ty);
+      const Grain* nearest = nullptr;
+      for (const Grain& g : truth.grains) {
+        if (!nearest ||
+            std::hypot(g.x_px - x, g.y_px - y) < std::hypot(nearest->x_px - x, nearest->y_px - y)) {
+          nearest = &g;
+        }
+      }
+      ASSERT_LT(std::hypot(nearest->x_px - x, nearest->y_px - y), 1.0);
+      const int id = static_cast<int>(tracks.Number(i, tid));
+      truth_of[id] = nearest;
+      const double p = GrainPressureNPerM(*nearest, truth.image.px_per_mm);
+      if (p > 10.0) pressure_error.push_back(std::abs(tracks.Number(i, tp) - p) / p);
+    }
+    const std::map<std::string, Wall> walls = {{"x_left", Wall::kLeft},
+                                               {"x_right", Wall::kRight},
+                                               {"y_top", Wall::kTop},
+                                               {"y_bottom", Wall::kBottom}};
+    for (size_t i = 0; i < contacts.rows(); ++i) {
+      if (contacts.Number(i, cs) != step) continue;
+      const Grain& a = *truth_of.at(static_cast<int>(contacts.Number(i, ca)));
+      const int b = static_cast<int>(contacts.Number(i, cb));
+      for (const Contact& c : a.contacts) {
+        const bool same =
+            b >= 0 ? c.partner_id == truth_of.at(b)->id : c.wall == walls.at(contacts.Field(i, cw));
+        if (same && c.normal_N > 0.05) {
+          force_error.push_back(std::abs(contacts.Number(i, cn) - c.normal_N) / c.normal_N);
+        }
+      }
+    }
+  }
+  std::sort(force_error.begin(), force_error.end());
+  std::sort(pressure_error.begin(), pressure_error.end());
+  ASSERT_GT(force_error.size(), 250u);
+  const double median = force_error[force_error.size() / 2],
+               p90 = force_error[force_error.size() * 9 / 10];
+  std::printf(
+      "process forces: %zu contacts, median %.4f, 90th %.4f; %zu grain pressures, median "
+      "%.4f; %.3f s a grain\n",
+      force_error.size(), median, p90, pressure_error.size(),
+      pressure_error[pressure_error.size() / 2], forces["seconds_per_grain"].get<double>());
+  EXPECT_LE(median, 0.01);
+  EXPECT_LE(p90, 0.05);
+  EXPECT_LE(pressure_error[pressure_error.size() / 2], 0.01);
 }
 
 TEST_F(ProcessCli, ResumesAndRedoesWhatChanged) {

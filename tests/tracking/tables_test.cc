@@ -91,11 +91,11 @@ TEST(Tables, RowsHaveEveryFieldAndEmptyForMissing) {
 }
 
 TEST(Tables, ContactAndStepRows) {
-  ContactRow pair{2, 3, 9, WallSide::kNone, true, -0.25};
-  ContactRow wall{2, 4, -1, WallSide::kXRight, std::nullopt, 0.5};
+  ContactRow pair{2, 3, 9, WallSide::kNone, true, -0.25, {}, {}, {}, {}};
+  ContactRow wall{2, 4, -1, WallSide::kXRight, std::nullopt, 0.5, {}, {}, {}, {}};
   std::string csv = ContactsCsvHeader();
   AppendContactsCsv({pair, wall}, &csv);
-  EXPECT_EQ(csv, ContactsCsvHeader() + "2,3,9,,1,-0.25\n2,4,-1,x_right,,0.5\n");
+  EXPECT_EQ(csv, ContactsCsvHeader() + "2,3,9,,1,-0.25,,,,\n2,4,-1,x_right,,0.5,,,,\n");
   StepRow s;
   s.step = 5;
   s.strain = -0.0025;

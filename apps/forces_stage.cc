@@ -1,0 +1,243 @@
+#include "apps/forces_stage.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+#include "forces/scene_guess.h"
+#include "imaging/atomic_file.h"
+#include "imaging/image_io.h"
+
+namespace fringe {
+namespace {
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  return v[mid];
+}
+
+std::tuple<int, int, int> Key(int grain, int partner, Wall wall) {
+  return {grain, partner, static_cast<int>(wall)};
+}
+
+}  // namespace
+
+Wall SceneWall(WallSide side) {
+  switch (side) {
+    case WallSide::kXLeft:
+      return Wall::kLeft;
+    case WallSide::kXRight:
+      return Wall::kRight;
+    case WallSide::kYTop:
+      return Wall::kTop;
+    case WallSide::kYBottom:
+      return Wall::kBottom;
+    case WallSide::kNone:
+      break;
+  }
+  return Wall::kNone;
+}
+
+ForcesStageConfig ForcesStageConfigFromJson(const nlohmann::json& json,
+                                            const std::string& source,
+                                            const std::string& base_dir) {
+  if (!json.is_object()) throw std::runtime_error(source + ": \"forces\" must be an object");
+  ForcesStageConfig c;
+  nlohmann::json fit = json;
+  if (json.contains("optics")) {
+    if (!json["optics"].is_string())
+      throw std::runtime_error(source + ": forces.optics must be a scene file name");
+    std::filesystem::path p = json["optics"].get<std::string>();
+    if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
+    c.optics = LoadScene(p.string());
+    c.optics_source = p.string();
+    fit.erase("optics");
+  }
+  if (json.contains("confirmed_only")) {
+    if (!json["confirmed_only"].is_boolean())
+      throw std::runtime_error(source + ": forces.confirmed_only must be true or false");
+    c.confirmed_only = json["confirmed_only"].get<bool>();
+    fit.erase("confirmed_only");
+  }
+  const bool warm_given = fit.contains("warm_start");
+  c.fit = ForceFitOptionsFromJson(fit, source + " (forces)");
+  if (!warm_given) c.fit.warm_start = true;
+  return c;
+}
+
+ForcesStage::ForcesStage(const ForcesStageConfig& config, double px_per_mm)
+    : config_(config), px_per_mm_(px_per_mm) {
+  config_.fit.Check();
+}
+
+ForcesStepSummary ForcesStage::Run(const cv::Mat& polarized,
+                                   StepTables* tables,
+                                   const std::string& step_dir) {
+  const auto start = std::chrono::steady_clock::now();
+  ForcesStepSummary summary;
+  summary.step = tables->step.step;
+  const std::string what = "step " + std::to_string(summary.step);
+  if (polarized.empty() || polarized.channels() != 1) {
+    throw std::runtime_error(what + ": the forces need a gray polarized image (name a channel)");
+  }
+  // The guess: grains with their track ids, the confirmed contacts, the optics.
+  std::vector<GrainRecord> grains;
+  std::map<int, int> index;  // track id -> grain index
+  for (const TrackRow& t : tables->tracks) {
+    GrainRecord g = t.grain;
+    g.id = t.grain_id;
+    index[t.grain_id] = static_cast<int>(grains.size());
+    grains.push_back(g);
+  }
+  std::vector<ContactGuess> guess;
+  for (const ContactRow& c : tables->contacts) {
+    if (config_.confirmed_only && !c.confirmed.value_or(true)) continue;
+    ContactGuess g;
+    g.a = index.at(c.grain_a);
+    g.b = c.grain_b >= 0 ? index.at(c.grain_b) : -1;
+    g.wall = SceneWall(c.wall);
+    guess.push_back(g);
+  }
+  Scene optics = config_.optics;
+  optics.image.width = polarized.cols;
+  optics.image.height = polarized.rows;
+  optics.image.px_per_mm = px_per_mm_;
+  if (!optics.polarized) optics.polarized = PolarizedImageSpec{};
+  optics.polarized->bit_depth = polarized.depth() == CV_8U    ? 8
+                                : polarized.depth() == CV_16U ? 16
+                                                              : 32;
+  Scene scene = SceneFromDetection(grains, guess, optics);
+  // Warm start: the previous step's forces of the same contacts.
+  for (Grain& g : scene.grains) {
+    for (Contact& c : g.contacts) {
+      const auto it = previous_.find(Key(g.id, c.partner_id, c.wall));
+      if (it != previous_.end()) {
+        c.normal_N = it->second.first;
+        c.tangential_N = it->second.second;
+      }
+    }
+  }
+  std::vector<GrainForceFit> fits = FitForces(polarized, scene, config_.fit);
+  if (config_.fit.network) summary.network = ReconcileContacts(scene, config_.fit, &fits);
+  // Back into the tables, and the next step's warm start.
+  previous_.clear();
+  std::map<std::tuple<int, int, int>, ContactForceFit> by_key;
+  std::vector<double> chi2;
+  std::map<int, const GrainForceFit*> fit_of;  // track id -> fit
+  nlohmann::json per_grain = nlohmann::json::array();
+  for (const GrainForceFit& f : fits) {
+    const Grain& g = scene.grains[f.grain_index];
+    fit_of[g.id] = &f;
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      const Contact& c = g.contacts[k];
+      by_key[Key(g.id, c.partner_id, c.wall)] = f.contacts[k];
+      previous_[Key(g.id, c.partner_id, c.wall)] = {f.contacts[k].normal_N,
+                                                    f.contacts[k].tangential_N};
+    }
+    ++summary.grains;
+    summary.contacts += static_cast<int>(f.contacts.size());
+    summary.flagged += !f.flags.empty();
+    chi2.push_back(f.chi2);
+    per_grain.push_back(GrainForceFitToJson(f));
+  }
+  summary.median_chi2 = Median(chi2);
+  for (ContactRow& c : tables->contacts) {
+    const auto it = by_key.find(Key(c.grain_a, c.grain_b, SceneWall(c.wall)));
+    if (it == by_key.end()) continue;
+    c.normal_N = it->second.normal_N;
+    c.tangential_N = it->second.tangential_N;
+    c.normal_se_N = it->second.normal_se_N;
+    c.tangential_se_N = it->second.tangential_se_N;
+  }
+  const Scene fitted = WithFittedForces(scene, fits);
+  for (TrackRow& t : tables->tracks) {
+    const Grain& g = fitted.grains[index.at(t.grain_id)];
+    if (!g.contacts.empty() && !fit_of.count(t.grain_id)) continue;
+    double sum = 0.0;
+    for (const Contact& c : g.contacts) sum += std::hypot(c.normal_N, c.tangential_N);
+    t.force_sum_N = sum;
+    t.force_pressure_N_per_m = GrainPressureNPerM(g, px_per_mm_);
+  }
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const nlohmann::json report = {
+      {"schema", "fringe.forces/1"},
+      {"step", summary.step},
+      {"options", ForceFitOptionsToJson(config_.fit)},
+      {"optics", config_.optics_source.empty() ? nlohmann::json("defaults")
+                                               : nlohmann::json(config_.optics_source)},
+      {"network",
+       config_.fit.network ? NetworkReportToJson(summary.network) : nlohmann::json(nullptr)},
+      {"seconds", summary.seconds},
+      {"grains", per_grain}};
+  std::filesystem::create_directories(step_dir);
+  WriteFileAtomic(step_dir + "/forces.json", report.dump(1) + "\n");
+  steps_.push_back(summary);
+  return summary;
+}
+
+nlohmann::json ForcesStage::SummaryJson() const {
+  int grains = 0, contacts = 0, flagged = 0;
+  double seconds = 0.0;
+  std::vector<double> chi2, disagreement, imbalance;
+  for (const ForcesStepSummary& s : steps_) {
+    grains += s.grains;
+    contacts += s.contacts;
+    flagged += s.flagged;
+    seconds += s.seconds;
+    chi2.push_back(s.median_chi2);
+    disagreement.push_back(s.network.disagreement_before);
+    imbalance.push_back(s.network.imbalance_after);
+  }
+  return {{"steps", steps_.size()},
+          {"grains_fitted", grains},
+          {"contacts_fitted", contacts},
+          {"grains_flagged", flagged},
+          {"median_chi2", Median(chi2)},
+          {"median_disagreement_before", Median(disagreement)},
+          {"median_imbalance_after", Median(imbalance)},
+          {"seconds", seconds},
+          {"seconds_per_grain", grains > 0 ? seconds / grains : 0.0},
+          {"options", ForceFitOptionsToJson(config_.fit)},
+          {"optics", config_.optics_source}};
+}
+
+cv::Mat DrawForceNetwork(const cv::Mat& polarized, const StepTables& tables, int longest_px) {
+  cv::Mat unit = ToUnitFloat(polarized);
+  if (unit.channels() == 3) cv::cvtColor(unit, unit, cv::COLOR_BGR2GRAY);
+  cv::Mat gray;
+  unit.convertTo(gray, CV_8U, 255.0);
+  cv::Mat bgr;
+  cv::cvtColor(gray, bgr, cv::COLOR_GRAY2BGR);
+  std::map<int, const GrainRecord*> at;
+  for (const TrackRow& t : tables.tracks) at[t.grain_id] = &t.grain;
+  double top = 0.0;
+  for (const ContactRow& c : tables.contacts) top = std::max(top, c.normal_N.value_or(0.0));
+  const double scale =
+      std::min(1.0, static_cast<double>(longest_px) / std::max(polarized.cols, polarized.rows));
+  if (top > 0.0) {
+    for (const ContactRow& c : tables.contacts) {
+      if (!c.normal_N || *c.normal_N <= 0.0) continue;
+      const GrainRecord& a = *at.at(c.grain_a);
+      cv::Point2d p(a.x_px, a.y_px), q;
+      if (c.grain_b >= 0) {
+        const GrainRecord& b = *at.at(c.grain_b);
+        q = {b.x_px, b.y_px};
+      } else {
+        const double ux = c.wall == WallSide::kXLeft ? -1 : c.wall == WallSide::kXRight ? 1 : 0;
+        const double uy = c.wall == WallSide::kYTop ? -1 : c.wall == WallSide::kYBottom ? 1 : 0;
+        q = {a.x_px + a.radius_px * ux, a.y_px + a.radius_px * uy};
+      }
+      const int width = std::max(1, static_cast<int>(std::lround(8.0 * *c.normal_N / top)));
+      cv::line(bgr, p, q, cv::Scalar(40, 40, 230), width, cv::LINE_AA);
+    }
+  }
+  if (scale < 1.0) cv::resize(bgr, bgr, cv::Size(), scale, scale, cv::INTER_AREA);
+  return bgr;
+}
+
+}  // namespace fringe
