@@ -531,6 +531,39 @@ TEST(ContactForces, HardCasesOnOneGrain) {
   EXPECT_NE(std::find(fit.flags.begin(), fit.flags.end(), "saturated"), fit.flags.end());
 }
 
+// A contact at the image edge (the grain touches the border, its load right there), and a grain
+// cut by the image edge (a fifth of its diameter outside, one contact out of view): the fit uses
+// the pixels it sees, and the visible fringes still fix every force.
+TEST(ContactForces, GrainsAtTheImageEdge) {
+  struct Case {
+    const char* name;
+    double inside;  // the grain's right rim at x + r = width - 1 + 0.5 - (1 - inside) 2r
+    double tolerance;
+  };
+  for (const Case& c : {Case{"contact at the image edge", 1.0, 0.02},
+                        Case{"grain cut by the image edge", 0.8, 0.05}}) {
+    std::mt19937 rng(7);
+    std::vector<Contact> contacts(3);
+    const double angles[] = {0.0, 2.0, 4.1};
+    for (size_t k = 0; k < 3; ++k) contacts[k].angle_rad = angles[k];
+    ASSERT_TRUE(BalancedLoads(&rng, &contacts, 0.5)) << c.name;
+    Scene s = OneGrain(25, contacts);
+    Grain& g = s.grains[0];
+    g.x_px = s.image.width - 0.5 - g.radius_px + (1.0 - c.inside) * 2 * g.radius_px;
+    const GrainForceFit fit = FitGrainForces(RenderScene(s).polarized, s, 0, ForceFitOptions{});
+    double worst = 0.0;
+    for (size_t k = 0; k < 3; ++k) {
+      const double err = std::abs(fit.contacts[k].normal_N - contacts[k].normal_N);
+      worst = std::max(worst, err / contacts[k].normal_N);
+      EXPECT_LT(err, std::max(4 * fit.contacts[k].normal_se_N, c.tolerance * contacts[k].normal_N))
+          << c.name << " contact " << k;
+    }
+    std::printf("%s: worst normal error %.4f, chi2 %.2f, %d pixels, %zu flags\n", c.name, worst,
+                fit.chi2, fit.pixels, fit.flags.size());
+    EXPECT_LT(fit.chi2, 1.3) << c.name;
+  }
+}
+
 TEST(ContactForces, OneContactIsFlagged) {
   Contact a;
   a.angle_rad = 1.0;
