@@ -870,14 +870,16 @@ class Sweep {
       with([](ForceFitOptions& o) { o.sampling = 3; });
       with([](ForceFitOptions& o) { o.restarts = 3; });
       with([](ForceFitOptions& o) { o.tangential = false; });
+      with([](ForceFitOptions& o) { o.coarse_radius_px = 20.0; });
       with([](ForceFitOptions& o) { o.coarse_radius_px = 0.0; });
     }
     // Each grain is fitted once per configuration (FitGrainForces, what FitForces runs per grain
-    // on one thread; the rig's scene gives the fit its optics and noise), the configurations
-    // interleaved grain by grain, each grain starting at another, so a drift in the machine's
-    // load hits every row alike. The scored fits are the timed ones: a fit is 0.1-1 s, long
-    // against the clock and the page faults a warm-up absorbs, and `runs` rounds would make the
-    // stage minutes long on the small scene. A row's one time is the sum over its grains.
+    // on one thread, then FitForces's second search of the poorly explained ones; the rig's scene
+    // gives the fit its optics and noise), the configurations interleaved grain by grain, each
+    // grain starting at another, so a drift in the machine's load hits every row alike. The scored
+    // fits are the timed ones: a fit is 0.1-1 s, long against the clock and the page faults a
+    // warm-up absorbs, and `runs` rounds would make the stage minutes long on the small scene. A
+    // row's one time is the sum over its grains.
     const size_t n = variants.size();
     std::vector<std::vector<GrainForceFit>> fits(n);
     std::vector<double> cpu_s(n, 0.0), wall_s(n, 0.0);
@@ -892,6 +894,23 @@ class Sweep {
             &cpu, &wall);
         cpu_s[v] += cpu[0];
         wall_s[v] += wall[0];
+      }
+    }
+    // FitForces's second search of the grains left poorly explained, timed into their row.
+    for (size_t v = 0; v < n; ++v) {
+      for (size_t k : SecondSearchFits(rig_, fits[v], variants[v])) {
+        GrainForceFit second;
+        std::vector<double> cpu, wall;
+        TimeCalls(
+            1,
+            [&] {
+              second = FitGrainForces(image, rig_, fits[v][k].grain_index,
+                                      SecondSearchOptions(variants[v]));
+            },
+            &cpu, &wall);
+        cpu_s[v] += cpu[0];
+        wall_s[v] += wall[0];
+        KeepBetterFit(&fits[v][k], std::move(second));
       }
     }
     for (size_t v = 0; v < n; ++v) {

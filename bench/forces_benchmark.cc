@@ -4,6 +4,7 @@
 // the restarts, tangential and coarse-search knobs as arguments.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <map>
 
 #include "forces/contact_forces.h"
@@ -52,13 +53,14 @@ const Frame& LoadedFrame(double radius) {
 
 // Every fittable grain of the frame once per iteration (a grain's cost depends on its loads:
 // poorly explained ones get the G^2-matching search too). Args: radius px, restarts, tangential
-// (0/1), coarse search (0/1). Counter s_per_grain: CPU seconds a grain, one thread.
+// (0/1), coarse search radius px (0: full resolution). Counter s_per_grain: CPU seconds a grain,
+// one thread.
 void BM_FitGrainForces(benchmark::State& state) {
   const Frame& f = LoadedFrame(static_cast<double>(state.range(0)));
   ForceFitOptions o;
   o.restarts = static_cast<int>(state.range(1));
   o.tangential = state.range(2) != 0;
-  if (state.range(3) == 0) o.coarse_radius_px = 0;
+  o.coarse_radius_px = static_cast<double>(state.range(3));
   for (auto _ : state) {
     for (size_t i : f.grains) {
       const GrainForceFit fit = FitGrainForces(f.polarized, f.scene, i, o);
@@ -71,13 +73,32 @@ void BM_FitGrainForces(benchmark::State& state) {
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_FitGrainForces)
-    ->Args({20, 1, 1, 1})
-    ->Args({20, 3, 1, 1})
-    ->Args({20, 1, 0, 1})
-    ->Args({60, 1, 1, 1})
+    ->Args({20, 1, 1, 12})
+    ->Args({20, 3, 1, 12})
+    ->Args({20, 1, 0, 12})
+    ->Args({60, 1, 1, 12})
+    ->Args({60, 1, 1, 20})
     ->Args({60, 1, 1, 0})
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
+
+// The whole frame through FitForces (every grain with a contact, one thread, the frame-level
+// second search of poorly explained grains included), the network pass not. Arg: radius px.
+void BM_FitForcesFrame(benchmark::State& state) {
+  const Frame& f = LoadedFrame(static_cast<double>(state.range(0)));
+  Scene only = f.scene;
+  for (size_t i = 0; i < only.grains.size(); ++i) {
+    if (std::find(f.grains.begin(), f.grains.end(), i) == f.grains.end())
+      only.grains[i].contacts.clear();
+  }
+  ForceFitOptions o;
+  for (auto _ : state) benchmark::DoNotOptimize(FitForces(f.polarized, only, o).size());
+  state.counters["grains"] = static_cast<double>(f.grains.size());
+  state.counters["s_per_grain"] = benchmark::Counter(
+      static_cast<double>(f.grains.size()),
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_FitForcesFrame)->Arg(20)->Arg(60)->Unit(benchmark::kSecond)->Iterations(1);
 
 // A sequence's next step: the frame with every force 3 % larger (still balanced), fitted warm
 // from the step before's forces (warm_start), against the same fit cold. Arg: radius px, warm

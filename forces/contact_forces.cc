@@ -95,7 +95,10 @@ double ClippedSlope(double v, double sigma) {
 // Per-grain light gain bounds: an illumination gradient, a vignette or a light level off by up
 // to 5x; never 0 (a gain of 0 would explain a grain by no light at all).
 constexpr double kMinGain = 0.2, kMaxGain = 5.0;
-constexpr double kGainPriorWidth = 1.0;     // in ln(gain)
+constexpr double kGainPriorWidth = 1.0;  // in ln(gain)
+// Levenberg-Marquardt stops when a full Gauss-Newton step would lower the cost (a sum of squares in
+// noise units) by less.
+constexpr double kConvergedCost = 1e-3;
 constexpr double kOffsetPriorWidth = 0.05;  // fraction of full scale
 
 void Blur(const std::vector<double>& sigmas, cv::Mat* m) {
@@ -545,6 +548,13 @@ class Solver {
       for (int k = 0; k < o_.max_iterations; ++k, ++it) {
         const Eigen::MatrixXd jtj = j.transpose() * j;
         const Eigen::VectorXd g = j.transpose() * r;
+        // Converged when a full Gauss-Newton step would lower the cost by less than
+        // kConvergedCost (the Newton decrement, in noise units: the forces are within ~0.03
+        // standard errors of the minimum).
+        if (k > 0) {
+          const Eigen::VectorXd newton = jtj.ldlt().solve(-g);
+          if (newton.allFinite() && -g.dot(newton) < kConvergedCost) break;
+        }
         bool improved = false;
         for (int tries = 0; tries < 12 && !improved; ++tries) {
           Eigen::MatrixXd a = jtj;
@@ -752,6 +762,25 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
   return o;
 }
 
+namespace {
+
+// No load at all, the light solved linearly: exact for an unloaded grain. `jtj`: also the normal
+// matrix (the covariance of a kept solution needs it; a comparison does not).
+Solution ZeroLoad(const GrainModel& m, const Solver& solver, bool jtj) {
+  Solution zero;
+  zero.p.assign(m.params(), 0.0);
+  solver.LinearLightCost(zero.p, m.inner(), &zero.gain, &zero.offset);
+  zero.pixels = m.inner();
+  Eigen::MatrixXd j;
+  const Eigen::VectorXd r =
+      solver.Residual(zero.p, zero.gain, zero.offset, zero.pixels, 1.0, jtj ? &j : nullptr);
+  zero.cost = r.squaredNorm();
+  if (jtj) zero.jtj = j.transpose() * j;
+  return zero;
+}
+
+}  // namespace
+
 GrainForceFit FitGrainForces(const cv::Mat& polarized,
                              const Scene& scene,
                              size_t index,
@@ -856,18 +885,7 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     };
     // No load at all: exact for an unloaded grain, where every loaded start could end in forces so
     // large that no fringe is resolved, dimmed to the grain's level (a tie in the likelihood).
-    {
-      Solution zero;
-      zero.p.assign(m.params(), 0.0);
-      solver.LinearLightCost(zero.p, m.inner(), &zero.gain, &zero.offset);
-      zero.pixels = m.inner();
-      Eigen::MatrixXd j;
-      const Eigen::VectorXd r =
-          solver.Residual(zero.p, zero.gain, zero.offset, zero.pixels, 1.0, &j);
-      zero.cost = r.squaredNorm();
-      zero.jtj = j.transpose() * j;
-      solutions.push_back(std::move(zero));
-    }
+    solutions.push_back(ZeroLoad(m, solver, true));
     const std::vector<double> equal(m.contacts(), 1.0);
     for (int k : minima) start_from(equal, k);
     if (!minima.empty() && m.contacts() > 1) {
@@ -960,6 +978,9 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     if (bin > 1) {
       best = fs->Run(solutions.front().p, solutions.front().gain, solutions.front().offset);
       best.iterations += solutions.front().iterations;
+      // The zero load again at full resolution: binning can break its tie with forces so large
+      // that no fringe is resolved (an unloaded grain) the wrong way.
+      if (ZeroLoad(*fm, *fs, false).cost <= best.cost) best = ZeroLoad(*fm, *fs, true);
     } else {
       best = solutions.front();
     }
@@ -1017,6 +1038,34 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   return fit;
 }
 
+std::vector<size_t> SecondSearchFits(const Scene& scene,
+                                     const std::vector<GrainForceFit>& fits,
+                                     const ForceFitOptions& options) {
+  std::vector<size_t> out;
+  if (options.coarse_radius_px <= 0 || fits.empty()) return out;
+  std::vector<double> chi2;
+  for (const GrainForceFit& f : fits) chi2.push_back(f.chi2);
+  const double bar = std::max(kPoorChi2, 2.0 * detection::Median(chi2));
+  for (size_t k = 0; k < fits.size(); ++k) {
+    const double r = scene.grains.at(fits[k].grain_index).radius_px;
+    if (fits[k].chi2 > bar && r >= 1.5 * options.coarse_radius_px &&
+        static_cast<int>(r / options.coarse_radius_px) > 1)
+      out.push_back(k);
+  }
+  return out;
+}
+
+ForceFitOptions SecondSearchOptions(const ForceFitOptions& options) {
+  ForceFitOptions o = options;
+  o.coarse_radius_px = 2.0 * options.coarse_radius_px;
+  return o;
+}
+
+void KeepBetterFit(GrainForceFit* first, GrainForceFit second) {
+  second.iterations += first->iterations;
+  if (second.chi2 < first->chi2) *first = std::move(second);
+}
+
 std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
                                      const Scene& scene,
                                      const ForceFitOptions& options) {
@@ -1031,23 +1080,39 @@ std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
   // Estimated once for the frame, unless given or listed by the scene (FitGrainForces).
   if (o.noise_sigma <= 0 && SceneNoise(scene) <= 0)
     o.noise_sigma = std::max(1e-4, detection::PixelNoiseSigma(unit));
-  std::atomic<size_t> next{0};
-  std::exception_ptr error;
-  std::atomic<bool> failed{false};
-  auto work = [&] {
-    for (size_t k = next++; k < todo.size() && !failed; k = next++) {
-      try {
-        out[k] = FitGrainForces(unit, scene, todo[k], o);
-      } catch (...) {
-        if (!failed.exchange(true)) error = std::current_exception();
+  // Grains `which` (positions in todo) fitted with `opts` into `into`, over options.threads.
+  auto fit_all = [&](const std::vector<size_t>& which, const ForceFitOptions& opts,
+                     std::vector<GrainForceFit>* into) {
+    std::atomic<size_t> next{0};
+    std::exception_ptr error;
+    std::atomic<bool> failed{false};
+    auto work = [&] {
+      for (size_t k = next++; k < which.size() && !failed; k = next++) {
+        try {
+          (*into)[k] = FitGrainForces(unit, scene, todo[which[k]], opts);
+        } catch (...) {
+          if (!failed.exchange(true)) error = std::current_exception();
+        }
       }
-    }
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < options.threads; ++t) pool.emplace_back(work);
+    work();
+    for (std::thread& t : pool) t.join();
+    if (error) std::rethrow_exception(error);
   };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < options.threads; ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  std::vector<size_t> every(todo.size());
+  for (size_t k = 0; k < todo.size(); ++k) every[k] = k;
+  fit_all(every, o, &out);
+  // A grain searched on a binned copy can miss the basin of a grain with many fringes: on the
+  // real PeGS frame, coarse 12 px without the second search left the sum of chi^2 at 3103
+  // against 2075 at 20 px.
+  const std::vector<size_t> again = SecondSearchFits(scene, out, o);
+  if (!again.empty()) {
+    std::vector<GrainForceFit> second(again.size());
+    fit_all(again, SecondSearchOptions(o), &second);
+    for (size_t k = 0; k < again.size(); ++k) KeepBetterFit(&out[again[k]], std::move(second[k]));
+  }
   return out;
 }
 

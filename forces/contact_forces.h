@@ -51,7 +51,7 @@ struct ForceFitOptions {
   bool network = true;                // fringe forces: the third-law pass after the grain fits
   // Grains larger than 1.5 x this are searched on a copy binned to about this radius, then
   // refined at full resolution; 0: always full resolution. [0, 1000] px.
-  double coarse_radius_px = 20.0;
+  double coarse_radius_px = 12.0;
   // Start from the scene's forces (in a sequence: the previous step's fit of the same grain). A
   // fit from them that reaches the noise (chi^2 <= 2) is kept without the search; otherwise they
   // are one more start. Either way their solution is kept over any other whose cost is within
@@ -97,7 +97,18 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
                              size_t index,
                              const ForceFitOptions& options);
 
-// Every grain with at least one contact, in parallel over `options.threads`.
+// The frame-level second search of FitForces: the fits (indices into `fits`) of grains searched
+// on a binned copy and left poorly explained against the frame (chi^2 above 2 and twice the
+// frame's median chi^2: texture or an underestimated noise raise every grain's), to be searched
+// again with SecondSearchOptions (binned half as much); KeepBetterFit keeps the lower chi^2.
+std::vector<size_t> SecondSearchFits(const Scene& scene,
+                                     const std::vector<GrainForceFit>& fits,
+                                     const ForceFitOptions& options);
+ForceFitOptions SecondSearchOptions(const ForceFitOptions& options);
+void KeepBetterFit(GrainForceFit* first, GrainForceFit second);
+
+// Every grain with at least one contact, in parallel over `options.threads`, then the second
+// search of the poorly explained ones.
 std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
                                      const Scene& scene,
                                      const ForceFitOptions& options);

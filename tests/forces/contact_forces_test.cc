@@ -464,7 +464,7 @@ TEST(ContactForces, EverythingDetected) {
   EXPECT_LE(Quantile(rel, 0.9), 0.1);
 }
 
-// A rig-sized grain (r 60 px: 12.7 mm at 9.4 px/mm) is searched on a 3x binned copy and refined
+// A rig-sized grain (r 60 px: 12.7 mm at 9.4 px/mm) is searched on a 5x binned copy and refined
 // at full resolution; the forces agree with the truth as a full-resolution search's do.
 TEST(ContactForces, LargeGrainsAreSearchedCoarseThenRefined) {
   std::mt19937 rng(11);
