@@ -45,11 +45,11 @@
 //             (wholly in view, no wall contact, loaded, two contacts or more): 40 grains on full,
 //             20 on small (seed 1). The packing's forces are physical (F = k overlap,
 //             frictionless: no tangential loads). Knobs: the default, then one changed at a time:
-//             sampling 1 / 3, restarts 3, tangential off, coarse_radius_px 20 and 0 (full resolution).
-//             Errors over the fitted grains' contacts whose true normal force exceeds 2 % of their
-//             median: median (primary) and 90th percentile of |F_n - true| / true; median of
-//             |F_t - true| / true F_n (tangential rows only); the share of grains flagged (any
-//             flag). Time: CPU of FitGrainForces (what FitForces runs per grain, one thread)
+//             sampling 1 / 3, restarts 3, tangential off, coarse_radius_px 20 and 0 (full
+//             resolution). Errors over the fitted grains' contacts whose true normal force exceeds
+//             2 % of their median: median (primary) and 90th percentile of |F_n - true| / true;
+//             median of |F_t - true| / true F_n (tangential rows only); the share of grains flagged
+//             (any flag). Time: CPU of FitGrainForces (what FitForces runs per grain, one thread)
 //             summed over the chosen grains, and per grain. Each grain is fitted once per
 //             configuration, the configurations interleaved grain by grain, and the timed fits
 //             are the scored ones (no warm-up, and `runs` does not apply: a fit is 0.1-1 s, and
