@@ -292,7 +292,7 @@ int RunForces(int argc, char** argv) {
     }
     std::ostringstream csv;
     csv << "grain_id,contact,angle_rad,partner_id,wall,normal_N,normal_se_N,tangential_N,"
-           "tangential_se_N,chi2,flags\n";
+           "tangential_se_N,chi2,flags,residual_rms\n";
     for (const GrainForceFit& f : fits) {
       const Grain& g = scene.grains[f.grain_index];
       std::string flags;
@@ -300,10 +300,11 @@ int RunForces(int argc, char** argv) {
       for (size_t k = 0; k < f.contacts.size(); ++k) {
         const Contact& c = g.contacts[k];
         char line[512];
-        std::snprintf(line, sizeof line, "%d,%zu,%.6f,%d,%s,%.6g,%.3g,%.6g,%.3g,%.4g,%s\n", g.id, k,
-                      c.angle_rad, c.partner_id, ToString(c.wall).c_str(), f.contacts[k].normal_N,
-                      f.contacts[k].normal_se_N, f.contacts[k].tangential_N,
-                      f.contacts[k].tangential_se_N, f.chi2, flags.c_str());
+        std::snprintf(line, sizeof line, "%d,%zu,%.6f,%d,%s,%.6g,%.3g,%.6g,%.3g,%.4g,%s,%.4g\n",
+                      g.id, k, f.contacts[k].angle_rad, c.partner_id, ToString(c.wall).c_str(),
+                      f.contacts[k].normal_N, f.contacts[k].normal_se_N, f.contacts[k].tangential_N,
+                      f.contacts[k].tangential_se_N, f.chi2, flags.c_str(),
+                      f.contacts[k].residual_rms);
         csv << line;
       }
     }

@@ -82,8 +82,9 @@ BENCHMARK(BM_FitGrainForces)
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 
-// The whole frame through FitForces (every grain with a contact, one thread, the frame-level
-// second search of poorly explained grains included), the network pass not. Arg: radius px.
+// The whole frame through FitForces (every grain with a contact, the frame-level second search
+// of poorly explained grains included), the network pass not. Args: radius px, threads; wall
+// time (s_per_grain: wall seconds a grain), so 2 threads show the parallel speed-up.
 void BM_FitForcesFrame(benchmark::State& state) {
   const Frame& f = LoadedFrame(static_cast<double>(state.range(0)));
   Scene only = f.scene;
@@ -92,13 +93,20 @@ void BM_FitForcesFrame(benchmark::State& state) {
       only.grains[i].contacts.clear();
   }
   ForceFitOptions o;
+  o.threads = static_cast<int>(state.range(1));
   for (auto _ : state) benchmark::DoNotOptimize(FitForces(f.polarized, only, o).size());
   state.counters["grains"] = static_cast<double>(f.grains.size());
   state.counters["s_per_grain"] = benchmark::Counter(
       static_cast<double>(f.grains.size()),
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_FitForcesFrame)->Arg(20)->Arg(60)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_FitForcesFrame)
+    ->Args({20, 1})
+    ->Args({60, 1})
+    ->Args({60, 2})
+    ->UseRealTime()
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
 
 // A sequence's next step: the frame with every force 3 % larger (still balanced), fitted warm
 // from the step before's forces (warm_start), against the same fit cold. Arg: radius px, warm

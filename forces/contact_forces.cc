@@ -427,6 +427,7 @@ class GrainModel {
   }
 
   double f_sigma() const { return f_sigma_; }
+  int pixel_count() const { return w_ * h_; }  // of the model's patch
 
  private:
   Grain grain_;  // in the model's pixels (binned when bin_ > 1)
@@ -725,6 +726,8 @@ void ForceFitOptions::Check() const {
   if (threads < 1 || threads > 256) Fail("threads", std::to_string(threads), "in 1..256");
   if (!(coarse_radius_px >= 0 && coarse_radius_px <= 1000))
     Fail("coarse_radius_px", FormatValue(coarse_radius_px), "in [0, 1000]");
+  if (!(angle_bound_rad >= 0 && angle_bound_rad <= 0.3))
+    Fail("angle_bound_rad", FormatValue(angle_bound_rad), "in [0, 0.3]");
 }
 
 nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& o) {
@@ -734,7 +737,7 @@ nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& o) {
           {"fit_light", o.fit_light},     {"ambiguity_tolerance", o.ambiguity_tolerance},
           {"noise_sigma", o.noise_sigma}, {"threads", o.threads},
           {"network", o.network},         {"coarse_radius_px", o.coarse_radius_px},
-          {"warm_start", o.warm_start}};
+          {"warm_start", o.warm_start},   {"angle_bound_rad", o.angle_bound_rad}};
 }
 
 ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::string& source) {
@@ -753,6 +756,7 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
   o.network = r.Bool("network", o.network);
   o.coarse_radius_px = r.Number("coarse_radius_px", o.coarse_radius_px, Bounds::Any());
   o.warm_start = r.Bool("warm_start", o.warm_start);
+  o.angle_bound_rad = r.Number("angle_bound_rad", o.angle_bound_rad, Bounds::Any());
   r.Finish();
   try {
     o.Check();
@@ -797,6 +801,8 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   fit.grain_index = static_cast<int>(index);
   fit.id = g.id;
   fit.contacts.assign(g.contacts.size(), ContactForceFit{});
+  for (size_t k = 0; k < g.contacts.size(); ++k)
+    fit.contacts[k].angle_rad = g.contacts[k].angle_rad;
   if (g.contacts.empty()) return fit;
   if (g.contacts.size() == 1) fit.flags.push_back("one_contact");
   // The noise: given, or the scene's when it lists Gaussian noise (a render), or the image's.
@@ -988,6 +994,37 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
       best = std::move(*warm);
     }
   }
+  // Contact angles within the bound: coordinate descent at full resolution, each trial angle a
+  // new model refitted from the kept forces, kept when the cost drops.
+  Grain fitted_grain = g;
+  std::unique_ptr<GrainModel> angle_model;
+  std::unique_ptr<Solver> angle_solver;
+  if (options.angle_bound_rad > 0 && fm->params() > 0) {
+    for (double step = 0.5 * options.angle_bound_rad; step > 0.1 * options.angle_bound_rad;
+         step *= 0.5) {
+      for (size_t k = 0; k < g.contacts.size(); ++k) {
+        for (double sign : {-1.0, 1.0}) {
+          Grain trial = fitted_grain;
+          const double a = trial.contacts[k].angle_rad + sign * step;
+          if (std::abs(a - g.contacts[k].angle_rad) > options.angle_bound_rad + 1e-12) continue;
+          trial.contacts[k].angle_rad = a;
+          auto model = std::make_unique<GrainModel>(unit, scene, trial, options, 1);
+          auto solver_k = std::make_unique<Solver>(*model, options, noise, noise);
+          Solution s2 = solver_k->Run(best.p, best.gain, best.offset);
+          if (s2.cost < best.cost) {
+            s2.iterations += best.iterations;
+            best = std::move(s2);
+            fitted_grain = trial;
+            angle_model = std::move(model);
+            angle_solver = std::move(solver_k);
+            fm = angle_model.get();
+            fs = angle_solver.get();
+            break;  // this contact moved: on to the next
+          }
+        }
+      }
+    }
+  }
   fit.iterations = best.iterations;
   fit.pixels = static_cast<int>(best.pixels.size());
   fit.excluded = fm->UnresolvedInner(best.p);
@@ -1011,7 +1048,23 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     for (int q = 0; q < fm->params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
   }
   fit.contacts = ToContacts(*fm, best.p, se);
-  fit.imbalance = Imbalance(g, fit.contacts);
+  fit.imbalance = Imbalance(fitted_grain, fit.contacts);
+  {
+    // Per contact: the angle, and the residual RMS near it.
+    std::vector<int> row(static_cast<size_t>(fm->pixel_count()), -1);
+    for (size_t i = 0; i < best.pixels.size(); ++i) row[best.pixels[i]] = static_cast<int>(i);
+    for (size_t k = 0; k < fit.contacts.size(); ++k) {
+      fit.contacts[k].angle_rad = fitted_grain.contacts[k].angle_rad;
+      double sum = 0.0;
+      int n = 0;
+      for (int pix : fm->NearContact(static_cast<int>(k), 0.45)) {
+        if (row[pix] < 0) continue;
+        sum += r[row[pix]] * r[row[pix]];
+        ++n;
+      }
+      fit.contacts[k].residual_rms = n > 0 ? std::sqrt(sum / n) * noise : 0.0;
+    }
+  }
   // Two solutions of the search (on one model: costs compare) that fit equally well.
   for (size_t k = 1; k < solutions.size(); ++k) {
     if (solutions[k].cost <= solutions.front().cost * (1.0 + options.ambiguity_tolerance) &&
@@ -1124,6 +1177,7 @@ Scene WithFittedForces(const Scene& scene, const std::vector<GrainForceFit>& fit
     for (size_t k = 0; k < g.contacts.size() && k < f.contacts.size(); ++k) {
       g.contacts[k].normal_N = f.contacts[k].normal_N;
       g.contacts[k].tangential_N = f.contacts[k].tangential_N;
+      g.contacts[k].angle_rad = f.contacts[k].angle_rad;
     }
   }
   return out;
@@ -1135,7 +1189,9 @@ nlohmann::json GrainForceFitToJson(const GrainForceFit& f) {
     contacts.push_back({{"normal_N", c.normal_N},
                         {"tangential_N", c.tangential_N},
                         {"normal_se_N", c.normal_se_N},
-                        {"tangential_se_N", c.tangential_se_N}});
+                        {"tangential_se_N", c.tangential_se_N},
+                        {"angle_rad", c.angle_rad},
+                        {"residual_rms", c.residual_rms}});
   }
   nlohmann::json j = {{"grain", f.grain_index},
                       {"id", f.id},

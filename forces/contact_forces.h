@@ -57,6 +57,9 @@ struct ForceFitOptions {
   // are one more start. Either way their solution is kept over any other whose cost is within
   // ambiguity_tolerance of it, so forces keep their identities from step to step.
   bool warm_start = false;
+  // Contact angles: fixed (0), or each refined within +- this of the scene's (coordinate descent
+  // on the full-resolution fit, steps of a half, a quarter and an eighth of it), rad, [0, 0.3].
+  double angle_bound_rad = 0.0;
 
   // Throws std::invalid_argument "ForceFitOptions.<field> = <value>: must be <bound>".
   void Check() const;
@@ -70,6 +73,8 @@ struct ContactForceFit {
   double tangential_N = 0.0;
   double normal_se_N = 0.0;      // standard errors from the covariance (scaled by the fit's
   double tangential_se_N = 0.0;  // reduced chi^2 when above 1)
+  double angle_rad = 0.0;        // the contact's angle: the scene's, or refined (angle_bound_rad)
+  double residual_rms = 0.0;     // pixel residual RMS within 0.45 R of the contact, full scale
 };
 
 struct GrainForceFit {

@@ -564,6 +564,49 @@ TEST(ContactForces, GrainsAtTheImageEdge) {
   }
 }
 
+// Contact angles off by 1-2 degrees (as detected centres give them), r 40 px: fixed, the forces
+// carry the angle error (11 % at worst); refined within a bound (angle_bound_rad 0.06), the
+// angles come back to within half a degree (0.21 measured) and the forces to 3.4 %. At r 25 px
+// and half the load the angles are too weakly determined at this noise (1 degree left).
+TEST(ContactForces, ContactAnglesRefinedWithinABound) {
+  std::mt19937 rng(9);
+  std::vector<Contact> truth(4);
+  const double angles[] = {0.3, 1.9, 3.5, 4.9};
+  for (size_t k = 0; k < 4; ++k) truth[k].angle_rad = angles[k];
+  ASSERT_TRUE(BalancedLoads(&rng, &truth, 1.0));
+  const Scene s = OneGrain(40, truth);
+  const cv::Mat image = RenderScene(s).polarized;
+  Scene guess = s;
+  const double off_deg[] = {2.0, -1.5, 1.0, -2.0};
+  for (size_t k = 0; k < 4; ++k) guess.grains[0].contacts[k].angle_rad += off_deg[k] * kPi / 180;
+  ForceFitOptions fixed;
+  ForceFitOptions refined;
+  refined.angle_bound_rad = 0.06;
+  const GrainForceFit a = FitGrainForces(image, guess, 0, fixed);
+  const GrainForceFit b = FitGrainForces(image, guess, 0, refined);
+  double worst_fixed = 0.0, worst_refined = 0.0, worst_angle_deg = 0.0;
+  for (size_t k = 0; k < 4; ++k) {
+    worst_fixed = std::max(worst_fixed, Relative(a.contacts[k].normal_N, truth[k].normal_N));
+    worst_refined = std::max(worst_refined, Relative(b.contacts[k].normal_N, truth[k].normal_N));
+    worst_angle_deg = std::max(worst_angle_deg,
+                               std::abs(b.contacts[k].angle_rad - truth[k].angle_rad) * 180 / kPi);
+    EXPECT_DOUBLE_EQ(a.contacts[k].angle_rad, guess.grains[0].contacts[k].angle_rad);
+    EXPECT_GT(b.contacts[k].residual_rms, 0.0);
+  }
+  std::printf(
+      "angles 1-2 degrees off: fixed worst normal error %.4f, chi2 %.2f; refined %.4f, chi2 "
+      "%.2f, worst angle %.2f degrees\n",
+      worst_fixed, a.chi2, worst_refined, b.chi2, worst_angle_deg);
+  EXPECT_LT(worst_angle_deg, 0.5);
+  EXPECT_LT(worst_refined, 0.05);
+  EXPECT_LT(worst_refined, 0.5 * worst_fixed);
+  EXPECT_LT(b.chi2, 1.2);
+  EXPECT_LT(b.chi2, a.chi2);
+  // The refined scene carries the refined angles.
+  const Scene out = WithFittedForces(guess, {b});
+  EXPECT_DOUBLE_EQ(out.grains[0].contacts[0].angle_rad, b.contacts[0].angle_rad);
+}
+
 TEST(ContactForces, OneContactIsFlagged) {
   Contact a;
   a.angle_rad = 1.0;
