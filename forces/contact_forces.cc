@@ -243,47 +243,59 @@ class GrainModel {
                  const cv::Rect* window = nullptr) const {
     const cv::Rect all(0, 0, w_, h_);
     const cv::Rect box = window ? (*window & all) : all;
-    // Pass 1: u = sum p_j b_j per sub-sample, and the mean fringe order per pixel.
+    // Pass 1: u = sum p_j b_j per sub-sample (and |u|), and the mean fringe order per pixel.
+    // The window test only when a window is given (no integer division per sub-sample else).
+    const bool whole = box == all;
+    auto outside = [&](int pix) {
+      if (whole) return false;
+      const int i = pix % w_, j = pix / w_;
+      return i < box.x || j < box.y || i >= box.x + box.width || j >= box.y + box.height;
+    };
     thread_local std::vector<double> u;
-    u.resize(2 * pixel_of_.size());
+    u.resize(3 * pixel_of_.size());
     cv::Mat order(h_, w_, CV_64F, cv::Scalar(0.0));
+    double* ord = order.ptr<double>();
     for (size_t k = 0; k < pixel_of_.size(); ++k) {
       const int pix = pixel_of_[k];
-      const int i = pix % w_, j = pix / w_;
-      if (i < box.x || j < box.y || i >= box.x + box.width || j >= box.y + box.height) continue;
+      if (outside(pix)) continue;
       const double* b = &basis_[k * 2 * params_];
       double u0 = 0.0, u1 = 0.0;
       for (int q = 0; q < params_; ++q) {
         u0 += p[q] * b[2 * q];
         u1 += p[q] * b[2 * q + 1];
       }
-      u[2 * k] = u0;
-      u[2 * k + 1] = u1;
-      order.ptr<double>()[pix] += std::sqrt(u0 * u0 + u1 * u1) / f_sigma_ * per_sample_[pix];
+      const double mag = std::sqrt(u0 * u0 + u1 * u1);
+      u[3 * k] = u0;
+      u[3 * k + 1] = u1;
+      u[3 * k + 2] = mag;
+      ord[pix] += mag / f_sigma_ * per_sample_[pix];
     }
     const cv::Mat skip = UnresolvedFromOrders(order, box);
     cv::Mat m(h_, w_, CV_64F, cv::Scalar(0.0));
+    thread_local std::vector<double*> jp;
+    jp.assign(params_, nullptr);
     if (jac) {
-      jac->assign(params_, cv::Mat());
-      for (auto& c : *jac) c = cv::Mat(h_, w_, CV_64F, cv::Scalar(0.0));
+      jac->resize(params_);
+      for (int q = 0; q < params_; ++q) {
+        cv::Mat& c = (*jac)[q];
+        c.create(h_, w_, CV_64F);
+        c.setTo(0.0);
+        jp[q] = c.ptr<double>();
+      }
     }
     const double inv = 1.0 / (s_ * s_);
     const uchar* sk = skip.ptr<uchar>();
+    double* mv = m.ptr<double>();
     for (size_t k = 0; k < pixel_of_.size(); ++k) {
       const int pix = pixel_of_[k];
-      const int i = pix % w_, j = pix / w_;
-      if (sk[pix] || i < box.x || j < box.y || i >= box.x + box.width || j >= box.y + box.height)
-        continue;
-      const double u0 = u[2 * k], u1 = u[2 * k + 1];
-      const double mag = std::sqrt(u0 * u0 + u1 * u1);
+      if (sk[pix] || outside(pix)) continue;
+      const double u0 = u[3 * k], u1 = u[3 * k + 1], mag = u[3 * k + 2];
       const double n = mag / f_sigma_;
-      m.ptr<double>()[pix] += inv * model_.Intensity(n);
+      mv[pix] += inv * model_.Intensity(n);
       if (jac && mag > 0.0) {
         const double* b = &basis_[k * 2 * params_];
         const double dn = inv * model_.Derivative(n) / (mag * f_sigma_);
-        for (int q = 0; q < params_; ++q) {
-          (*jac)[q].ptr<double>()[pix] += dn * (u0 * b[2 * q] + u1 * b[2 * q + 1]);
-        }
+        for (int q = 0; q < params_; ++q) jp[q][pix] += dn * (u0 * b[2 * q] + u1 * b[2 * q + 1]);
       }
     }
     for (int j = box.y; j < box.y + box.height; ++j) {
@@ -311,22 +323,22 @@ class GrainModel {
   cv::Mat UnresolvedFromOrders(const cv::Mat& n, const cv::Rect& box) const {
     const double limit = 0.25 * s_;
     cv::Mat out(h_, w_, CV_8U, cv::Scalar(0));
-    for (int j = box.y; j < box.y + box.height; ++j) {
-      for (int i = box.x; i < box.x + box.width; ++i) {
-        if (coverage_.at<double>(j, i) <= 0.0) continue;
-        const double c = n.at<double>(j, i);
+    const double* cov = coverage_.ptr<double>();
+    const double* nv = n.ptr<double>();
+    uchar* o = out.ptr<uchar>();
+    const int x1 = box.x + box.width, y1 = box.y + box.height;
+    for (int j = box.y; j < y1; ++j) {
+      for (int i = box.x; i < x1; ++i) {
+        const int pix = j * w_ + i;
+        if (cov[pix] <= 0.0) continue;
+        const double c = nv[pix];
         double change = 0.0;
-        auto look = [&](int jj, int ii) {
-          if (ii < box.x || jj < box.y || ii >= box.x + box.width || jj >= box.y + box.height ||
-              coverage_.at<double>(jj, ii) <= 0.0)
-            return;
-          change = std::max(change, std::abs(n.at<double>(jj, ii) - c));
-        };
-        look(j, i - 1);
-        look(j, i + 1);
-        look(j - 1, i);
-        look(j + 1, i);
-        if (change > limit) out.at<uchar>(j, i) = 255;
+        if (i > box.x && cov[pix - 1] > 0.0) change = std::max(change, std::abs(nv[pix - 1] - c));
+        if (i + 1 < x1 && cov[pix + 1] > 0.0) change = std::max(change, std::abs(nv[pix + 1] - c));
+        if (j > box.y && cov[pix - w_] > 0.0) change = std::max(change, std::abs(nv[pix - w_] - c));
+        if (j + 1 < y1 && cov[pix + w_] > 0.0)
+          change = std::max(change, std::abs(nv[pix + w_] - c));
+        if (change > limit) o[pix] = 255;
       }
     }
     return out;
@@ -568,15 +580,19 @@ class Solver {
           }
           const double g2 = nl ? std::clamp(gain + step[np], kMinGain, kMaxGain) : gain;
           const double o2 = nl ? std::clamp(offset + step[np + 1], -0.5, 0.5) : offset;
-          // The trial's residual alone; the Jacobian only once a step is taken.
-          Eigen::VectorXd r2 = Residual(p2, g2, o2, pixels, f_ref, nullptr);
+          // The trial's residual with its Jacobian: most steps are taken (lambda falls after
+          // each), and one render with derivatives costs less than a plain one and then a
+          // second with them.
+          Eigen::MatrixXd j2;
+          Eigen::VectorXd r2 = Residual(p2, g2, o2, pixels, f_ref, &j2);
           const double c2 = r2.squaredNorm();
           if (c2 < cost) {
             const double gain_rel = (cost - c2) / std::max(cost, 1e-300);
             p = std::move(p2);
             gain = g2;
             offset = o2;
-            r = Residual(p, gain, offset, pixels, f_ref, &j);
+            r = std::move(r2);
+            j = std::move(j2);
             cost = c2;
             lambda = std::max(1e-9, lambda * 0.3);
             improved = true;
