@@ -66,13 +66,11 @@ std::vector<ContactGuess> ReadContactGuess(const std::string& path,
     } else {
       if (cw < 0 || t.Field(r, cw).empty()) t.Fail(r, cb, "a wall contact (-1) names no wall");
       const std::string w = t.Field(r, cw);
-      const std::map<std::string, Wall> names = {{"x_left", Wall::kLeft},
-                                                 {"x_right", Wall::kRight},
-                                                 {"y_top", Wall::kTop},
-                                                 {"y_bottom", Wall::kBottom}};
-      const auto it = names.find(w);
-      if (it == names.end()) t.Fail(r, cw, "not x_left, x_right, y_top or y_bottom");
-      g.wall = it->second;
+      for (WallSide side :
+           {WallSide::kXLeft, WallSide::kXRight, WallSide::kYTop, WallSide::kYBottom}) {
+        if (ToString(side) == w) g.wall = SceneWall(side);
+      }
+      if (g.wall == Wall::kNone) t.Fail(r, cw, "not x_left, x_right, y_top or y_bottom");
     }
     out.push_back(g);
   }

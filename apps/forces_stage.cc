@@ -9,17 +9,11 @@
 
 #include "forces/scene_guess.h"
 #include "imaging/atomic_file.h"
+#include "imaging/detection_stages.h"
 #include "imaging/image_io.h"
 
 namespace fringe {
 namespace {
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
-}
 
 std::tuple<int, int, int> Key(int grain, int partner, Wall wall) {
   return {grain, partner, static_cast<int>(wall)};
@@ -145,7 +139,7 @@ ForcesStepSummary ForcesStage::Run(const cv::Mat& polarized,
     chi2.push_back(f.chi2);
     per_grain.push_back(GrainForceFitToJson(f));
   }
-  summary.median_chi2 = Median(chi2);
+  summary.median_chi2 = detection::Median(chi2);
   for (ContactRow& c : tables->contacts) {
     const auto it = by_key.find(Key(c.grain_a, c.grain_b, SceneWall(c.wall)));
     if (it == by_key.end()) continue;
@@ -197,9 +191,9 @@ nlohmann::json ForcesStage::SummaryJson() const {
           {"grains_fitted", grains},
           {"contacts_fitted", contacts},
           {"grains_flagged", flagged},
-          {"median_chi2", Median(chi2)},
-          {"median_disagreement_before", Median(disagreement)},
-          {"median_imbalance_after", Median(imbalance)},
+          {"median_chi2", detection::Median(chi2)},
+          {"median_disagreement_before", detection::Median(disagreement)},
+          {"median_imbalance_after", detection::Median(imbalance)},
           {"seconds", seconds},
           {"seconds_per_grain", grains > 0 ? seconds / grains : 0.0},
           {"options", ForceFitOptionsToJson(config_.fit)},

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "imaging/detection_stages.h"
 #include "imaging/gradient_squared.h"
 #include "imaging/image_io.h"
 #include "imaging/option_util.h"
@@ -61,15 +62,6 @@ void ContactOptions::Check() const {
 
 namespace {
 
-double MedianOf(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  double m = v[mid];
-  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
-  return m;
-}
-
 // The grains' centres and a cell list over them (the grid points into x and y: not copyable).
 struct GrainGrid {
   GrainGrid(const std::vector<GrainRecord>& grains, double reach)
@@ -114,7 +106,7 @@ ContactRule ContactGapRule(const std::vector<GrainRecord>& grains, const Contact
   std::vector<double> radii;
   radii.reserve(grains.size());
   for (const GrainRecord& g : grains) radii.push_back(g.radius_px);
-  const double cap = options.max_gap_radius_factor * MedianOf(radii);
+  const double cap = options.max_gap_radius_factor * detection::Median(radii);
   // Nearest-neighbour gaps within the cap: a grain whose nearest neighbour lies farther (a
   // rattler, a grain alone) says nothing about the offset.
   const double r_max = MaxRadius(grains);
@@ -130,7 +122,7 @@ ContactRule ContactGapRule(const std::vector<GrainRecord>& grains, const Contact
     });
     if (best < cap) nearest.push_back(best);
   }
-  rule.offset_px = std::max(0.0, MedianOf(nearest));
+  rule.offset_px = std::max(0.0, detection::Median(nearest));
   rule.tolerance_px = std::max(
       options.gap_px, std::min(cap, rule.offset_px + std::max(options.gap_px, rule.offset_px)));
   return rule;
