@@ -17,6 +17,7 @@
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
+#include "imaging/synthetic/sequence.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {
@@ -179,19 +180,8 @@ TEST(ForcesCli, BadInputsFailWithOneLineAndWriteNothing) {
   small.grains.resize(1);
   SaveScene(small, tmp.File("small.json"));
   // A detected step and a contacts table naming a grain it does not have.
-  StepImages step_images;
-  step_images.polarized = RenderScene(truth).polarized;
-  std::vector<GrainRecord> records;
-  for (const Grain& g : truth.grains) {
-    GrainRecord rec;
-    rec.id = g.id;
-    rec.x_px = g.x_px;
-    rec.y_px = g.y_px;
-    rec.radius_px = g.radius_px;
-    records.push_back(rec);
-  }
   StepResult step;
-  step.grains = records;
+  step.grains = TrueGrainRecords(truth);
   testing::Spit(tmp.File("grains.json"), GrainsToJson(step, StepOptions{}, nullptr).dump());
   testing::Spit(tmp.File("contacts.csv"),
                 "step,grain_a,grain_b,wall,confirmed,gap_px\n0,10,11,,1,0\n0,11,99,,1,0\n");
