@@ -51,7 +51,6 @@ struct ForcesStepSummary {
   int grains = 0;  // fitted
   int contacts = 0;
   int flagged = 0;
-  int warm = 0;  // grains whose fit kept the warm start
   double median_chi2 = 0.0;
   double seconds = 0.0;
   NetworkReport network;
