@@ -8,6 +8,7 @@ add_executable(fringe
   command_util.cc
   detect_command.cc
   forces_command.cc
+  import_command.cc
   manifest_command.cc
   process_command.cc
   synthetic_calibration.cc

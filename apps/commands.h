@@ -11,6 +11,7 @@ int RunBenchG2Operators(int argc, char** argv);       // fringe bench g2-operato
 int RunCalibrate(int argc, char** argv);              // fringe calibrate
 int RunDetect(int argc, char** argv);                 // fringe detect
 int RunForces(int argc, char** argv);                 // fringe forces
+int RunImportDem(int argc, char** argv);              // fringe import dem
 int RunManifest(int argc, char** argv);               // fringe manifest
 int RunProcess(int argc, char** argv);                // fringe process
 int RunSynthCalibrationStudy(int argc, char** argv);  // fringe synth calibration-study

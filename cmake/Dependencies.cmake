@@ -31,6 +31,8 @@ endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TIFF 4.0 REQUIRED)
+# zlib reads gzip-compressed DEM dumps (tracking/dem_dump.cc); libtiff links it already.
+find_package(ZLIB REQUIRED)
 # LibRaw decodes camera raw files and DNG for imaging/image_io.cc: dozens of vendor formats,
 # compressions and sensor layouts, kept up to date with new cameras. Decoding them is a large,
 # well-kept library's job, not ours. The thread-safe build (libraw_r) is used; Debian ships

@@ -63,8 +63,9 @@ fringe_test(tracking_test
   tracking/assignment_test.cc
   tracking/contacts_test.cc
   tracking/tables_test.cc
-  tracking/tracker_test.cc)
-target_link_libraries(tracking_test PRIVATE fringe::tracking)
+  tracking/tracker_test.cc
+  tracking/dem_import_test.cc)
+target_link_libraries(tracking_test PRIVATE fringe::tracking fringe::avalanche ZLIB::ZLIB)
 
 fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.cc
   apps/accuracy_sweep_test.cc apps/g2_operator_sweep_test.cc

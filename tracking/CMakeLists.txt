@@ -12,5 +12,8 @@ fringe_library(tracking
     coordination.cc
     tracker.cc
     tables.cc
+    dem_dump.cc
+    dem_import.cc
   LINKS
-    fringe::imaging)
+    fringe::imaging
+    ZLIB::ZLIB)

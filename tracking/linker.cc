@@ -36,6 +36,8 @@ std::string ToString(AffineSource source) {
       return "fit";
     case AffineSource::kNone:
       return "none";
+    case AffineSource::kBox:
+      return "box";
   }
   throw std::logic_error("unknown AffineSource");
 }

@@ -27,8 +27,9 @@ enum class AffineSource {
   kWalls,  // the walls (an error when a step lacks them)
   kFit,    // least squares to confident matches, always (walls ignored)
   kNone,   // identity: no affine correction (non-affine = measured displacement)
+  kBox,    // a simulation's periodic box (fringe import dem; not a linking option)
 };
-std::string ToString(AffineSource source);                     // "auto", "walls", "fit", "none"
+std::string ToString(AffineSource source);                     // ..., "none", "box"
 AffineSource AffineSourceFromString(const std::string& name);  // throws std::invalid_argument
 
 struct LinkOptions {
