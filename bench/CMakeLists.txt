@@ -1,6 +1,7 @@
 # Google Benchmark kernels; built with -DFRINGE_BENCHMARKS=ON, not run by CI's test step.
 add_executable(fringe_benchmarks
   avalanche_benchmark.cc
+  dem_import_benchmark.cc
   detect_benchmark.cc
   forces_benchmark.cc
   g2_benchmark.cc
@@ -23,3 +24,5 @@ target_link_libraries(fringe_benchmarks PRIVATE fringe::avalanche)
 target_link_libraries(fringe_benchmarks PRIVATE fringe_pipeline)
 # forces_benchmark.cc: issue 14 §4, contact forces per grain.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::forces)
+# dem_import_benchmark.cc: issue 15 §6, fringe import dem of 8000 snapshots x 1000 atoms.
+target_link_libraries(fringe_benchmarks PRIVATE ZLIB::ZLIB)

@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string_view>
 
@@ -28,7 +29,58 @@ void Split(std::string_view line, std::vector<std::string_view>* out) {
   }
 }
 
+// Clinger's fast path: a decimal of at most 15 significant digits (what %.15g writes) times a
+// power of ten within 10^+-22 is one correctly rounded multiplication or division of two exact
+// doubles, so the result is bit for bit what strtod gives. Anything else goes to from_chars.
+bool FastDouble(std::string_view s, double* v) {
+  static constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                      1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                      1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+  const char* p = s.data();
+  const char* end = p + s.size();
+  bool negative = false;
+  if (p < end && (*p == '-' || *p == '+')) negative = *p++ == '-';
+  uint64_t mantissa = 0;
+  int digits = 0, exponent = 0;
+  bool any = false;
+  while (p < end && *p >= '0' && *p <= '9') {
+    if (mantissa != 0 || *p != '0') ++digits;
+    mantissa = mantissa * 10 + static_cast<uint64_t>(*p++ - '0');
+    any = true;
+    if (digits > 15) return false;
+  }
+  if (p < end && *p == '.') {
+    ++p;
+    while (p < end && *p >= '0' && *p <= '9') {
+      if (mantissa != 0 || *p != '0') ++digits;
+      mantissa = mantissa * 10 + static_cast<uint64_t>(*p++ - '0');
+      --exponent;
+      any = true;
+      if (digits > 15) return false;
+    }
+  }
+  if (!any) return false;
+  if (p < end && (*p == 'e' || *p == 'E')) {
+    ++p;
+    bool eneg = false;
+    if (p < end && (*p == '-' || *p == '+')) eneg = *p++ == '-';
+    if (p == end) return false;
+    int e = 0;
+    while (p < end && *p >= '0' && *p <= '9') {
+      e = e * 10 + (*p++ - '0');
+      if (e > 1000) return false;
+    }
+    exponent += eneg ? -e : e;
+  }
+  if (p != end || exponent < -22 || exponent > 22) return false;
+  double x = static_cast<double>(mantissa);  // exact: < 10^15 < 2^53
+  x = exponent < 0 ? x / kPow10[-exponent] : x * kPow10[exponent];
+  *v = negative ? -x : x;
+  return true;
+}
+
 bool ParseDouble(std::string_view s, double* v) {
+  if (FastDouble(s, v)) return true;
   const char* first = s.data();
   if (!s.empty() && s[0] == '+') ++first;
   const auto r = std::from_chars(first, s.data() + s.size(), *v);
@@ -154,7 +206,9 @@ bool DumpReader::Line(std::string_view* line) {
   }
 }
 
-bool DumpReader::Next(const std::string& kind, DumpSnapshot* out) {
+bool DumpReader::Next(const std::string& kind,
+                      DumpSnapshot* out,
+                      const std::vector<std::string>* wanted) {
   std::string_view line;
   // Skips blank lines between snapshots and at the end.
   for (;;) {
@@ -239,6 +293,11 @@ bool DumpReader::Next(const std::string& kind, DumpSnapshot* out) {
     }
   }
   const size_t ncol = out->columns.size();
+  parse_.assign(ncol, 1);
+  if (wanted) {
+    for (size_t c = 0; c < ncol; ++c)
+      parse_[c] = std::find(wanted->begin(), wanted->end(), out->columns[c]) != wanted->end();
+  }
   out->rows = static_cast<size_t>(count);
   out->values.resize(out->rows * ncol);
   out->first_row_line = line_ + 1;
@@ -263,7 +322,9 @@ bool DumpReader::Next(const std::string& kind, DumpSnapshot* out) {
       const size_t start = i;
       while (i < n && !IsSpace(line[i])) ++i;
       if (c >= ncol) Fail("row has more than the header's " + std::to_string(ncol) + " fields");
-      if (!ParseDouble(line.substr(start, i - start), v + c)) {
+      if (!parse_[c]) {
+        v[c] = std::numeric_limits<double>::quiet_NaN();
+      } else if (!ParseDouble(line.substr(start, i - start), v + c)) {
         truncated();
         if (line.substr(0, 5) == "ITEM:") {
           Fail("snapshot has " + std::to_string(r) + " rows, its header says " +

@@ -60,8 +60,12 @@ class DumpReader {
   DumpReader& operator=(const DumpReader&) = delete;
 
   // The next snapshot into `out` (its storage reused); false at the end of the file. `kind` is
-  // "ATOMS" or "ENTRIES": a snapshot of the other kind is an error.
-  bool Next(const std::string& kind, DumpSnapshot* out);
+  // "ATOMS" or "ENTRIES": a snapshot of the other kind is an error. With `wanted`, only the
+  // columns it names are parsed (the others are skipped and hold NaN): most of a dump's columns
+  // are not read, and parsing numbers is most of the time.
+  bool Next(const std::string& kind,
+            DumpSnapshot* out,
+            const std::vector<std::string>* wanted = nullptr);
   const std::string& path() const { return path_; }
 
  private:
@@ -77,6 +81,7 @@ class DumpReader {
   bool eof_ = false;
   bool unterminated_ = false;  // the last line had no '\n'
   std::string carry_;          // a line split across two reads
+  std::vector<char> parse_;    // per column of the snapshot being read: parse it
   int64_t line_ = 0;
   int snapshots_ = 0;
   std::optional<std::string> pending_;  // a line read ahead

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <limits>
 #include <stdexcept>
 #include <unordered_map>
@@ -259,6 +260,23 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
   const std::string& cpath = options.contacts_path;
 
   TrackTableFiles files(out_dir);
+  // Formatting the rows costs about as much as parsing the dumps: a writer thread formats and
+  // writes step k while this thread reads step k + 1 (one step in flight, in order).
+  std::future<void> writing;
+  // This thread formats the contacts and the step, the writer the tracks (the most numbers).
+  auto write = [&](StepTables tables) {
+    std::string contact_rows, step_row;
+    AppendContactsCsv(tables.contacts, &contact_rows);
+    AppendStepsCsv(tables.step, &step_row);
+    if (writing.valid()) writing.get();
+    writing = std::async(
+        std::launch::async,
+        [&files, ppm, t = std::move(tables), c = std::move(contact_rows), r = std::move(step_row)] {
+          std::string track_rows;
+          AppendTracksCsv(t.tracks, ppm, &track_rows);
+          files.WriteRows(track_rows, c, r);
+        });
+  };
   std::string energy_csv = "step,timestep,strain,strain_signed,energy,pressure,reversal,z\n";
 
   DumpSnapshot snap, csnap;
@@ -286,11 +304,33 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
 
   auto flush_held = [&](int direction) {
     held->step.direction = direction;
-    files.Write(*held, ppm);
+    write(std::move(*held));
     held.reset();
   };
 
-  while (atoms.Next("ATOMS", &snap)) {
+  // Only the columns some key names are parsed.
+  auto names = [](const std::map<std::string, std::string>& keys,
+                  const std::map<std::string, std::string>& given) {
+    std::vector<std::string> out;
+    for (const auto& [key, name] : keys) {
+      const auto g = given.find(key);
+      const std::string& n = g != given.end() ? g->second : name;
+      if (!n.empty()) out.push_back(n);
+    }
+    return out;
+  };
+  const std::vector<std::string> atom_names = names(DemAtomKeys(), options.atom_columns);
+  const std::vector<std::string> contact_names = names(DemContactKeys(), options.contact_columns);
+  // The contacts dump is read on a second thread while this one reads the atoms.
+  std::future<bool> contact_next;
+  auto read_contacts = [&] {
+    if (contacts) {
+      contact_next = std::async(std::launch::async,
+                                [&] { return contacts->Next("ENTRIES", &csnap, &contact_names); });
+    }
+  };
+  read_contacts();
+  while (atoms.Next("ATOMS", &snap, &atom_names)) {
     sum.rows_read += static_cast<long long>(snap.rows);
     const std::string where = snap.Where(apath);
     acol = Resolve(snap, apath, DemAtomKeys(), options.atom_columns, k == 0 ? nullptr : &acol);
@@ -473,7 +513,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
     // Contacts of this snapshot.
     cands.clear();
     if (contacts) {
-      if (!contacts->Next("ENTRIES", &csnap)) {
+      if (!contact_next.get()) {
         throw std::runtime_error(cpath + ": ends after " + std::to_string(k) + " snapshots; " +
                                  apath + " has more (" + where + ")");
       }
@@ -493,10 +533,12 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
       const bool vec_n = ccol["fnx"] >= 0 && ccol["fny"] >= 0;
       const bool vec_t = ccol["ftx"] >= 0 && ccol["fty"] >= 0;
       const int cfn = ccol["fn"], cft = ccol["ft"], cdist = ccol["dist"];
+      const int ca = ccol["a"], cb = ccol["b"], cfnx = ccol["fnx"], cfny = ccol["fny"];
+      const int cftx = ccol["ftx"], cfty = ccol["fty"];
       for (size_t r = 0; r < csnap.rows; ++r) {
         int sa = -1, sb = -1;
         for (int e = 0; e < 2; ++e) {
-          const double idv = csnap.At(r, ccol[e == 0 ? "a" : "b"]);
+          const double idv = csnap.At(r, e == 0 ? ca : cb);
           const auto it = slot_of.find(static_cast<int64_t>(idv));
           if (idv != std::floor(idv) || it == slot_of.end()) {
             throw std::runtime_error(cpath + ": snapshot " + std::to_string(k) + ", line " +
@@ -513,16 +555,16 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
         if (is_wall[sa] && is_wall[sb]) continue;
         double dx = xw[sb] - xw[sa], dy = yw[sb] - yw[sa];
         MinimalImage(snap.box, &dx, &dy);
-        const double sep = std::hypot(dx, dy);
+        const double sep = std::sqrt(dx * dx + dy * dy);
         ContactCandidate c;
         c.dist = cdist >= 0 ? csnap.At(r, cdist) : sep;
         c.gap = c.dist - rad[sa] - rad[sb];
         if (cfn >= 0) {
           c.fn = csnap.At(r, cfn);
         } else if (vec_n) {
-          const double fx = csnap.At(r, ccol["fnx"]), fy = csnap.At(r, ccol["fny"]);
+          const double fx = csnap.At(r, cfnx), fy = csnap.At(r, cfny);
           // The force on a; repulsive (compressive, > 0) when it points away from b.
-          c.fn = (fx * dx + fy * dy > 0.0 ? -1.0 : 1.0) * std::hypot(fx, fy);
+          c.fn = (fx * dx + fy * dy > 0.0 ? -1.0 : 1.0) * std::sqrt(fx * fx + fy * fy);
         }
         const bool open = c.fn ? !(*c.fn > 0.0) : !(c.gap < 0.0);
         if (open) {
@@ -533,7 +575,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
           c.ft = csnap.At(r, cft);
         } else if (vec_t && sep > 0.0) {
           // Along a's (-sin alpha, cos alpha), alpha the direction a -> b.
-          c.ft = (-csnap.At(r, ccol["ftx"]) * dy + csnap.At(r, ccol["fty"]) * dx) / sep;
+          c.ft = (-csnap.At(r, cftx) * dy + csnap.At(r, cfty) * dx) / sep;
         }
         // The wall, or the pair in id order; the tangential component keeps its sign under
         // the swap (both the force and the direction turn round).
@@ -580,6 +622,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
       }
     }
     const bool have_pressure = csxx >= 0 || contacts.has_value();
+    read_contacts();  // the next snapshot's, while this one is written
 
     // The step.
     if (k == 0) box0 = snap.box;
@@ -624,6 +667,8 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
       ++sum.z_snapshots;
     }
 
+    const bool have_forces =
+        contacts && (ccol["fn"] >= 0 || (ccol["fnx"] >= 0 && ccol["fny"] >= 0));
     std::vector<double> force_sum(ng, 0.0), force_pressure(ng, 0.0);
     t.contacts.reserve(cands.size());
     for (const ContactCandidate& c : cands) {
@@ -694,7 +739,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
       }
       row.contacts = coordination.contacts[g];
       row.rattler = coordination.contacts[g] < 2;
-      if (contacts && (ccol["fn"] >= 0 || (ccol["fnx"] >= 0 && ccol["fny"] >= 0))) {
+      if (have_forces) {
         row.force_sum_N = force_sum[g];
         row.force_pressure_N_per_m = force_pressure[g];
       }
@@ -734,7 +779,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
       if (k == 1) {
         energy_csv += held_energy;
       }
-      files.Write(t, ppm);
+      write(std::move(t));
       energy_csv += energy_row;
     }
     pxw = xw;
@@ -756,7 +801,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
     flush_held(1);
     energy_csv += held_energy;
   }
-  if (contacts && contacts->Next("ENTRIES", &csnap)) {
+  if (contacts && contact_next.get()) {
     throw std::runtime_error(csnap.Where(cpath) + ": more snapshots than " + apath + " (" +
                              std::to_string(k) + ")");
   }
@@ -766,6 +811,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
   PendingFile energy_file((std::filesystem::path(out_dir) / "energy.csv").string(), energy_csv);
   PendingFile summary_file((std::filesystem::path(out_dir) / "import.json").string(),
                            sum.ToJson(options).dump(1) + "\n");
+  if (writing.valid()) writing.get();
   files.Commit();
   energy_file.Commit();
   summary_file.Commit();

@@ -12,15 +12,7 @@
 namespace fringe {
 namespace {
 
-void Number(double v, std::string* out) {
-  char buf[32];
-  if (!std::isfinite(v)) {
-    // Never produced from validated input; an empty field keeps the table readable.
-    return;
-  }
-  const auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::general, 10);
-  out->append(buf, r.ptr);
-}
+void Number(double v, std::string* out) { AppendNumber(v, out); }
 
 void Integer(long long v, std::string* out) {
   char buf[24];
@@ -35,6 +27,79 @@ void Optional(const std::optional<double>& v, std::string* out) {
 void Comma(std::string* out) { out->push_back(','); }
 
 }  // namespace
+
+void AppendNumber(double v, std::string* out) {
+  char buf[40];
+  if (!std::isfinite(v)) {
+    // Never produced from validated input; an empty field keeps the table readable.
+    return;
+  }
+  // The shortest round-trip digits (Ryu, fast) rounded to 10 significant digits are the exact
+  // value's 10 digits, except when the 11th of exactly 11 digits is a 5: the exact value may
+  // then lie on either side of the tie, and the exact (slower) conversion decides.
+  const auto s = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::scientific);
+  const char* p = buf;
+  const bool negative = *p == '-';
+  if (negative) ++p;
+  char digits[20];
+  int n = 0;
+  while (p < s.ptr && *p != 'e') {
+    if (*p != '.') digits[n++] = *p;
+    ++p;
+  }
+  int exponent = 0;
+  std::from_chars(p + 1 + (p[1] == '+'), s.ptr, exponent);
+  if ((n == 11 && digits[10] == '5') || (v != 0.0 && std::abs(v) < 2.2250738585072014e-308)) {
+    // (Subnormals too: their few bits leave the shortest digits wider than 10 digits.)
+    const auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::general, 10);
+    out->append(buf, r.ptr);
+    return;
+  }
+  if (n > 10) {
+    const bool up = digits[10] >= '5';
+    n = 10;
+    if (up) {
+      int i = 9;
+      while (i >= 0 && digits[i] == '9') digits[i--] = '0';
+      if (i >= 0) {
+        ++digits[i];
+      } else {
+        digits[0] = '1';  // 9.999999999|5 -> 10.00000000
+        ++exponent;
+      }
+    }
+  }
+  while (n > 1 && digits[n - 1] == '0') --n;
+  if (negative) out->push_back('-');
+  if (exponent < -4 || exponent >= 10) {
+    out->push_back(digits[0]);
+    if (n > 1) {
+      out->push_back('.');
+      out->append(digits + 1, n - 1);
+    }
+    out->push_back('e');
+    out->push_back(exponent < 0 ? '-' : '+');
+    const int e = std::abs(exponent);
+    if (e < 10) out->push_back('0');
+    char ebuf[8];
+    const auto r = std::to_chars(ebuf, ebuf + sizeof(ebuf), e);
+    out->append(ebuf, r.ptr);
+  } else if (exponent >= 0) {
+    const int integer = exponent + 1;
+    if (n <= integer) {
+      out->append(digits, n);
+      out->append(static_cast<size_t>(integer - n), '0');
+    } else {
+      out->append(digits, integer);
+      out->push_back('.');
+      out->append(digits + integer, n - integer);
+    }
+  } else {
+    out->append("0.");
+    out->append(static_cast<size_t>(-exponent - 1), '0');
+    out->append(digits, n);
+  }
+}
 
 std::string TracksCsvHeader() {
   return "step,grain_id,x,y,radius,x_mm,y_mm,theta,g2,g2_sum,g4,pressure,energy,dx,dy,dx_affine,"
@@ -256,6 +321,14 @@ void TrackTableFiles::Write(const StepTables& tables, double px_per_mm) {
   buffer_.clear();
   AppendStepsCsv(tables.step, &buffer_);
   Put(&files_[2], buffer_);
+}
+
+void TrackTableFiles::WriteRows(const std::string& tracks,
+                                const std::string& contacts,
+                                const std::string& steps) {
+  Put(&files_[0], tracks);
+  Put(&files_[1], contacts);
+  Put(&files_[2], steps);
 }
 
 void TrackTableFiles::Commit() {

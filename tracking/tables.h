@@ -13,6 +13,11 @@
 
 namespace fringe {
 
+// A number as every table writes it: %.10g (std::to_chars general, precision 10) byte for
+// byte, about three times faster (the import of a DEM run formats ~10^8 numbers). Nothing for
+// NaN or infinities.
+void AppendNumber(double v, std::string* out);
+
 // Header lines, each ending in '\n'.
 std::string TracksCsvHeader();
 std::string ContactsCsvHeader();
@@ -36,6 +41,8 @@ class TrackTableFiles {
   TrackTableFiles& operator=(const TrackTableFiles&) = delete;
 
   void Write(const StepTables& tables, double px_per_mm);
+  // The same with the rows already formatted (Append*Csv), for callers that format in parallel.
+  void WriteRows(const std::string& tracks, const std::string& contacts, const std::string& steps);
   // Flushes and renames; throws std::runtime_error naming the file on failure.
   void Commit();
   std::vector<std::string> paths() const;  // the final paths

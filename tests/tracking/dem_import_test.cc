@@ -9,7 +9,9 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -490,6 +492,41 @@ TEST(DemImport, ColumnFlagsAreParsedStrictly) {
   o.atoms_path = "a";
   o.length_scale_mm = 0;
   EXPECT_THROW(o.Check(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace fringe
+
+namespace fringe {
+namespace {
+
+// The reader's numbers are bit for bit strtod's, in every form LAMMPS writes (%g, %.15g,
+// %.17g, integers, exponents of any size).
+TEST(DemDump, NumbersReadBackAsStrtodReadsThem) {
+  testing::TempDir dir;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> mantissa(-10.0, 10.0);
+  std::uniform_int_distribution<int> exponent(-30, 30);
+  const char* formats[] = {"%g", "%.15g", "%.17g", "%.6e", "%.0f", "%.3f"};
+  std::string text =
+      "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n6000\nITEM: BOX BOUNDS pp pp pp\n"
+      "0 1\n0 1\n0 1\nITEM: ATOMS a\n";
+  std::vector<double> expected;
+  for (int i = 0; i < 6000; ++i) {
+    const double v = mantissa(rng) * std::pow(10.0, exponent(rng));
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), formats[i % 6], v);
+    text += std::string(buf) + "\n";
+    expected.push_back(std::strtod(buf, nullptr));
+  }
+  testing::Spit(dir.File("n.dump"), text);
+  DumpReader reader(dir.File("n.dump"));
+  DumpSnapshot s;
+  ASSERT_TRUE(reader.Next("ATOMS", &s));
+  for (size_t i = 0; i < expected.size(); ++i) {
+    ASSERT_EQ(std::memcmp(&s.values[i], &expected[i], sizeof(double)), 0)
+        << "row " << i << ": " << s.values[i] << " vs " << expected[i];
+  }
 }
 
 }  // namespace

@@ -5,7 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <charconv>
+#include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <random>
 #include <sstream>
 
 #include "tests/testing/test_util.h"
@@ -134,6 +138,70 @@ TEST(Tables, FilesAppearOnlyOnCommit) {
   EXPECT_EQ(testing::Slurp(tmp.File("tracks.csv")), TracksCsvHeader());
   EXPECT_EQ(Lines(testing::Slurp(tmp.File("steps.csv"))).size(), 2u);
   EXPECT_THROW(TrackTableFiles(tmp.File("missing")), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace fringe
+
+namespace fringe {
+namespace {
+
+std::string Reference(double v) {
+  char buf[40];
+  const auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::general, 10);
+  return std::string(buf, r.ptr);
+}
+
+std::string Fast(double v) {
+  std::string s;
+  AppendNumber(v, &s);
+  return s;
+}
+
+// AppendNumber is to_chars(general, 10) byte for byte: random bit patterns (every exponent),
+// short decimals, integers, powers of ten, carries (9.9999999995) and exact ties at the 11th
+// digit.
+TEST(Tables, FastNumberIsToCharsGeneral10ByteForByte) {
+  std::mt19937_64 rng(11);
+  std::vector<double> values = {0.0,
+                                -0.0,
+                                1.0,
+                                -1.0,
+                                0.5,
+                                2.5,
+                                1e-5,
+                                1e-4,
+                                9.9999999995,
+                                9.99999999949,
+                                99999999995.0,
+                                1234567890.0,
+                                12345678905.0,
+                                12345678915.0,
+                                0.00012345678905,
+                                1e10,
+                                1e9,
+                                123456789.5,
+                                4.35e-5,
+                                1e300,
+                                5e-324,
+                                1.7976931348623157e308};
+  for (int i = 0; i < 2000000; ++i) {
+    const uint64_t bits = rng();
+    double v = 0.0;
+    std::memcpy(&v, &bits, sizeof(v));
+    if (std::isfinite(v)) values.push_back(v);
+  }
+  std::uniform_int_distribution<long long> mantissa(-99999999999LL, 99999999999LL);
+  std::uniform_int_distribution<int> exponent(-20, 20);
+  for (int i = 0; i < 1000000; ++i) {
+    values.push_back(static_cast<double>(mantissa(rng)) * std::pow(10.0, exponent(rng)));
+  }
+  for (int e = -30; e <= 30; ++e) {
+    values.push_back(std::pow(10.0, e));
+    values.push_back(-3 * std::pow(10.0, e));
+  }
+  for (int k = 0; k < 10000; ++k) values.push_back(0.0025 * k);
+  for (double v : values) ASSERT_EQ(Fast(v), Reference(v)) << std::hexfloat << v;
 }
 
 }  // namespace
