@@ -32,11 +32,37 @@ constexpr double kPi = 3.14159265358979323846;
 // Config: strict JSON (every key known, every value bounded), and back.
 
 struct CommandConfig {
-  AvalancheConfig analysis;
+  // The commands' default is the fringe preset (thresholds relative to the run's own values).
+  AvalancheConfig analysis = AvalancheConfig::Preset(AvalanchePreset::kFringe);
   std::string plots = "png";  // "png", "svg" or "none"
 };
 
 json Number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+// A criterion's threshold is one of three keys; the key given is the mode.
+const char* ThresholdKey(ThresholdMode mode) {
+  switch (mode) {
+    case ThresholdMode::kMedian:
+      return "threshold_median";
+    case ThresholdMode::kQuantile:
+      return "threshold_quantile";
+    case ThresholdMode::kAbsolute:
+      break;
+  }
+  return "threshold";
+}
+
+double ThresholdParameter(const LocalCriterion& c) {
+  switch (c.threshold_mode) {
+    case ThresholdMode::kMedian:
+      return c.median_factor;
+    case ThresholdMode::kQuantile:
+      return c.quantile;
+    case ThresholdMode::kAbsolute:
+      break;
+  }
+  return c.threshold;
+}
 
 json ConfigToJson(const CommandConfig& c) {
   const AvalancheConfig& a = c.analysis;
@@ -50,20 +76,23 @@ json ConfigToJson(const CommandConfig& c) {
       criteria[ToString(k)] = {{"enabled", false}};
       continue;
     }
-    criteria[ToString(k)] = {{"enabled", true},
-                             {"column", found->column},
-                             {"sign", found->sign},
-                             {"scale", found->scale},
-                             {"threshold", found->threshold}};
+    json o = {{"enabled", true},
+              {"column", found->column},
+              {"sign", found->sign},
+              {"scale", found->scale}};
+    o[ThresholdKey(found->threshold_mode)] = ThresholdParameter(*found);
+    criteria[ToString(k)] = o;
   }
   const PowerLawOptions& s = a.statistics;
   return {
+      {"preset", ToString(a.preset)},
       {"global",
        {{"threshold", a.global.threshold},
         {"threshold_quantile",
          a.global.threshold_quantile >= 0 ? json(a.global.threshold_quantile) : json(nullptr)},
         {"size_measure", ToString(a.global.size_measure)},
-        {"reversal_exclusion_steps", a.global.reversal_exclusion_steps}}},
+        {"reversal_exclusion_steps", a.global.reversal_exclusion_steps},
+        {"min_tail", a.global_min_tail > 0 ? json(a.global_min_tail) : json(nullptr)}}},
       {"energy_column", a.energy_column},
       {"criteria", criteria},
       {"statistics",
@@ -103,27 +132,51 @@ std::vector<std::string> CriterionNames() {
   return names;
 }
 
-CommandConfig ConfigFromJson(const json& j, const std::string& source) {
-  CommandConfig c;
-  AvalancheConfig& a = c.analysis;
+// `preset_flag` (--preset) replaces the file's "preset"; the file's other keys override the
+// preset's numbers either way.
+CommandConfig ConfigFromJson(const json& j,
+                             const std::string& source,
+                             const std::optional<std::string>& preset_flag = std::nullopt) {
   JsonObjectReader r(j, "", source);
+  std::vector<std::string> preset_names;
+  for (AvalanchePreset p : {AvalanchePreset::kFringe, AvalanchePreset::kPaperExperiment,
+                            AvalanchePreset::kPaperSimulation}) {
+    preset_names.push_back(ToString(p));
+  }
+  AvalanchePreset preset = AvalanchePresetFromString(r.Choice("preset", "fringe", preset_names));
+  if (preset_flag) preset = AvalanchePresetFromString(*preset_flag);
+  CommandConfig c;
+  c.analysis = AvalancheConfig::Preset(preset);
+  AvalancheConfig& a = c.analysis;
   constexpr int kBig = 1000000000;
   if (auto g = r.Object("global")) {
     a.global.threshold = g->Number("threshold", a.global.threshold, Bounds::AtLeast(0));
-    const auto q = g->OptionalNumber("threshold_quantile", {0.0, 1.0, false, true});
-    a.global.threshold_quantile = q ? *q : -1.0;
+    if (g->Has("threshold_quantile")) {
+      const auto q = g->OptionalNumber("threshold_quantile", {0.0, 1.0, false, true});
+      a.global.threshold_quantile = q ? *q : -1.0;
+    }
     a.global.size_measure = SizeMeasureFromString(g->Choice(
         "size_measure", ToString(a.global.size_measure), {"above_threshold", "above_zero"}));
     a.global.reversal_exclusion_steps =
         g->Integer("reversal_exclusion_steps", a.global.reversal_exclusion_steps, 0, 1000000);
+    if (g->Has("min_tail")) {
+      const json* m = g->Get("min_tail");
+      a.global_min_tail = m->is_null() ? 0 : g->Integer("min_tail", 0, 2, kBig);
+    }
     g->Finish();
   }
   a.energy_column = r.String("energy_column", a.energy_column);
   if (auto cr = r.Object("criteria")) {
     std::vector<LocalCriterion> chosen;
     for (Criterion k : AllCriteria()) {
-      LocalCriterion l = DefaultLocalCriterion(k);
-      bool enabled = true;
+      LocalCriterion l = PresetCriterion(preset, k);
+      bool enabled = false;
+      for (const LocalCriterion& p : a.criteria) {
+        if (p.criterion == k) {
+          l = p;
+          enabled = true;
+        }
+      }
       if (auto o = cr->Object(ToString(k))) {
         enabled = o->Bool("enabled", true);
         l.column = o->String("column", l.column);
@@ -132,8 +185,32 @@ CommandConfig ConfigFromJson(const json& j, const std::string& source) {
           o->Fail("sign", "= " + FormatValue(l.sign) + ": must be +1 or -1");
         }
         l.scale = o->Number("scale", l.scale, Bounds::Positive());
-        l.threshold = o->Number("threshold", l.threshold, Bounds::AtLeast(0));
+        // At most one threshold key; the one given sets the mode (and replaces the preset's).
+        std::vector<std::string> given;
+        for (const char* key : {"threshold", "threshold_median", "threshold_quantile"}) {
+          if (o->Has(key)) given.push_back(key);
+        }
+        if (given.size() > 1) {
+          o->Fail(given[1], "and \"" + given[0] +
+                                "\" are both given: a criterion has one threshold (threshold, "
+                                "threshold_median or threshold_quantile)");
+        }
+        if (o->Has("threshold")) {
+          l.threshold_mode = ThresholdMode::kAbsolute;
+          l.threshold = o->Number("threshold", l.threshold, Bounds::AtLeast(0));
+        } else if (o->Has("threshold_median")) {
+          l.threshold_mode = ThresholdMode::kMedian;
+          l.median_factor = o->Number("threshold_median", 1.0, Bounds::Positive());
+        } else if (o->Has("threshold_quantile")) {
+          l.threshold_mode = ThresholdMode::kQuantile;
+          l.quantile = o->Number("threshold_quantile", 0.0, {0.0, 1.0, false, true});
+        }
         if (l.column.empty()) o->Fail("column", "must name a tracks.csv column");
+        if (l.column == "auto" && AutoColumns(k).empty()) {
+          o->Fail("column",
+                  "= \"auto\": only the energy and pressure criteria have an automatic "
+                  "column; name a tracks.csv column");
+        }
         o->Finish();
       }
       if (enabled) chosen.push_back(l);
@@ -282,9 +359,52 @@ json QuantityJson(const QuantityStats& q) {
   return j;
 }
 
+// How a criterion's threshold was given and what it resolved to on this run.
+json CriterionJson(const LocalAvalancheResult& l) {
+  const LocalCriterion& c = l.criterion;
+  json j = {{"column", c.column},
+            {"sign", c.sign},
+            {"scale", c.scale},
+            {"threshold_mode", ToString(c.threshold_mode)},
+            {ThresholdKey(c.threshold_mode), ThresholdParameter(c)},
+            {"threshold", Number(l.threshold.threshold)},
+            {"values", l.threshold.values}};
+  json flags = json::array();
+  if (l.threshold.no_values) flags.push_back("no_values");
+  if (l.threshold.clamped) flags.push_back("quantile_below_zero_clamped");
+  j["flags"] = flags;
+  return j;
+}
+
+// "1.82 (8 x median)" for the report.
+std::string ThresholdRule(const LocalAvalancheResult& l) {
+  const LocalCriterion& c = l.criterion;
+  char b[96];
+  switch (c.threshold_mode) {
+    case ThresholdMode::kMedian:
+      std::snprintf(b, sizeof(b), "%.4g (%g x median)", l.threshold.threshold, c.median_factor);
+      break;
+    case ThresholdMode::kQuantile:
+      std::snprintf(b, sizeof(b), "%.4g (quantile %g)", l.threshold.threshold, c.quantile);
+      break;
+    case ThresholdMode::kAbsolute:
+      std::snprintf(b, sizeof(b), "%.4g (absolute)", l.threshold.threshold);
+      break;
+  }
+  return b;
+}
+
+const LocalAvalancheResult* LocalOf(const AvalancheAnalysis& a, const std::string& set) {
+  for (const LocalAvalancheResult& l : a.local) {
+    if ("local_" + ToString(l.criterion.criterion) == set) return &l;
+  }
+  return nullptr;
+}
+
 json StatsJson(const AvalancheAnalysis& a, const json& inputs) {
   json j = {{"schema", "fringe.avalanche_stats/1"}, {"inputs", inputs}};
-  j["detection"] = {{"threshold", a.global.threshold},
+  j["detection"] = {{"preset", ToString(a.preset)},
+                    {"threshold", a.global.threshold},
                     {"energy_column", a.energy_column},
                     {"global_avalanches", a.global.avalanches.size()},
                     {"excluded_reversal", a.global.excluded_reversal},
@@ -296,6 +416,7 @@ json StatsJson(const AvalancheAnalysis& a, const json& inputs) {
   }
   for (const DataSetStats& d : a.stats) {
     json ds = {{"avalanches", d.avalanches}};
+    if (const LocalAvalancheResult* l = LocalOf(a, d.name)) ds["criterion"] = CriterionJson(*l);
     for (const QuantityStats& q : d.quantities) ds[q.name] = QuantityJson(q);
     j[d.name] = ds;
   }
@@ -588,6 +709,9 @@ void PrintSummary(const AvalancheAnalysis& a, const std::string& dir, double sec
       if (q.fit.ok) {
         std::printf("  %s alpha %.3f +- %.3f (x_min %.4g, gof p %.2f)", q.name.c_str(),
                     q.fit.exponent, q.fit.exponent_se, q.fit.xmin, q.fit.gof_p);
+        for (const std::string& flag : q.fit.flags) {
+          if (flag == "small_tail") std::printf(" [small_tail: %zu points]", q.fit.n_tail);
+        }
       } else {
         std::printf("  %s: %s", q.name.c_str(), q.fit.flags.empty() ? "-" : q.fit.flags[0].c_str());
       }
@@ -597,8 +721,18 @@ void PrintSummary(const AvalancheAnalysis& a, const std::string& dir, double sec
   std::printf("wrote      %s (%.2f s)\n", dir.c_str(), seconds);
 }
 
-CommandConfig LoadConfig(const std::string& path) {
-  return path.empty() ? CommandConfig{} : ConfigFromJson(LoadJsonFile(path), path);
+CommandConfig LoadConfig(const std::string& path, const std::optional<std::string>& preset) {
+  return ConfigFromJson(path.empty() ? json::object() : LoadJsonFile(path),
+                        path.empty() ? "--preset" : path, preset);
+}
+
+CLI::Option* AddPresetOption(CLI::App& app, std::string& preset) {
+  return app
+      .add_option("--preset", preset,
+                  "thresholds to start from: fringe (default; relative to the run's median "
+                  "change), paper_experiment (the paper's, on G2), paper_simulation (the "
+                  "paper's DEM ones); the config's keys override it")
+      ->check(CLI::IsMember({"fringe", "paper_experiment", "paper_simulation"}));
 }
 
 }  // namespace
@@ -614,9 +748,12 @@ int RunAvalanches(int argc, char** argv) {
   app.add_option("--steps", steps, "steps.csv (strain, reversal, Z per step)")->required();
   app.add_option("--out", out, "output folder")->required();
   app.add_option("--config", config_path, "thresholds, columns, statistics (JSON)");
+  std::string preset;
+  auto* preset_option = AddPresetOption(app, preset);
   return RunCommand(app, argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
-    const CommandConfig config = LoadConfig(config_path);
+    const CommandConfig config = LoadConfig(
+        config_path, preset_option->count() ? std::optional<std::string>(preset) : std::nullopt);
     const Table t = ReadCsv(tracks, TrackColumnsNeeded(config.analysis));
     const Table c = ReadCsv(contacts, {"step", "grain_a", "grain_b"});
     const Table s = ReadCsv(steps, {"step", "strain", "strain_accumulated", "reversal", "z"});
@@ -649,9 +786,12 @@ int RunAvalanchesGlobal(int argc, char** argv) {
                            "drop avalanches within k steps of a reversal (default 1)")
                 ->check(CLI::Range(0, 1000000));
   app.add_option("--config", config_path, "thresholds and statistics (JSON); flags override it");
+  std::string preset;
+  auto* preset_option = AddPresetOption(app, preset);
   return RunCommand(app, argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
-    CommandConfig config = LoadConfig(config_path);
+    CommandConfig config = LoadConfig(
+        config_path, preset_option->count() ? std::optional<std::string>(preset) : std::nullopt);
     if (th->count()) {
       config.analysis.global.threshold = threshold;
       config.analysis.global.threshold_quantile = -1.0;
@@ -676,7 +816,7 @@ AvalancheStageResult RunAvalancheStage(const std::string& tracks_csv,
                                        const std::string& source,
                                        const std::string& out_dir) {
   const CommandConfig config =
-      config_json.is_null() ? CommandConfig{} : ConfigFromJson(config_json, source);
+      ConfigFromJson(config_json.is_null() ? json::object() : config_json, source);
   const Table t = ReadCsv(tracks_csv, TrackColumnsNeeded(config.analysis));
   const Table c = ReadCsv(contacts_csv, {"step", "grain_a", "grain_b"});
   const Table s = ReadCsv(steps_csv, {"step", "strain", "strain_accumulated", "reversal", "z"});
@@ -693,9 +833,18 @@ AvalancheStageResult RunAvalancheStage(const std::string& tracks_csv,
       if (qs.name != "size") continue;
       q["size_exponent"] = qs.fit.ok ? Number(qs.fit.exponent) : json(nullptr);
       q["size_exponent_se"] = qs.fit.ok ? Number(qs.fit.exponent_se) : json(nullptr);
-      if (!qs.fit.ok) q["flags"] = qs.fit.flags;
+      if (!qs.fit.flags.empty()) q["flags"] = qs.fit.flags;
     }
     q["avalanches"] = d.avalanches;
+    if (const LocalAvalancheResult* l = LocalOf(a, d.name)) {
+      q["threshold"] = Number(l->threshold.threshold);
+      q["threshold_rule"] = ThresholdRule(*l) + " on " + l->criterion.column;
+    } else {
+      char b[64];
+      std::snprintf(b, sizeof(b), "%.4g", a.global.threshold);
+      q["threshold"] = Number(a.global.threshold);
+      q["threshold_rule"] = std::string(b) + " (P_th) on " + a.energy_column;
+    }
     result.headline["sets"][d.name] = q;
   }
   for (const Output& o : outputs) {

@@ -356,14 +356,16 @@ int RunProcess(int argc, char** argv) {
         report.Paragraph("The avalanche analysis failed: " + aval_error);
       } else {
         std::vector<std::vector<std::string>> rows = {
-            {"data set", "avalanches", "size exponent (MLE)", "or why not"}};
+            {"data set", "threshold (resolved on this run)", "avalanches", "size exponent (MLE)",
+             "flags (or why not)"}};
         if (aval.headline.contains("sets")) {
           for (const auto& [name, q] : aval.headline["sets"].items()) {
             std::string flags;
             if (q.contains("flags")) {
               for (const auto& f : q["flags"]) flags += (flags.empty() ? "" : ", ") + f.dump();
             }
-            rows.push_back({name, q.value("avalanches", json(0)).dump(),
+            rows.push_back({name, q.value("threshold_rule", std::string("–")),
+                            q.value("avalanches", json(0)).dump(),
                             q["size_exponent"].is_number()
                                 ? Fmt("%.3f", q["size_exponent"].get<double>()) + " ± " +
                                       Fmt("%.3f", q["size_exponent_se"].get<double>())

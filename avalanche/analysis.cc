@@ -17,13 +17,17 @@ QuantityStats Quantity(const std::string& name,
                        const std::string& unit,
                        bool discrete,
                        std::vector<double> values,
+                       const PowerLawOptions& statistics,
                        const AvalancheConfig& config) {
   QuantityStats q;
   q.name = name;
   q.unit = unit;
   q.discrete = discrete;
   q.values = std::move(values);
-  q.fit = FitPowerLaw(q.values, discrete, config.statistics);
+  q.fit = FitPowerLaw(q.values, discrete, statistics);
+  if (q.fit.ok && q.fit.n_tail < static_cast<size_t>(kRecommendedTail)) {
+    q.fit.flags.push_back("small_tail");  // a number, but from fewer points than advised
+  }
   q.cutoff = CutoffE0(q.values);
   q.pdf = LogBinnedPdf(q.values, discrete, config.pdf_bins_per_decade);
   return q;
@@ -38,8 +42,10 @@ DataSetStats GlobalStats(const GlobalAvalancheResult& global, const AvalancheCon
     size.push_back(a.size);
     duration.push_back(a.duration);
   }
-  d.quantities.push_back(Quantity("size", "energy", false, size, config));
-  d.quantities.push_back(Quantity("duration", "strain", false, duration, config));
+  PowerLawOptions statistics = config.statistics;
+  if (config.global_min_tail > 0) statistics.min_tail = config.global_min_tail;
+  d.quantities.push_back(Quantity("size", "energy", false, size, statistics, config));
+  d.quantities.push_back(Quantity("duration", "strain", false, duration, statistics, config));
   return d;
 }
 
@@ -54,6 +60,99 @@ int Step(const Table& table, const std::vector<double>& column, size_t r, const 
 }
 
 }  // namespace
+
+std::string ToString(AvalanchePreset preset) {
+  switch (preset) {
+    case AvalanchePreset::kFringe:
+      return "fringe";
+    case AvalanchePreset::kPaperExperiment:
+      return "paper_experiment";
+    case AvalanchePreset::kPaperSimulation:
+      return "paper_simulation";
+  }
+  return "?";
+}
+
+AvalanchePreset AvalanchePresetFromString(const std::string& name) {
+  for (AvalanchePreset p : {AvalanchePreset::kFringe, AvalanchePreset::kPaperExperiment,
+                            AvalanchePreset::kPaperSimulation}) {
+    if (ToString(p) == name) return p;
+  }
+  throw std::invalid_argument("unknown preset '" + name +
+                              "' (known: fringe, paper_experiment, paper_simulation)");
+}
+
+namespace {
+
+// Fringe's relative thresholds (docs/avalanches.md, "The fringe preset", measured on the
+// README's sample): k × the run's median |change| of the criterion's column. Rotation,
+// displacement and pressure: k = 8 (1.4 %, 2.1 % and 5.4 / 3.2 % of the sample's rows active);
+// energy, the square of G² (or of P): k = 8² = 64 (3.3 / 1.8 %).
+constexpr double kFringeMedianFactor = 8.0;
+constexpr double kFringeEnergyMedianFactor = 64.0;
+// The paper's simulation thresholds (its §"Local avalanches"): energy drop 4·10⁻⁵ P², rotation
+// 8°, displacement 0.5 mm.
+// The fewest global avalanches the fringe preset fits (docs/avalanches.md, "The global set"):
+// the sample's 81 steps give 10 after the reversal and censoring cuts; such a fit is flagged
+// "small_tail".
+constexpr int kFringeGlobalMinTail = 10;
+constexpr double kSimulationEnergyDrop = 4e-5;
+constexpr double kSimulationDisplacementMm = 0.5;
+
+LocalCriterion FringeCriterion(Criterion criterion) {
+  LocalCriterion c = DefaultLocalCriterion(criterion);  // column, sign, scale
+  c.threshold_mode = ThresholdMode::kMedian;
+  c.median_factor = kFringeMedianFactor;
+  if (!AutoColumns(criterion).empty()) c.column = "auto";
+  if (criterion == Criterion::kEnergyDrop || criterion == Criterion::kEnergyRise) {
+    c.median_factor = kFringeEnergyMedianFactor;
+  }
+  return c;
+}
+
+bool PresetEnables(AvalanchePreset preset, Criterion criterion) {
+  if (preset != AvalanchePreset::kPaperSimulation) return true;
+  return criterion == Criterion::kRotation || criterion == Criterion::kDisplacement ||
+         criterion == Criterion::kEnergyDrop;
+}
+
+}  // namespace
+
+LocalCriterion PresetCriterion(AvalanchePreset preset, Criterion criterion) {
+  switch (preset) {
+    case AvalanchePreset::kPaperExperiment:
+      return DefaultLocalCriterion(criterion);
+    case AvalanchePreset::kFringe:
+      return FringeCriterion(criterion);
+    case AvalanchePreset::kPaperSimulation:
+      break;
+  }
+  LocalCriterion c = DefaultLocalCriterion(criterion);
+  switch (criterion) {
+    case Criterion::kRotation:
+      return c;  // 8°, as in the experiments
+    case Criterion::kDisplacement:
+      c.threshold = kSimulationDisplacementMm;
+      return c;
+    case Criterion::kEnergyDrop:
+      c.column = "denergy";
+      c.threshold = kSimulationEnergyDrop;
+      return c;
+    default:
+      return FringeCriterion(criterion);  // off in the preset; these numbers if enabled
+  }
+}
+
+AvalancheConfig AvalancheConfig::Preset(AvalanchePreset preset) {
+  AvalancheConfig c;
+  c.preset = preset;
+  c.criteria.clear();
+  for (Criterion k : AllCriteria()) {
+    if (PresetEnables(preset, k)) c.criteria.push_back(PresetCriterion(preset, k));
+  }
+  if (preset == AvalanchePreset::kFringe) c.global_min_tail = kFringeGlobalMinTail;
+  return c;
+}
 
 std::vector<LocalCriterion> AvalancheConfig::DefaultCriteria() {
   std::vector<LocalCriterion> all;
@@ -71,6 +170,10 @@ void AvalancheConfig::Check() const {
     if (!seen.insert(c.criterion).second) {
       OptionFail(type, "criteria", ToString(c.criterion), "each criterion at most once");
     }
+  }
+  if (global_min_tail != 0 && (global_min_tail < 2 || global_min_tail > 1000000000)) {
+    OptionFail(type, "global_min_tail", Num(global_min_tail),
+               "0 (statistics.min_tail) or in [2, 1e9]");
   }
   if (pdf_bins_per_decade < 1 || pdf_bins_per_decade > 100) {
     OptionFail(type, "pdf_bins_per_decade", Num(pdf_bins_per_decade), "in [1, 100]");
@@ -156,6 +259,7 @@ GlobalSignal GlobalSignalFromTable(const Table& energy) {
 AvalancheAnalysis AnalyzeSignal(const GlobalSignal& signal, const AvalancheConfig& config) {
   config.Check();
   AvalancheAnalysis a;
+  a.preset = config.preset;
   a.signal = signal;
   a.global = DetectGlobalAvalanches(signal, config.global);
   a.stats.push_back(GlobalStats(a.global, config));
@@ -169,7 +273,13 @@ std::vector<std::string> TrackColumnsNeeded(const AvalancheConfig& config) {
   std::vector<std::string> cols = {"step", "grain_id",  "x",         "y",      "x_mm",
                                    "y_mm", "dx_affine", "dy_affine", "energy", "g4"};
   if (!config.energy_column.empty()) cols.push_back(config.energy_column);
-  for (const LocalCriterion& c : config.criteria) cols.push_back(c.column);
+  for (const LocalCriterion& c : config.criteria) {
+    if (c.column == "auto") {
+      for (const std::string& a : AutoColumns(c.criterion)) cols.push_back(a);
+    } else {
+      cols.push_back(c.column);
+    }
+  }
   return cols;
 }
 
@@ -179,6 +289,7 @@ AvalancheAnalysis AnalyzeRun(const Table& tracks,
                              const AvalancheConfig& config) {
   config.Check();
   AvalancheAnalysis a;
+  a.preset = config.preset;
   a.have_local = true;
   const GrainTracks grains = LoadGrainTracks(tracks, steps);
   a.position_unit = grains.position_unit;
@@ -252,7 +363,10 @@ AvalancheAnalysis AnalyzeRun(const Table& tracks,
   const LocalAvalancheResult* energy_drop = nullptr;
   a.local.reserve(config.criteria.size());
   for (const LocalCriterion& c : config.criteria) {
-    a.local.push_back(DetectLocalAvalanches(grains, graph, tracks.Column(c.column), c));
+    LocalCriterion resolved = c;
+    resolved.column = ResolveColumn(c, tracks);
+    a.local.push_back(
+        DetectLocalAvalanches(grains, graph, tracks.Column(resolved.column), resolved));
   }
   for (const LocalAvalancheResult& l : a.local) {
     if (l.criterion.criterion == Criterion::kRotation) rotation = &l;
@@ -270,9 +384,11 @@ AvalancheAnalysis AnalyzeRun(const Table& tracks,
     }
     const std::string unit =
         l.criterion.criterion == Criterion::kRotation ? "degrees" : l.criterion.column;
-    d.quantities.push_back(Quantity("size", unit, false, size, config));
-    d.quantities.push_back(Quantity("duration", "steps", true, duration, config));
-    d.quantities.push_back(Quantity("n_grains", "grains", true, n_grains, config));
+    d.quantities.push_back(Quantity("size", unit, false, size, config.statistics, config));
+    d.quantities.push_back(
+        Quantity("duration", "steps", true, duration, config.statistics, config));
+    d.quantities.push_back(
+        Quantity("n_grains", "grains", true, n_grains, config.statistics, config));
     a.stats.push_back(std::move(d));
   }
   if (rotation && displacement && energy_drop) {

@@ -16,11 +16,30 @@
 
 namespace fringe {
 
+// Named sets of thresholds (docs/avalanches.md, "Presets"): the paper's experimental ones (the
+// library's defaults, on G² columns), the paper's simulation ones (rotation, displacement and
+// energy drop on the calibrated/DEM column denergy, the other three off) and Fringe's own,
+// relative to each run's median change (the commands' default).
+enum class AvalanchePreset { kFringe, kPaperExperiment, kPaperSimulation };
+std::string ToString(AvalanchePreset preset);  // "fringe", "paper_experiment", "paper_simulation"
+AvalanchePreset AvalanchePresetFromString(const std::string& name);  // throws naming the known
+// A preset's definition of one criterion, also for one the preset leaves off (paper_simulation:
+// fringe's definition), so that enabling it has numbers.
+LocalCriterion PresetCriterion(AvalanchePreset preset, Criterion criterion);
+
+// Global fits with fewer tail points than this are flagged "small_tail" (Clauset, Shalizi &
+// Newman's advice for a usable exponent); see AvalancheConfig::global_min_tail.
+constexpr int kRecommendedTail = 50;
+
 struct AvalancheConfig {
+  AvalanchePreset preset = AvalanchePreset::kPaperExperiment;  // what the numbers started from
   GlobalAvalancheOptions global;
   std::string energy_column;  // tracks column summed per step into E; "": energy, else g4
   std::vector<LocalCriterion> criteria = DefaultCriteria();  // each distinct criterion once
   PowerLawOptions statistics;
+  // Fewest global avalanches for a fit (statistics.min_tail for the global set only), in
+  // [2, 1e9]; 0: statistics.min_tail. Below kRecommendedTail the fit is flagged "small_tail".
+  int global_min_tail = 0;
   int pdf_bins_per_decade = 5;  // log-binned PDFs (plots only), in [1, 100]
   // Temporal shapes of global avalanches.
   int shape_duration_classes = 4;            // log-spaced duration classes, in [1, 100]
@@ -39,7 +58,9 @@ struct AvalancheConfig {
   int density_ny = 24;                 // bins along y, in [1, 10000]
   std::vector<double> density_extent;  // {x0, x1, y0, y1} mm; empty: bounding box of the tracks
 
-  static std::vector<LocalCriterion> DefaultCriteria();
+  static std::vector<LocalCriterion> DefaultCriteria();  // the paper's experimental six
+  // The whole config of a preset (everything but the criteria and global_min_tail as defaults).
+  static AvalancheConfig Preset(AvalanchePreset preset);
   void Check() const;  // throws std::invalid_argument naming the field, value and bound
 };
 
@@ -60,6 +81,7 @@ struct DataSetStats {
 };
 
 struct AvalancheAnalysis {
+  AvalanchePreset preset = AvalanchePreset::kPaperExperiment;  // the config's
   GlobalSignal signal;
   std::string energy_column;  // what E summed ("" for an energy table)
   GlobalAvalancheResult global;

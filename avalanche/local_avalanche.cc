@@ -112,14 +112,123 @@ Criterion CriterionFromString(const std::string& name) {
   throw std::invalid_argument("unknown criterion '" + name + "' (known: " + known + ")");
 }
 
+std::string ToString(ThresholdMode mode) {
+  switch (mode) {
+    case ThresholdMode::kAbsolute:
+      return "absolute";
+    case ThresholdMode::kMedian:
+      return "median";
+    case ThresholdMode::kQuantile:
+      return "quantile";
+  }
+  return "?";
+}
+
+ThresholdMode ThresholdModeFromString(const std::string& name) {
+  for (ThresholdMode m :
+       {ThresholdMode::kAbsolute, ThresholdMode::kMedian, ThresholdMode::kQuantile}) {
+    if (ToString(m) == name) return m;
+  }
+  throw std::invalid_argument("unknown threshold mode '" + name +
+                              "' (known: absolute, median, quantile)");
+}
+
+std::vector<std::string> AutoColumns(Criterion criterion) {
+  switch (criterion) {
+    case Criterion::kEnergyDrop:
+    case Criterion::kEnergyRise:
+      return {"denergy", "dg4"};
+    case Criterion::kPressureDrop:
+    case Criterion::kPressureRise:
+      return {"dpressure", "dg2_sum"};
+    default:
+      return {};
+  }
+}
+
 void LocalCriterion::Check() const {
   const std::string type = "LocalCriterion(" + ToString(criterion) + ")";
   if (column.empty()) OptionFail(type, "column", "\"\"", "a tracks.csv column name");
+  if (column == "auto" && AutoColumns(criterion).empty()) {
+    OptionFail(type, "column", "\"auto\"",
+               "a tracks.csv column name (\"auto\" is for the energy "
+               "and pressure criteria)");
+  }
   if (sign != 1.0 && sign != -1.0) OptionFail(type, "sign", Num(sign), "+1 or -1");
   if (!(scale > 0.0) || !std::isfinite(scale)) OptionFail(type, "scale", Num(scale), "> 0");
-  if (!(threshold >= 0.0) || !std::isfinite(threshold)) {
-    OptionFail(type, "threshold", Num(threshold), "finite and >= 0");
+  switch (threshold_mode) {
+    case ThresholdMode::kAbsolute:
+      if (!(threshold >= 0.0) || !std::isfinite(threshold)) {
+        OptionFail(type, "threshold", Num(threshold), "finite and >= 0");
+      }
+      break;
+    case ThresholdMode::kMedian:
+      if (!(median_factor > 0.0) || !std::isfinite(median_factor)) {
+        OptionFail(type, "median_factor", Num(median_factor), "finite and > 0");
+      }
+      break;
+    case ThresholdMode::kQuantile:
+      if (!(quantile >= 0.0 && quantile < 1.0)) {
+        OptionFail(type, "quantile", Num(quantile), "in [0, 1)");
+      }
+      break;
   }
+}
+
+ResolvedThreshold ResolveThreshold(const std::vector<double>& values,
+                                   const LocalCriterion& criterion) {
+  criterion.Check();
+  ResolvedThreshold r;
+  const double factor = criterion.sign * criterion.scale;
+  std::vector<double> v;
+  v.reserve(values.size());
+  for (double x : values) {
+    if (std::isnan(x)) continue;
+    v.push_back(criterion.threshold_mode == ThresholdMode::kMedian ? std::fabs(factor * x)
+                                                                   : factor * x);
+  }
+  r.values = v.size();
+  if (criterion.threshold_mode == ThresholdMode::kAbsolute) {
+    r.threshold = criterion.threshold;
+    return r;
+  }
+  if (v.empty()) {
+    r.no_values = true;
+    r.threshold = std::numeric_limits<double>::infinity();
+    return r;
+  }
+  if (criterion.threshold_mode == ThresholdMode::kMedian) {
+    // The median: the middle value, or the mean of the two middle ones.
+    const size_t mid = v.size() / 2;
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(mid), v.end());
+    double median = v[mid];
+    if (v.size() % 2 == 0) {
+      median = 0.5 * (median + *std::max_element(v.begin(), v.begin() + static_cast<long>(mid)));
+    }
+    r.threshold = criterion.median_factor * median;
+    return r;
+  }
+  // The q-quantile, linear between order statistics (h = q (n − 1)), as the global
+  // threshold_quantile.
+  std::sort(v.begin(), v.end());
+  const double h = criterion.quantile * static_cast<double>(v.size() - 1);
+  const size_t lo = static_cast<size_t>(std::floor(h));
+  const size_t hi = std::min(lo + 1, v.size() - 1);
+  r.threshold = v[lo] + (h - static_cast<double>(lo)) * (v[hi] - v[lo]);
+  if (r.threshold < 0.0) {
+    r.threshold = 0.0;
+    r.clamped = true;
+  }
+  return r;
+}
+
+std::string ResolveColumn(const LocalCriterion& criterion, const Table& table) {
+  if (criterion.column != "auto") return criterion.column;
+  const std::vector<std::string> candidates = AutoColumns(criterion.criterion);
+  for (const std::string& c : candidates) {
+    if (table.Has(c) && table.HasValues(c)) return c;
+  }
+  return candidates.back();  // the G² column, even when empty (then nothing is active)
 }
 
 LocalCriterion DefaultLocalCriterion(Criterion criterion) {
@@ -367,6 +476,8 @@ LocalAvalancheResult DetectLocalAvalanches(const GrainTracks& tracks,
   }
   LocalAvalancheResult result;
   result.criterion = criterion;
+  result.threshold = ResolveThreshold(values, criterion);
+  const double threshold = result.threshold.threshold;
   const double factor = criterion.sign * criterion.scale;
 
   // Active rows (ascending) are the union-find's nodes.
@@ -374,7 +485,7 @@ LocalAvalancheResult DetectLocalAvalanches(const GrainTracks& tracks,
   std::vector<double> change;
   for (size_t r = 0; r < n; ++r) {
     const double v = factor * values[r];
-    if (v > criterion.threshold) {  // NaN compares false: a missing value is never active
+    if (v > threshold) {  // NaN compares false: a missing value is never active
       active.push_back(static_cast<uint32_t>(r));
       change.push_back(v);
     }

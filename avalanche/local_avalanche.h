@@ -32,19 +32,51 @@ std::string ToString(Criterion criterion);  // "rotation", "displacement", "ener
 Criterion CriterionFromString(const std::string& name);
 const std::vector<Criterion>& AllCriteria();  // the six, in the order above
 
+// How a criterion's threshold is given (docs/avalanches.md, "Thresholds"): as a number in the
+// scaled units (absolute: degrees, mm, G⁴, P², ...), or relative to the run's own values, so
+// that it means the same on any run whatever the unit of G² or pressure.
+enum class ThresholdMode {
+  kAbsolute,  // threshold = LocalCriterion::threshold
+  kMedian,    // threshold = median_factor × median of |sign · scale · value| over rows with one
+  kQuantile,  // threshold = the `quantile`-quantile of sign · scale · value over rows with one
+};
+std::string ToString(ThresholdMode mode);  // "absolute", "median", "quantile"
+ThresholdMode ThresholdModeFromString(const std::string& name);
+
 // A grain is active when sign · scale · value > threshold, value = the row's `column` (a
 // missing value is never active). The avalanche's total change sums sign · scale · value.
 struct LocalCriterion {
   Criterion criterion = Criterion::kRotation;
-  std::string column = "dtheta";  // tracks.csv column tested
-  double sign = 1.0;              // +1 (rise, or an absolute value) or −1 (drop)
-  double scale = 1.0;             // multiplies the column (rotation: 180/π, degrees), > 0
-  double threshold = 8.0;         // in scaled units, >= 0
+  // tracks.csv column tested; "auto" (energy and pressure criteria only): the calibrated
+  // column (denergy, dpressure) when the table has a value in it, else the G² one (dg4, dg2_sum).
+  std::string column = "dtheta";
+  double sign = 1.0;   // +1 (rise, or an absolute value) or −1 (drop)
+  double scale = 1.0;  // multiplies the column (rotation: 180/π, degrees), > 0
+  ThresholdMode threshold_mode = ThresholdMode::kAbsolute;
+  double threshold = 8.0;      // kAbsolute: in scaled units, finite and >= 0
+  double median_factor = 0.0;  // kMedian: k, finite and > 0
+  double quantile = 0.0;       // kQuantile: q in [0, 1)
 
   void Check() const;  // throws std::invalid_argument naming the field, value and bound
 };
-// The paper's thresholds on the columns of the table contract (docs/avalanches.md).
+// The paper's experimental thresholds on the columns of the table contract (docs/avalanches.md).
 LocalCriterion DefaultLocalCriterion(Criterion criterion);
+
+// The threshold a criterion resolves to on a run's values (one per tracks row, NaN = none).
+struct ResolvedThreshold {
+  double threshold = 0.0;  // in scaled units; the one DetectLocalAvalanches applies
+  size_t values = 0;       // rows with a value, what a relative threshold was computed over
+  bool clamped = false;    // a quantile below 0 was raised to 0 (a drop is never a rise)
+  bool no_values = false;  // relative mode with no value at all: nothing can be active
+};
+ResolvedThreshold ResolveThreshold(const std::vector<double>& values,
+                                   const LocalCriterion& criterion);
+
+// The column "auto" stands for in `table` ("denergy"/"dg4" for the energy criteria,
+// "dpressure"/"dg2_sum" for the pressure ones); any other column is returned as it is.
+std::string ResolveColumn(const LocalCriterion& criterion, const Table& table);
+// The candidates of "auto" for a criterion, calibrated first (empty for rotation/displacement).
+std::vector<std::string> AutoColumns(Criterion criterion);
 
 // The long per-grain table, indexed by step. Rows are in step order, then grain-id order.
 // Positions are views (pointers to one value per row) into the tracks Table's columns, or into
@@ -107,7 +139,8 @@ struct LocalAvalanche {
 };
 
 struct LocalAvalancheResult {
-  LocalCriterion criterion;
+  LocalCriterion criterion;     // as configured, with the column resolved ("auto" replaced)
+  ResolvedThreshold threshold;  // what was applied
   std::vector<LocalAvalanche> avalanches;
   std::vector<uint32_t> active_rows;      // tracks rows that were active, ascending
   std::vector<int32_t> active_avalanche;  // the avalanche of each of them
@@ -116,7 +149,8 @@ struct LocalAvalancheResult {
   int AvalancheOf(size_t row) const;
 };
 
-// `values` is the criterion's column, one per tracks row.
+// `values` is the criterion's column, one per tracks row; a relative threshold is resolved on
+// them (ResolveThreshold).
 LocalAvalancheResult DetectLocalAvalanches(const GrainTracks& tracks,
                                            const ContactGraph& contacts,
                                            const std::vector<double>& values,
