@@ -85,13 +85,12 @@ AvalanchePreset AvalanchePresetFromString(const std::string& name) {
 namespace {
 
 // Fringe's relative thresholds (docs/avalanches.md, "The fringe preset", measured on the
-// README's sample): k × the run's median |change| of the criterion's column. Rotation,
-// displacement and pressure: k = 8 (1.4 %, 2.1 % and 5.4 / 3.2 % of the sample's rows active);
-// energy, the square of G² (or of P): k = 8² = 64 (3.3 / 1.8 %).
+// README's sample and on a 120-grain run): rotation and displacement k × the run's median
+// |change| with k = 8 (1.4 % and 2.1 % of the sample's rows active; the tail over the median is
+// alike on both runs); energy and pressure, whose tail over the median differs 20× between the
+// two runs (it depends on how many grains are unloaded), the 0.97-quantile (3 % of the rows).
 constexpr double kFringeMedianFactor = 8.0;
-constexpr double kFringeEnergyMedianFactor = 64.0;
-// The paper's simulation thresholds (its §"Local avalanches"): energy drop 4·10⁻⁵ P², rotation
-// 8°, displacement 0.5 mm.
+constexpr double kFringeQuantile = 0.97;
 // The fewest global avalanches the fringe preset fits (docs/avalanches.md, "The global set"):
 // the sample's 81 steps give 10 after the reversal and censoring cuts; such a fit is flagged
 // "small_tail".
@@ -101,11 +100,13 @@ constexpr double kSimulationDisplacementMm = 0.5;
 
 LocalCriterion FringeCriterion(Criterion criterion) {
   LocalCriterion c = DefaultLocalCriterion(criterion);  // column, sign, scale
-  c.threshold_mode = ThresholdMode::kMedian;
-  c.median_factor = kFringeMedianFactor;
-  if (!AutoColumns(criterion).empty()) c.column = "auto";
-  if (criterion == Criterion::kEnergyDrop || criterion == Criterion::kEnergyRise) {
-    c.median_factor = kFringeEnergyMedianFactor;
+  if (AutoColumns(criterion).empty()) {                 // rotation, displacement
+    c.threshold_mode = ThresholdMode::kMedian;
+    c.median_factor = kFringeMedianFactor;
+  } else {
+    c.column = "auto";
+    c.threshold_mode = ThresholdMode::kQuantile;
+    c.quantile = kFringeQuantile;
   }
   return c;
 }

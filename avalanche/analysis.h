@@ -19,7 +19,7 @@ namespace fringe {
 // Named sets of thresholds (docs/avalanches.md, "Presets"): the paper's experimental ones (the
 // library's defaults, on G² columns), the paper's simulation ones (rotation, displacement and
 // energy drop on the calibrated/DEM column denergy, the other three off) and Fringe's own,
-// relative to each run's median change (the commands' default).
+// relative to each run's values (median change, quantile; the commands' default).
 enum class AvalanchePreset { kFringe, kPaperExperiment, kPaperSimulation };
 std::string ToString(AvalanchePreset preset);  // "fringe", "paper_experiment", "paper_simulation"
 AvalanchePreset AvalanchePresetFromString(const std::string& name);  // throws naming the known

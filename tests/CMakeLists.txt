@@ -53,7 +53,8 @@ fringe_test(avalanche_test
   avalanche/local_avalanche_test.cc
   avalanche/power_law_test.cc
   avalanche/shapes_test.cc
-  avalanche/table_test.cc)
+  avalanche/table_test.cc
+  avalanche/thresholds_test.cc)
 target_link_libraries(avalanche_test PRIVATE fringe::avalanche)
 
 fringe_test(tracking_test
@@ -69,7 +70,8 @@ target_link_libraries(tracking_test PRIVATE fringe::tracking)
 fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.cc
   apps/accuracy_sweep_test.cc apps/g2_operator_sweep_test.cc
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
-  apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc)
+  apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc
+  apps/avalanche_presets_e2e_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche)
 target_link_libraries(apps_test PRIVATE fringe_accuracy)
 add_dependencies(apps_test fringe)

@@ -3,10 +3,13 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "avalanche/models.h"
 #include "avalanche/table.h"
@@ -116,6 +119,152 @@ TEST(AvalanchesCli, RunWritesEveryCriterionAndTheConfigRoundTrips) {
   a.erase("inputs");
   b.erase("inputs");
   EXPECT_EQ(a, b);
+}
+
+// A small synthetic run (seed 3, 10 × 10 grains, 120 steps) written as the three tables.
+std::string WriteSmallRun(const testing::TempDir& tmp, SyntheticRun* out = nullptr) {
+  SyntheticRunOptions o;
+  o.steps = 120;
+  o.grains_x = o.grains_y = 10;
+  o.events_per_step = 1.0;
+  o.half_cycle_steps = 40;
+  o.seed = 3;
+  SyntheticRun run = MakeSyntheticRun(o);
+  Spit(tmp.File("tracks.csv"), TableToCsv(run.tracks));
+  Spit(tmp.File("contacts.csv"), TableToCsv(run.contacts));
+  Spit(tmp.File("steps.csv"), TableToCsv(run.steps));
+  if (out) *out = std::move(run);
+  return " --tracks " + tmp.File("tracks.csv") + " --contacts " + tmp.File("contacts.csv") +
+         " --steps " + tmp.File("steps.csv");
+}
+
+constexpr const char* kFastStats =
+    R"("statistics": {"bootstrap": 0, "gof_resamples": 0, "compare": false}, "plots": "none")";
+
+// Issue 15 §4: --preset paper_experiment is the configuration every run had before the presets:
+// the paper's six absolute thresholds and the statistics' min_tail for the global set too.
+TEST(AvalanchesCli, PaperExperimentPresetIsTheOldDefaultConfig) {
+  testing::TempDir tmp;
+  const std::string inputs = WriteSmallRun(tmp);
+  Spit(tmp.File("fast.json"), std::string("{") + kFastStats + "}");
+  Spit(tmp.File("old.json"), std::string(R"({
+    "global": {"threshold": 0, "threshold_quantile": null, "min_tail": null},
+    "energy_column": "",
+    "criteria": {
+      "rotation": {"column": "dtheta", "sign": 1, "scale": 57.29577951308232, "threshold": 8},
+      "displacement": {"column": "dna_mm", "sign": 1, "scale": 1, "threshold": 1.2},
+      "energy_drop": {"column": "dg4", "sign": -1, "scale": 1, "threshold": 60},
+      "energy_rise": {"column": "dg4", "sign": 1, "scale": 1, "threshold": 60},
+      "pressure_drop": {"column": "dg2_sum", "sign": -1, "scale": 1, "threshold": 3},
+      "pressure_rise": {"column": "dg2_sum", "sign": 1, "scale": 1, "threshold": 3}},)") +
+                                 kFastStats + "}");
+  Result r = Fringe("avalanches" + inputs + " --out " + tmp.File("p") + " --preset " +
+                    "paper_experiment --config " + tmp.File("fast.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Fringe("avalanches" + inputs + " --out " + tmp.File("o") + " --config " +
+             tmp.File("old.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* f :
+       {"global.csv", "local_rotation.csv", "local_displacement.csv", "local_energy_drop.csv",
+        "local_energy_rise.csv", "local_pressure_drop.csv", "local_pressure_rise.csv"}) {
+    EXPECT_EQ(Slurp(tmp.File("p") + "/" + f), Slurp(tmp.File("o") + "/" + f)) << f;
+  }
+  nlohmann::json p = nlohmann::json::parse(Slurp(tmp.File("p") + "/stats.json"));
+  nlohmann::json o = nlohmann::json::parse(Slurp(tmp.File("o") + "/stats.json"));
+  EXPECT_EQ(p["detection"]["preset"], "paper_experiment");
+  EXPECT_EQ(o["detection"]["preset"], "fringe");
+  p.erase("inputs");
+  o.erase("inputs");
+  p["detection"].erase("preset");
+  o["detection"].erase("preset");
+  EXPECT_EQ(p, o);
+  EXPECT_EQ(p["local_energy_drop"]["criterion"]["threshold"], 60.0);
+  EXPECT_EQ(p["local_energy_drop"]["criterion"]["threshold_mode"], "absolute");
+  // The run fires on the paper's numbers (its values are in the paper's units), so the test
+  // compares avalanches, not empty files.
+  EXPECT_GT(p["local_rotation"]["avalanches"].get<int>(), 10);
+}
+
+// Explicit keys beat the preset; the threshold resolved on the run is the hand-computed one.
+TEST(AvalanchesCli, ExplicitThresholdOverridesThePresetAndIsReported) {
+  testing::TempDir tmp;
+  SyntheticRun run;
+  const std::string inputs = WriteSmallRun(tmp, &run);
+  Spit(tmp.File("c.json"), std::string(R"({"preset": "paper_experiment",
+        "criteria": {"rotation": {"threshold_quantile": 0.9},
+                     "displacement": {"threshold_median": 2.5},
+                     "energy_rise": {"enabled": false}},)") +
+                               kFastStats + "}");
+  const Result r =
+      Fringe("avalanches" + inputs + " --out " + tmp.File("a") + " --config " + tmp.File("c.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json s = nlohmann::json::parse(Slurp(tmp.File("a") + "/stats.json"));
+  // By hand: the 0.9-quantile of dtheta · 180/π, and 2.5 × the median |dna_mm|.
+  std::vector<double> rot, dna;
+  const std::vector<double>& dtheta = run.tracks.Column("dtheta");
+  const std::vector<double>& dna_mm = run.tracks.Column("dna_mm");
+  for (size_t i = 0; i < dtheta.size(); ++i) {
+    if (!std::isnan(dtheta[i])) rot.push_back(dtheta[i] * 57.29577951308232);
+    if (!std::isnan(dna_mm[i])) dna.push_back(std::fabs(dna_mm[i]));
+  }
+  std::sort(rot.begin(), rot.end());
+  std::sort(dna.begin(), dna.end());
+  const double h = 0.9 * static_cast<double>(rot.size() - 1);
+  const size_t lo = static_cast<size_t>(h);
+  const double q90 = rot[lo] + (h - static_cast<double>(lo)) * (rot[lo + 1] - rot[lo]);
+  const size_t m = dna.size() / 2;
+  const double median = dna.size() % 2 ? dna[m] : 0.5 * (dna[m - 1] + dna[m]);
+  constexpr double kCsvRel = 1e-9;  // the tables went through %.10g text
+  const nlohmann::json& rc = s["local_rotation"]["criterion"];
+  EXPECT_EQ(rc["threshold_mode"], "quantile");
+  EXPECT_EQ(rc["threshold_quantile"], 0.9);
+  EXPECT_NEAR(rc["threshold"].get<double>(), q90, kCsvRel * q90);
+  const nlohmann::json& dc = s["local_displacement"]["criterion"];
+  EXPECT_EQ(dc["threshold_mode"], "median");
+  EXPECT_NEAR(dc["threshold"].get<double>(), 2.5 * median, kCsvRel * median);
+  // Untouched criteria keep the preset's numbers; the disabled one is gone.
+  EXPECT_EQ(s["local_energy_drop"]["criterion"]["threshold"], 60.0);
+  EXPECT_FALSE(s.contains("local_energy_rise"));
+  // The rotation set flags exactly the rows above its threshold: ~10 % of them are active.
+  EXPECT_GT(s["local_rotation"]["avalanches"].get<int>(), 0);
+  // config.json keeps the override and the preset, and reproduces the run.
+  const nlohmann::json c = nlohmann::json::parse(Slurp(tmp.File("a") + "/config.json"));
+  EXPECT_EQ(c["preset"], "paper_experiment");
+  EXPECT_EQ(c["criteria"]["rotation"]["threshold_quantile"], 0.9);
+  EXPECT_FALSE(c["criteria"]["rotation"].contains("threshold"));
+  EXPECT_EQ(c["criteria"]["energy_rise"]["enabled"], false);
+}
+
+TEST(AvalanchesCli, BadThresholdsAndPresetsNameTheKeyAndTheBound) {
+  testing::TempDir tmp;
+  const std::string inputs = WriteSmallRun(tmp);
+  const std::string out = tmp.File("out");
+  auto expect_failure = [&](const std::string& config, const std::string& needle) {
+    Spit(tmp.File("c.json"), config);
+    const Result r =
+        Fringe("avalanches" + inputs + " --out " + out + " --config " + tmp.File("c.json"));
+    EXPECT_EQ(r.exit_code, 1) << config << ": " << r.err;
+    EXPECT_EQ(Lines(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(out)) << config;
+  };
+  expect_failure(R"({"preset": "paper"})", "preset");
+  expect_failure(R"({"preset": "paper"})", "paper_simulation");  // the known names
+  expect_failure(R"({"criteria": {"rotation": {"threshold_quantile": 1}}})",
+                 "/criteria/rotation/threshold_quantile");
+  expect_failure(R"({"criteria": {"rotation": {"threshold_quantile": 1}}})", "[0, 1)");
+  expect_failure(R"({"criteria": {"rotation": {"threshold_quantile": -0.5}}})", "[0, 1)");
+  expect_failure(R"({"criteria": {"rotation": {"threshold_median": 0}}})",
+                 "/criteria/rotation/threshold_median");
+  expect_failure(R"({"criteria": {"rotation": {"threshold_median": 0}}})", "> 0");
+  expect_failure(R"({"criteria": {"rotation": {"threshold": 8, "threshold_median": 3}}})",
+                 "one threshold");
+  expect_failure(R"({"criteria": {"rotation": {"threshold_mode": "median"}}})", "threshold_mode");
+  expect_failure(R"({"criteria": {"rotation": {"column": "auto"}}})", "auto");
+  expect_failure(R"({"global": {"min_tail": 1}})", "/global/min_tail");
+  // --preset with an unknown name is a usage error.
+  EXPECT_EQ(Fringe("avalanches" + inputs + " --out " + out + " --preset paper").exit_code, 2);
+  EXPECT_FALSE(std::filesystem::exists(out));
 }
 
 TEST(AvalanchesCli, BadInputsFailWithOneLineAndWriteNothing) {
