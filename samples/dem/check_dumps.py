@@ -152,7 +152,9 @@ def main():
     print("snapshots %d  worst virial rel %.2e  worst contact rel %.2e  worst dtheta rel %.1e  "
           "Z mean %.3f min %.3f max %.3f" % (len(zs), worst_vir, worst_ct, worst_th,
                                              sum(zz) / len(zz), min(zz), max(zz)))
-    ok = worst_vir < 1e-6 and worst_ct < 1e-6 and worst_th < 1e-9
+    # The contact forces are re-evaluated at the dump with the end-of-step velocities (the
+    # damping part differs from the force the step used by O(velocity)): 1e-4, not 1e-6.
+    ok = worst_vir < 1e-6 and worst_ct < 1e-4 and worst_th < 1e-9
     sys.exit(0 if ok else 1)
 
 

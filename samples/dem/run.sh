@@ -1,0 +1,119 @@
+#!/usr/bin/env bash
+# Runs the paper's DEM shear protocol (samples/dem/in.shear.{lammps,liggghts}), checks the
+# dumps, then imports them into Fringe and runs the avalanche detector and the report.
+#
+#   samples/dem/run.sh [--engine lammps|liggghts] [--np N] [--grains N] [--nu V] [--phi F]
+#                      [--cycles C] [--amplitude A] [--seed S] [--tiny] [--out DIR]
+#                      [--build BUILD_DIR] [--no-fringe] [-- extra engine -var pairs]
+#
+# --tiny: 80 grains, 1 cycle of amplitude 0.02 (17 snapshots, < 30 s serial here).
+# --np N: mpirun -np N (as root: --allow-run-as-root; --oversubscribe when N > cores).
+# Exit: 0 success, 1 a step failed, 2 usage error.
+set -euo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+repo="$(cd "$here/../.." && pwd)"
+engine=lammps np=1 grains="" nu="" phi="" cycles="" amplitude="" seed="" tiny=0
+out="" build="$repo/build" fringe_steps=1
+extra=()
+
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
+need() { [[ $# -ge 2 && -n "$2" ]] || { echo "run.sh: $1 needs a value" >&2; exit 2; }; }
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --engine) need "$@"; engine="$2"; shift 2 ;;
+    --np) need "$@"; np="$2"; shift 2 ;;
+    --grains) need "$@"; grains="$2"; shift 2 ;;
+    --nu) need "$@"; nu="$2"; shift 2 ;;
+    --phi) need "$@"; phi="$2"; shift 2 ;;
+    --cycles) need "$@"; cycles="$2"; shift 2 ;;
+    --amplitude) need "$@"; amplitude="$2"; shift 2 ;;
+    --seed) need "$@"; seed="$2"; shift 2 ;;
+    --tiny) tiny=1; shift ;;
+    --out) need "$@"; out="$2"; shift 2 ;;
+    --build) need "$@"; build="$2"; shift 2 ;;
+    --no-fringe) fringe_steps=0; shift ;;
+    --) shift; extra=("$@"); break ;;
+    -h|--help) usage ;;
+    *) echo "run.sh: unknown option $1" >&2; usage ;;
+  esac
+done
+
+case "$engine" in
+  lammps) exe="$(command -v lmp || true)"; input="$here/in.shear.lammps" ;;
+  liggghts) exe="$(command -v liggghts || true)"; input="$here/in.shear.liggghts" ;;
+  *) echo "run.sh: --engine must be lammps or liggghts, not $engine" >&2; exit 2 ;;
+esac
+[[ -n "$exe" ]] || { echo "run.sh: $engine is not installed (Debian: apt-get install $engine)" >&2; exit 1; }
+[[ "$np" =~ ^[1-9][0-9]*$ ]] || { echo "run.sh: --np must be a positive integer, not $np" >&2; exit 2; }
+
+vars=()
+if [[ $tiny == 1 ]]; then
+  vars+=(-var grains 80 -var cycles 1 -var amplitude 0.02)
+  out="${out:-$repo/out/dem_tiny_$engine}"
+fi
+out="${out:-$repo/out/dem_$engine}"
+[[ -n "$grains" ]] && vars+=(-var grains "$grains")
+[[ -n "$nu" ]] && vars+=(-var nu "$nu")
+[[ -n "$phi" ]] && vars+=(-var phi "$phi")
+[[ -n "$cycles" ]] && vars+=(-var cycles "$cycles")
+[[ -n "$amplitude" ]] && vars+=(-var amplitude "$amplitude")
+[[ -n "$seed" ]] && vars+=(-var seed "$seed")
+mkdir -p "$out"
+out="$(cd "$out" && pwd)"
+rm -f "$out"/atoms.dump* "$out"/contacts.dump* "$out"/virial.txt "$out"/ke.txt
+
+launch=("$exe")
+if [[ "$np" -gt 1 ]]; then
+  command -v mpirun > /dev/null || { echo "run.sh: --np $np needs mpirun" >&2; exit 1; }
+  mpi=(mpirun -np "$np")
+  [[ $(id -u) == 0 ]] && mpi+=(--allow-run-as-root)
+  [[ "$np" -gt "$(nproc)" ]] && mpi+=(--oversubscribe)
+  launch=("${mpi[@]}" "$exe")
+fi
+
+echo "run.sh: $engine on $np process(es) -> $out"
+start=$(date +%s.%N)
+if ! "${launch[@]}" -in "$input" -var out "$out" "${vars[@]}" "${extra[@]}" \
+     -log "$out/shear.log" > "$out/shear.screen" 2>&1; then
+  echo "run.sh: $engine failed; the end of $out/shear.screen:" >&2
+  tail -5 "$out/shear.screen" >&2
+  exit 1
+fi
+end=$(date +%s.%N)
+snapshots=$(grep -c '^ITEM: TIMESTEP' "$out/atoms.dump")
+printf 'run.sh: %s done in %.1f s wall, %d snapshots\n' "$engine" "$(echo "$end - $start" | bc)" "$snapshots"
+
+if command -v python3 > /dev/null; then
+  python3 "$here/check_dumps.py" "$out" > "$out/check.txt" || {
+    echo "run.sh: dump checks failed (see $out/check.txt):" >&2; tail -1 "$out/check.txt" >&2; exit 1; }
+  tail -1 "$out/check.txt"
+fi
+
+[[ $fringe_steps == 1 ]] || exit 0
+fringe="$build/apps/fringe"
+[[ -x "$fringe" ]] || fringe="$build/fringe"
+if [[ ! -x "$fringe" ]]; then
+  echo "run.sh: no fringe binary in $build (cmake --build $build --target fringe); engine output kept in $out"
+  exit 0
+fi
+if ! "$fringe" import --help > /dev/null 2>&1; then
+  echo "run.sh: $fringe has no 'import dem' yet; engine output kept in $out"
+  exit 0
+fi
+
+if [[ $engine == lammps ]]; then
+  atom_cols="theta=v_theta,sxx=c_sa[1],syy=c_sa[2],sxy=c_sa[4]"
+  contact_cols="a=c_pl[1],b=c_pl[2],dist=c_pf[1],fn=c_pf[2],ftx=c_pf[3],fty=c_pf[4]"
+else
+  # LIGGGHTS: c_cl = id1 id2 periodic x1 y1 z1 x2 y2 z2 fnx fny fnz ftx fty ftz delta
+  atom_cols="theta=v_vtheta,sxx=c_sa[1],syy=c_sa[2],sxy=c_sa[4]"
+  contact_cols="a=c_cl[1],b=c_cl[2],fnx=c_cl[10],fny=c_cl[11],ftx=c_cl[13],fty=c_cl[14]"
+fi
+set -x
+"$fringe" import dem --atoms "$out/atoms.dump" --contacts "$out/contacts.dump" \
+  --atom-columns "$atom_cols" --contact-columns "$contact_cols" \
+  --length-scale 1000 --out "$out/run"
+"$fringe" avalanches --tracks "$out/run/tracks.csv" --contacts "$out/run/contacts.csv" \
+  --steps "$out/run/steps.csv" --preset paper_simulation --out "$out/run/avalanches"
+"$fringe" report "$out/run"
