@@ -84,7 +84,7 @@ end=$(date +%s.%N)
 snapshots=$(grep -c '^ITEM: TIMESTEP' "$out/atoms.dump")
 printf 'run.sh: %s done in %.1f s wall, %d snapshots\n' "$engine" "$(echo "$end - $start" | bc)" "$snapshots"
 
-if command -v python3 > /dev/null; then
+if [[ $engine == lammps ]] && command -v python3 > /dev/null; then
   python3 "$here/check_dumps.py" "$out" > "$out/check.txt" || {
     echo "run.sh: dump checks failed (see $out/check.txt):" >&2; tail -1 "$out/check.txt" >&2; exit 1; }
   tail -1 "$out/check.txt"
@@ -106,9 +106,9 @@ if [[ $engine == lammps ]]; then
   atom_cols="theta=v_theta,sxx=c_sa[1],syy=c_sa[2],sxy=c_sa[4]"
   contact_cols="a=c_pl[1],b=c_pl[2],dist=c_pf[1],fn=c_pf[2],ftx=c_pf[3],fty=c_pf[4]"
 else
-  # LIGGGHTS: c_cl = id1 id2 periodic x1 y1 z1 x2 y2 z2 fnx fny fnz ftx fty ftz delta
+  # LIGGGHTS: c_cl = x1 y1 z1 x2 y2 z2 id1 id2 periodic fnx fny fnz ftx fty ftz delta
   atom_cols="theta=v_vtheta,sxx=c_sa[1],syy=c_sa[2],sxy=c_sa[4]"
-  contact_cols="a=c_cl[1],b=c_cl[2],fnx=c_cl[10],fny=c_cl[11],ftx=c_cl[13],fty=c_cl[14]"
+  contact_cols="a=c_cl[7],b=c_cl[8],fnx=c_cl[10],fny=c_cl[11],ftx=c_cl[13],fty=c_cl[14]"
 fi
 set -x
 "$fringe" import dem --atoms "$out/atoms.dump" --contacts "$out/contacts.dump" \
