@@ -11,6 +11,7 @@ add_executable(fringe
   import_command.cc
   manifest_command.cc
   process_command.cc
+  report_command.cc
   synthetic_calibration.cc
   synth_packing_command.cc
   synth_render_command.cc

@@ -23,6 +23,15 @@ AvalancheStageResult RunAvalancheStage(const std::string& tracks_csv,
                                        const std::string& source,
                                        const std::string& out_dir);
 
+class HtmlReport;
+
+// The report's "Avalanches" section (fringe process, fringe report): one row per data set (its
+// resolved threshold, count, size exponent, flags), then the plots; `error` non-empty says the
+// analysis failed instead.
+void AddAvalancheSection(HtmlReport* report,
+                         const AvalancheStageResult& aval,
+                         const std::string& error);
+
 }  // namespace fringe
 
 #endif  // FRINGE_APPS_AVALANCHE_STAGE_H_

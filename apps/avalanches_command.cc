@@ -14,6 +14,7 @@
 #include "apps/avalanche_stage.h"
 #include "apps/command_util.h"
 #include "apps/commands.h"
+#include "apps/html_report.h"
 #include "apps/plot.h"
 #include "avalanche/analysis.h"
 #include "avalanche/table.h"
@@ -809,6 +810,42 @@ int RunAvalanchesGlobal(int argc, char** argv) {
 }
 
 // The same analysis for `fringe process` (apps/avalanche_stage.h).
+void AddAvalancheSection(HtmlReport* report,
+                         const AvalancheStageResult& aval,
+                         const std::string& error) {
+  report->Heading("Avalanches");
+  if (!error.empty()) {
+    report->Paragraph("The avalanche analysis failed: " + error);
+    return;
+  }
+  auto fmt = [](double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "%.3f", v);
+    return std::string(buf);
+  };
+  std::vector<std::vector<std::string>> rows = {{"data set", "threshold (resolved on this run)",
+                                                 "avalanches", "size exponent (MLE)",
+                                                 "flags (or why not)"}};
+  if (aval.headline.contains("sets")) {
+    for (const auto& [name, q] : aval.headline["sets"].items()) {
+      std::string flags;
+      if (q.contains("flags")) {
+        for (const auto& f : q["flags"]) flags += (flags.empty() ? "" : ", ") + f.dump();
+      }
+      rows.push_back(
+          {name, q.value("threshold_rule", std::string("–")), q.value("avalanches", json(0)).dump(),
+           q["size_exponent"].is_number() ? fmt(q["size_exponent"].get<double>()) + " ± " +
+                                                fmt(q["size_exponent_se"].get<double>())
+                                          : "–",
+           flags});
+    }
+  }
+  report->Table(rows);
+  for (const std::string& p : aval.plots) {
+    report->Image(p, std::filesystem::path(p).filename().string());
+  }
+}
+
 AvalancheStageResult RunAvalancheStage(const std::string& tracks_csv,
                                        const std::string& contacts_csv,
                                        const std::string& steps_csv,

@@ -14,6 +14,7 @@ int RunForces(int argc, char** argv);                 // fringe forces
 int RunImportDem(int argc, char** argv);              // fringe import dem
 int RunManifest(int argc, char** argv);               // fringe manifest
 int RunProcess(int argc, char** argv);                // fringe process
+int RunReport(int argc, char** argv);                 // fringe report
 int RunSynthCalibrationStudy(int argc, char** argv);  // fringe synth calibration-study
 int RunSynthPacking(int argc, char** argv);           // fringe synth packing
 int RunSynthRender(int argc, char** argv);            // fringe synth render

@@ -351,33 +351,7 @@ int RunProcess(int argc, char** argv) {
                     {"wall time (s): detect / track / avalanches / total",
                      Fmt("%.1f", detect_s) + " / " + Fmt("%.1f", track_s) + " / " +
                          Fmt("%.1f", aval_s) + " / " + Fmt("%.1f", total_s)}});
-      report.Heading("Avalanches");
-      if (!aval_error.empty()) {
-        report.Paragraph("The avalanche analysis failed: " + aval_error);
-      } else {
-        std::vector<std::vector<std::string>> rows = {
-            {"data set", "threshold (resolved on this run)", "avalanches", "size exponent (MLE)",
-             "flags (or why not)"}};
-        if (aval.headline.contains("sets")) {
-          for (const auto& [name, q] : aval.headline["sets"].items()) {
-            std::string flags;
-            if (q.contains("flags")) {
-              for (const auto& f : q["flags"]) flags += (flags.empty() ? "" : ", ") + f.dump();
-            }
-            rows.push_back({name, q.value("threshold_rule", std::string("–")),
-                            q.value("avalanches", json(0)).dump(),
-                            q["size_exponent"].is_number()
-                                ? Fmt("%.3f", q["size_exponent"].get<double>()) + " ± " +
-                                      Fmt("%.3f", q["size_exponent_se"].get<double>())
-                                : "–",
-                            flags});
-          }
-        }
-        report.Table(rows);
-        for (const std::string& p : aval.plots) {
-          report.Image(p, fs::path(p).filename().string());
-        }
-      }
+      AddAvalancheSection(&report, aval, aval_error);
       if (forces) {
         report.Heading("Contact forces");
         const json f = forces->SummaryJson();

@@ -116,4 +116,4 @@ set -x
   --length-scale 1000 --out "$out/run"
 "$fringe" avalanches --tracks "$out/run/tracks.csv" --contacts "$out/run/contacts.csv" \
   --steps "$out/run/steps.csv" --preset paper_simulation --out "$out/run/avalanches"
-"$fringe" report "$out/run"
+"$fringe" report "$out/run" --preset paper_simulation
