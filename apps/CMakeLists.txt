@@ -17,6 +17,8 @@ add_executable(fringe
   synth_render_command.cc
   synth_render_sequence_command.cc
   synth_sequence_command.cc
+  synth_scene_command.cc
+  dem_scene.cc
   track_command.cc)
 # The detection stage of fringe process and what it shares with other commands (benchmarks link
 # it too).

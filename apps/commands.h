@@ -18,6 +18,7 @@ int RunReport(int argc, char** argv);                 // fringe report
 int RunSynthCalibrationStudy(int argc, char** argv);  // fringe synth calibration-study
 int RunSynthPacking(int argc, char** argv);           // fringe synth packing
 int RunSynthRender(int argc, char** argv);            // fringe synth render
+int RunSynthScene(int argc, char** argv);             // fringe synth scene
 int RunSynthRenderSequence(int argc, char** argv);    // fringe synth render-sequence
 int RunSynthSequence(int argc, char** argv);          // fringe synth sequence
 int RunTrack(int argc, char** argv);                  // fringe track

@@ -277,7 +277,9 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
           files.WriteRows(track_rows, c, r);
         });
   };
-  std::string energy_csv = "step,timestep,strain,strain_signed,energy,pressure,reversal,z\n";
+  std::string energy_csv =
+      "step,timestep,strain,strain_signed,energy,pressure,reversal,z,box_xlo,box_ylo,box_lx,"
+      "box_ly,box_xy\n";
 
   DumpSnapshot snap, csnap;
   Columns acol, ccol;
@@ -768,8 +770,15 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
     } else {
       energy_row += ",";
     }
+    // The box's own origin and edges in mm (x_mm = simulation x x length scale), so a snapshot
+    // can be drawn (fringe synth scene --from-dem).
+    const double xlo =
+        snap.box.CentreX() - 0.5 * snap.box.Lx() - (snap.box.triclinic ? 0.5 * snap.box.xy : 0.0);
+    const double ylo = snap.box.CentreY() - 0.5 * snap.box.Ly();
     energy_row += std::string(",") + (st.reversal ? "1" : "0") + "," +
-                  (coordination.z ? Fmt(*coordination.z) : "") + "\n";
+                  (coordination.z ? Fmt(*coordination.z) : "") + "," + Fmt(xlo * L) + "," +
+                  Fmt(ylo * L) + "," + Fmt(snap.box.Lx() * L) + "," + Fmt(snap.box.Ly() * L) + "," +
+                  Fmt((snap.box.triclinic ? snap.box.xy : 0.0) * L) + "\n";
 
     if (k == 1) flush_held(direction);
     if (k == 0) {

@@ -49,7 +49,7 @@ esac
 
 vars=()
 if [[ $tiny == 1 ]]; then
-  vars+=(-var grains 80 -var cycles 1 -var amplitude 0.02)
+  vars+=(-var grains 80 -var phi 0.80 -var cycles 1 -var amplitude 0.02)
   out="${out:-$repo/out/dem_tiny_$engine}"
 fi
 out="${out:-$repo/out/dem_$engine}"

@@ -9,15 +9,20 @@
 // installs it.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "avalanche/table.h"
+#include "imaging/json_reader.h"
+#include "imaging/step_detector.h"
+#include "imaging/synthetic/scene.h"
 #include "tests/testing/test_util.h"
 #include "tracking/dem_dump.h"
 
@@ -59,7 +64,8 @@ struct TinyRun {
     }
     const testing::CommandResult lmp = testing::RunCommandLine(
         "cd " + dir + " && lmp -in " + kSamples + "/dem/in.shear.lammps -var out " + dir +
-        " -var grains 80 -var cycles 1 -var amplitude 0.02 -var dt 4e-5 -var ndef 2000 "
+        " -var grains 80 -var phi 0.80 -var cycles 1 -var amplitude 0.02 -var dt 4e-5 "
+        "-var ndef 2000 "
         "-var nrelax 4000 -log " +
         dir + "/log.lammps -screen none");
     if (lmp.exit_code != 0) {
@@ -178,6 +184,205 @@ void AvalanchesAndTheReportRunUnchanged() {
   EXPECT_NE(html.find("local_energy_drop"), std::string::npos);
 }
 
+// Spearman's rank correlation (no ties expected).
+double Spearman(std::vector<double> a, std::vector<double> b) {
+  auto ranks = [](const std::vector<double>& v) {
+    std::vector<size_t> order(v.size());
+    for (size_t i = 0; i < v.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](size_t i, size_t j) { return v[i] < v[j]; });
+    std::vector<double> r(v.size());
+    for (size_t i = 0; i < v.size(); ++i) r[order[i]] = static_cast<double>(i);
+    return r;
+  };
+  const std::vector<double> ra = ranks(a), rb = ranks(b);
+  double d2 = 0;
+  for (size_t i = 0; i < ra.size(); ++i) d2 += (ra[i] - rb[i]) * (ra[i] - rb[i]);
+  const double n = static_cast<double>(ra.size());
+  return 1.0 - 6.0 * d2 / (n * (n * n - 1.0));
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// DEM snapshots as rendered truth (issue 15 §3): steps 8 and 9 drawn by fringe synth scene
+// --from-dem and fringe synth render, then the image pipeline (detect, track, forces) scored
+// against the simulation: each stage's error printed, and held to bounds.
+void ImagePipelineAgainstTheSimulation() {
+  const std::string dir = Tiny().dir, out = Tiny().out;
+  std::map<int, Scene> scenes;
+  std::map<int, std::vector<GrainRecord>> detected;
+  for (int k : {8, 9}) {
+    const std::string tag = std::to_string(k);
+    const std::string scene = dir + "/scene" + tag + ".json", render = dir + "/render" + tag;
+    auto r = Fringe("synth scene --from-dem " + out + " --step " + tag + " --px-per-mm 4 --out " +
+                    scene);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    r = Fringe("synth render " + scene + " --out " + render);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    r = Fringe("detect --white " + render + "/white.tiff --polarized " + render +
+               "/polarized.tiff --uv " + render + "/uv.tiff --out " + dir + "/grains" + tag +
+               ".json");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    scenes[k] = LoadScene(scene);
+    detected[k] = GrainsFromJson(LoadJsonFile(dir + "/grains" + tag + ".json"), "grains");
+  }
+  // Centres and orientation at step 8: each drawn grain against the nearest detected one.
+  const Scene& truth = scenes[8];
+  const std::vector<GrainRecord>& found = detected[8];
+  std::map<int, int> dem_of_detected;  // detected id -> DEM id
+  std::vector<double> centre_err, theta_err, g2, pressure;
+  const Table tracks = Numeric(out + "/tracks.csv");
+  std::map<int, double> dem_pressure;
+  for (size_t i = 0; i < tracks.rows(); ++i) {
+    if (tracks.Column("step")[i] == 8) {
+      dem_pressure[static_cast<int>(tracks.Column("grain_id")[i])] = tracks.Column("pressure")[i];
+    }
+  }
+  for (const Grain& g : truth.grains) {
+    double best = 1e9;
+    const GrainRecord* match = nullptr;
+    for (const GrainRecord& d : found) {
+      const double e = std::hypot(d.x_px - g.x_px, d.y_px - g.y_px);
+      if (e < best) best = e, match = &d;
+    }
+    if (!match || best > 0.5 * g.radius_px) continue;
+    dem_of_detected[match->id] = g.id;
+    centre_err.push_back(best);
+    if (match->theta_rad) {
+      double d = std::fmod(std::abs(*match->theta_rad - g.theta_rad), kPi);
+      theta_err.push_back(std::min(d, kPi - d) * 180.0 / kPi);
+    }
+    if (match->g2) {
+      g2.push_back(*match->g2);
+      pressure.push_back(dem_pressure.at(g.id));
+    }
+  }
+  const double rho = Spearman(g2, pressure);
+  std::printf("[dem->images] centres: %zu of %zu found, median error %.3f px, worst %.3f px\n",
+              centre_err.size(), truth.grains.size(), Median(centre_err),
+              *std::max_element(centre_err.begin(), centre_err.end()));
+  std::printf("[dem->images] theta: median error %.2f deg over %zu grains\n", Median(theta_err),
+              theta_err.size());
+  std::printf("[dem->images] G2 against the DEM pressure: Spearman %.3f over %zu grains\n", rho,
+              g2.size());
+  EXPECT_GE(centre_err.size(), truth.grains.size() * 95 / 100);
+  EXPECT_LT(Median(centre_err), 0.5);
+  EXPECT_LT(Median(theta_err), 2.0);
+  EXPECT_GT(rho, 0.8);
+
+  // Tracks and contacts: the two detected steps linked by fringe track.
+  std::ofstream manifest(dir + "/experiment.json");
+  manifest << "{\"schema\": \"fringe.experiment/1\", \"px_per_mm\": 4, \"steps\": ["
+           << "{\"index\": 8, \"strain\": 0.02, \"direction\": 1, \"grains\": \"grains8.json\"},"
+           << "{\"index\": 9, \"strain\": 0.0175, \"direction\": -1, \"grains\": "
+              "\"grains9.json\"}]}\n";
+  manifest.close();
+  auto r = Fringe("track " + dir + "/experiment.json --out " + dir + "/track");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const Table steps = Numeric(dir + "/track/steps.csv");
+  const double matched = steps.Column("matched")[1];
+  // Contacts at step 8 (ids of the detection at step 8 = its track ids): against the DEM's,
+  // leaving out those across the periodic edge (drawn on opposite sides of the image).
+  const Table found_contacts = Numeric(dir + "/track/contacts.csv");
+  const Table dem_contacts = Numeric(out + "/contacts.csv");
+  std::map<int, const Grain*> by_id;
+  for (const Grain& g : truth.grains) by_id[g.id] = &g;
+  std::set<std::pair<int, int>> dem_pairs, image_pairs;
+  std::set<int> edge_grains;  // grains with a contact across the periodic edge
+  for (size_t i = 0; i < dem_contacts.rows(); ++i) {
+    if (dem_contacts.Column("step")[i] != 8) continue;
+    const int a = static_cast<int>(dem_contacts.Column("grain_a")[i]);
+    const int b = static_cast<int>(dem_contacts.Column("grain_b")[i]);
+    const Grain *ga = by_id.at(a), *gb = by_id.at(b);
+    const double d = std::hypot(ga->x_px - gb->x_px, ga->y_px - gb->y_px);
+    if (d > 1.5 * (ga->radius_px + gb->radius_px)) {  // across the periodic edge
+      edge_grains.insert(a);
+      edge_grains.insert(b);
+      continue;
+    }
+    dem_pairs.insert({a, b});
+  }
+  // The track ids of step 8 are the detection's table order; map them through the grains.
+  const Table found_tracks = Numeric(dir + "/track/tracks.csv");
+  std::map<int, int> dem_of_track;
+  for (size_t i = 0; i < found_tracks.rows(); ++i) {
+    if (found_tracks.Column("step")[i] != 8) continue;
+    const auto it = dem_of_detected.find(static_cast<int>(found_tracks.Column("source_id")[i]));
+    if (it != dem_of_detected.end()) {
+      dem_of_track[static_cast<int>(found_tracks.Column("grain_id")[i])] = it->second;
+    }
+  }
+  for (size_t i = 0; i < found_contacts.rows(); ++i) {
+    if (found_contacts.Column("step")[i] != 8 || found_contacts.Column("grain_b")[i] < 0) continue;
+    const auto a = dem_of_track.find(static_cast<int>(found_contacts.Column("grain_a")[i]));
+    const auto b = dem_of_track.find(static_cast<int>(found_contacts.Column("grain_b")[i]));
+    if (a == dem_of_track.end() || b == dem_of_track.end()) continue;
+    image_pairs.insert({std::min(a->second, b->second), std::max(a->second, b->second)});
+  }
+  size_t both = 0;
+  for (const auto& p : image_pairs) both += dem_pairs.count(p);
+  const double recall = static_cast<double>(both) / static_cast<double>(dem_pairs.size());
+  const double precision = static_cast<double>(both) / static_cast<double>(image_pairs.size());
+  std::printf("[dem->images] tracks: %.0f of %zu grains linked from step 8 to 9\n", matched,
+              detected[9].size());
+  std::printf(
+      "[dem->images] contacts: %zu DEM (not across the edge), %zu found, recall %.3f, "
+      "precision %.3f\n",
+      dem_pairs.size(), image_pairs.size(), recall, precision);
+  EXPECT_GE(matched, 0.9 * static_cast<double>(detected[9].size()));
+  EXPECT_GT(recall, 0.9);
+  EXPECT_GT(precision, 0.9);
+
+  // Contact forces from the detected step, against the DEM's normal forces.
+  r = Fringe("forces --polarized " + dir + "/render8/polarized.tiff --grains " + dir +
+             "/grains8.json --scene " + dir + "/scene8.json --walls none --out " + dir +
+             "/fitted8.json");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const Scene fitted = LoadScene(dir + "/fitted8.json");
+  std::map<std::pair<int, int>, double> dem_normal;
+  for (size_t i = 0; i < dem_contacts.rows(); ++i) {
+    if (dem_contacts.Column("step")[i] != 8) continue;
+    dem_normal[{static_cast<int>(dem_contacts.Column("grain_a")[i]),
+                static_cast<int>(dem_contacts.Column("grain_b")[i])}] =
+        dem_contacts.Column("normal_N")[i];
+  }
+  std::vector<double> rel, rel_edge;
+  double mean_force = 0;
+  for (const auto& [k, v] : dem_normal) mean_force += v / static_cast<double>(dem_normal.size());
+  for (const Grain& g : fitted.grains) {
+    const auto a = dem_of_detected.find(g.id);
+    if (a == dem_of_detected.end()) continue;
+    for (const Contact& c : g.contacts) {
+      const auto b = dem_of_detected.find(c.partner_id);
+      if (c.partner_id < 0 || b == dem_of_detected.end()) continue;
+      const auto it =
+          dem_normal.find({std::min(a->second, b->second), std::max(a->second, b->second)});
+      if (it == dem_normal.end() || !dem_pairs.count(it->first)) continue;
+      // Grains with a contact across the periodic edge miss that load in the image: their fit
+      // is scored apart.
+      const bool inner = !edge_grains.count(a->second) && !edge_grains.count(b->second);
+      (inner ? rel : rel_edge).push_back(std::abs(c.normal_N - it->second) / mean_force);
+    }
+  }
+  auto p90 = [](std::vector<double> v) -> double {
+    if (v.empty()) return NAN;
+    std::sort(v.begin(), v.end());
+    return v[v.size() * 9 / 10];
+  };
+  std::printf(
+      "[dem->images] forces: %zu contact sides of grains in full view: normal error "
+      "median %.4f, 90th %.4f of the mean DEM force %.3g N; %zu sides of grains with a "
+      "contact across the periodic edge: median %.4f, 90th %.4f\n",
+      rel.size(), Median(rel), p90(rel), mean_force, rel_edge.size(), Median(rel_edge),
+      p90(rel_edge));
+  EXPECT_GT(rel.size(), dem_pairs.size() / 2);
+  EXPECT_LT(Median(rel), 0.02);
+  EXPECT_LT(p90(rel), 0.1);
+}
+
 // One LAMMPS run (ctest starts every test in its own process), every check on it.
 TEST(DemRun, TinyLammpsRunThroughFringe) {
   SKIP_WITHOUT_LAMMPS();
@@ -196,6 +401,10 @@ TEST(DemRun, TinyLammpsRunThroughFringe) {
   {
     SCOPED_TRACE("AvalanchesAndTheReportRunUnchanged");
     AvalanchesAndTheReportRunUnchanged();
+  }
+  {
+    SCOPED_TRACE("ImagePipelineAgainstTheSimulation");
+    ImagePipelineAgainstTheSimulation();
   }
 }
 
