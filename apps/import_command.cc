@@ -20,11 +20,17 @@ int RunImportDem(int argc, char** argv) {
       "(tracks.csv, contacts.csv, steps.csv), energy.csv and import.json (docs/simulations.md).",
       argv[0]);
   DemImportOptions o;
-  std::string out, atom_columns, contact_columns, wall_types;
+  std::string out, atom_columns, contact_columns, wall_columns, wall_types;
   double timestep = 0.0;
   bool quiet = false;
   app.add_option("--atoms", o.atoms_path, "dump custom of the atoms (ITEM: ATOMS)")->required();
   app.add_option("--contacts", o.contacts_path, "dump local of the contacts (ITEM: ENTRIES)");
+  app.add_option("--wall-contacts", o.wall_contacts_path,
+                 "dump local of grain-wall contacts with mesh walls (LIGGGHTS compute "
+                 "wall/gran/local): the grain's atom id and the force on it");
+  app.add_option("--wall-columns", wall_columns,
+                 "KEY=COLUMN,... for atom (the grain) fn or fnx fny, ft or ftx fty (forces on the "
+                 "grain) overlap");
   app.add_option("--atom-columns", atom_columns,
                  "KEY=COLUMN,... over the defaults: id type radius x y xu yu ix iy omegaz "
                  "(LAMMPS's names), theta sxx syy sxy (no default), e.g. sxx=c_sa[1]");
@@ -46,6 +52,7 @@ int RunImportDem(int argc, char** argv) {
   return RunCommand(app, argc, argv, [&] {
     o.atom_columns = ParseDemColumns(atom_columns, "--atom-columns", DemAtomKeys());
     o.contact_columns = ParseDemColumns(contact_columns, "--contact-columns", DemContactKeys());
+    o.wall_columns = ParseDemColumns(wall_columns, "--wall-columns", DemWallKeys());
     if (app.count("--timestep")) o.timestep = timestep;
     if (!wall_types.empty()) {
       std::stringstream ss(wall_types);

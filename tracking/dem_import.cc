@@ -171,6 +171,13 @@ void DemImportOptions::Check() const {
   if (!contact_columns.empty() && contacts_path.empty()) {
     throw std::invalid_argument("--contact-columns given without --contacts");
   }
+  for (const auto& [key, name] : wall_columns) {
+    if (!DemWallKeys().count(key))
+      throw std::invalid_argument("--wall-columns: unknown key " + key);
+  }
+  if (!wall_columns.empty() && wall_contacts_path.empty()) {
+    throw std::invalid_argument("--wall-columns given without --wall-contacts");
+  }
 }
 
 const std::map<std::string, std::string>& DemAtomKeys() {
@@ -178,6 +185,13 @@ const std::map<std::string, std::string>& DemAtomKeys() {
       {"id", "id"},         {"type", "type"}, {"radius", "radius"}, {"x", "x"},   {"y", "y"},
       {"xu", "xu"},         {"yu", "yu"},     {"ix", "ix"},         {"iy", "iy"}, {"theta", ""},
       {"omegaz", "omegaz"}, {"sxx", ""},      {"syy", ""},          {"sxy", ""}};
+  return kKeys;
+}
+
+const std::map<std::string, std::string>& DemWallKeys() {
+  static const std::map<std::string, std::string> kKeys = {
+      {"atom", "atom"}, {"fn", "fn"},   {"fnx", "fnx"}, {"fny", "fny"},
+      {"ft", "ft"},     {"ftx", "ftx"}, {"fty", "fty"}, {"overlap", "overlap"}};
   return kKeys;
 }
 
@@ -218,8 +232,11 @@ nlohmann::json DemImportSummary::ToJson(const DemImportOptions& o) const {
   nlohmann::json j;
   j["schema"] = "fringe.dem_import/1";
   j["source"] = "simulation";
-  j["inputs"] = {{"atoms", o.atoms_path}, {"contacts", o.contacts_path}};
-  j["columns"] = {{"atoms", o.atom_columns}, {"contacts", o.contact_columns}};
+  j["inputs"] = {{"atoms", o.atoms_path},
+                 {"contacts", o.contacts_path},
+                 {"wall_contacts", o.wall_contacts_path}};
+  j["columns"] = {
+      {"atoms", o.atom_columns}, {"contacts", o.contact_columns}, {"walls", o.wall_columns}};
   j["units"] = {{"length_scale_mm", o.length_scale_mm},
                 {"force_scale_N", o.force_scale_N},
                 {"pressure_scale", o.pressure_scale},
@@ -254,8 +271,10 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
   const double L = options.length_scale_mm, ppm = options.px_per_mm;
   DemImportSummary sum;
   DumpReader atoms(options.atoms_path);
-  std::optional<DumpReader> contacts;
+  std::optional<DumpReader> contacts, walls;
   if (!options.contacts_path.empty()) contacts.emplace(options.contacts_path);
+  if (!options.wall_contacts_path.empty()) walls.emplace(options.wall_contacts_path);
+  const std::string& wpath = options.wall_contacts_path;
   const std::string& apath = options.atoms_path;
   const std::string& cpath = options.contacts_path;
 
@@ -281,8 +300,8 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
       "step,timestep,strain,strain_signed,energy,pressure,reversal,z,box_xlo,box_ylo,box_lx,"
       "box_ly,box_xy\n";
 
-  DumpSnapshot snap, csnap;
-  Columns acol, ccol;
+  DumpSnapshot snap, csnap, wsnap;
+  Columns acol, ccol, wcol;
   // Per atom slot (atoms sorted by id): identity, and the previous snapshot's state.
   std::vector<int64_t> ids;
   std::unordered_map<int64_t, int> slot_of;
@@ -323,6 +342,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
   };
   const std::vector<std::string> atom_names = names(DemAtomKeys(), options.atom_columns);
   const std::vector<std::string> contact_names = names(DemContactKeys(), options.contact_columns);
+  const std::vector<std::string> wall_names = names(DemWallKeys(), options.wall_columns);
   // The contacts dump is read on a second thread while this one reads the atoms.
   std::future<bool> contact_next;
   auto read_contacts = [&] {
@@ -370,9 +390,10 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
                      : acol["omegaz"] >= 0 ? "omegaz integrated (trapezoid between snapshots)"
                                            : "none";
       sum.pressure = acol["sxx"] >= 0 ? "per-atom stress: -(sxx + syy) / (2 pi R^2)"
-                     : contacts       ? "contact forces (Love-Weber): sum F_n l / (2 pi R^2), l = "
-                                        "R - overlap / 2"
-                                      : "none";
+                     : contacts || walls
+                         ? "contact forces (Love-Weber): sum F_n l / (2 pi R^2), l = "
+                           "R - overlap / 2"
+                         : "none";
       // Identities from the first snapshot.
       const int cid = acol["id"], ctype = acol["type"];
       ids.resize(snap.rows);
@@ -593,6 +614,73 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
         }
         cands.push_back(c);
       }
+    }
+    if (walls) {
+      // Mesh walls: the grain and the force on it; the wall's side from the normal force's
+      // direction (it pushes the grain away from the wall), or the nearest box edge.
+      if (!walls->Next("ENTRIES", &wsnap, &wall_names)) {
+        throw std::runtime_error(wpath + ": ends after " + std::to_string(k) + " snapshots; " +
+                                 apath + " has more (" + where + ")");
+      }
+      const std::string wwhere = wsnap.Where(wpath);
+      if (wsnap.timestep != snap.timestep) {
+        throw std::runtime_error(wwhere + ": timestep " + std::to_string(wsnap.timestep) +
+                                 ", but " + where + " is timestep " +
+                                 std::to_string(snap.timestep));
+      }
+      wcol = Resolve(wsnap, wpath, DemWallKeys(), options.wall_columns, k == 0 ? nullptr : &wcol);
+      const int watom = wcol["atom"], wfn = wcol["fn"], wfnx = wcol["fnx"], wfny = wcol["fny"];
+      const int wft = wcol["ft"], wftx = wcol["ftx"], wfty = wcol["fty"], wov = wcol["overlap"];
+      if (watom < 0 || (wfn < 0 && (wfnx < 0 || wfny < 0))) {
+        throw std::runtime_error(wwhere +
+                                 ": needs columns for keys atom and fn (or fnx fny) "
+                                 "(columns: " +
+                                 ColumnList(wsnap) + ")");
+      }
+      for (size_t r = 0; r < wsnap.rows; ++r) {
+        const double idv = wsnap.At(r, watom);
+        const auto it = slot_of.find(static_cast<int64_t>(idv));
+        if (idv != std::floor(idv) || it == slot_of.end() || is_wall[it->second]) {
+          throw std::runtime_error(wpath + ": snapshot " + std::to_string(k) + ", line " +
+                                   std::to_string(wsnap.first_row_line + r) + ": atom id " +
+                                   Fmt(idv) + " is not a grain of " + apath);
+        }
+        const int s = it->second;
+        ContactCandidate c;
+        c.a = grain_of[s];
+        c.b = -1;
+        c.gap = wov >= 0 ? -wsnap.At(r, wov) : 0.0;
+        double nx = 0, ny = 0;  // outward normal at the contact point (towards the wall)
+        if (wfnx >= 0 && wfny >= 0) {
+          const double fx = wsnap.At(r, wfnx), fy = wsnap.At(r, wfny);
+          const double f = std::sqrt(fx * fx + fy * fy);
+          c.fn = f;
+          if (f > 0.0) nx = -fx / f, ny = -fy / f;
+        } else {
+          c.fn = wsnap.At(r, wfn);
+        }
+        if (!(*c.fn > 0.0)) {
+          ++sum.contact_rows_open;
+          continue;
+        }
+        if (nx == 0.0 && ny == 0.0) {
+          c.wall = NearestWall(snap.box, xw[s], yw[s]);
+          nx = c.wall == WallSide::kXLeft ? -1 : c.wall == WallSide::kXRight ? 1 : 0;
+          ny = c.wall == WallSide::kYTop ? -1 : c.wall == WallSide::kYBottom ? 1 : 0;
+        } else {
+          c.wall = std::abs(nx) >= std::abs(ny) ? (nx < 0 ? WallSide::kXLeft : WallSide::kXRight)
+                                                : (ny < 0 ? WallSide::kYTop : WallSide::kYBottom);
+        }
+        if (wft >= 0) {
+          c.ft = wsnap.At(r, wft);
+        } else if (wftx >= 0 && wfty >= 0) {
+          c.ft = -wsnap.At(r, wftx) * ny + wsnap.At(r, wfty) * nx;  // along (-sin a, cos a)
+        }
+        c.wall_atom = -1 - static_cast<int>(c.wall);  // one contact per grain and wall side
+        cands.push_back(c);
+      }
+    }
+    {
       auto key = [](const ContactCandidate& c) {
         return std::make_tuple(c.a, c.b, c.b < 0 ? c.wall_atom : 0);
       };
@@ -609,7 +697,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
     }
     const int ng = sum.grains;
     // Pressure from the contact forces when the dump has no stress.
-    if (csxx < 0 && contacts) {
+    if (csxx < 0 && (contacts || walls)) {
       for (int g = 0; g < ng; ++g) pressure[slot_of_grain[g]] = 0.0;
       for (const ContactCandidate& c : cands) {
         if (!c.fn) continue;
@@ -623,7 +711,7 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
         }
       }
     }
-    const bool have_pressure = csxx >= 0 || contacts.has_value();
+    const bool have_pressure = csxx >= 0 || contacts.has_value() || walls.has_value();
     read_contacts();  // the next snapshot's, while this one is written
 
     // The step.
@@ -670,7 +758,8 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
     }
 
     const bool have_forces =
-        contacts && (ccol["fn"] >= 0 || (ccol["fnx"] >= 0 && ccol["fny"] >= 0));
+        (contacts && (ccol["fn"] >= 0 || (ccol["fnx"] >= 0 && ccol["fny"] >= 0))) ||
+        walls.has_value();
     std::vector<double> force_sum(ng, 0.0), force_pressure(ng, 0.0);
     t.contacts.reserve(cands.size());
     for (const ContactCandidate& c : cands) {
@@ -809,6 +898,10 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
   if (held) {
     flush_held(1);
     energy_csv += held_energy;
+  }
+  if (walls && walls->Next("ENTRIES", &wsnap, &wall_names)) {
+    throw std::runtime_error(wsnap.Where(wpath) + ": more snapshots than " + apath + " (" +
+                             std::to_string(k) + ")");
   }
   if (contacts && contact_next.get()) {
     throw std::runtime_error(csnap.Where(cpath) + ": more snapshots than " + apath + " (" +

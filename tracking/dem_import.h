@@ -16,8 +16,11 @@ namespace fringe {
 struct DemImportOptions {
   std::string atoms_path;     // dump custom, one snapshot per shear step (required)
   std::string contacts_path;  // dump local of the same snapshots (optional)
-  // Key -> dump column name, over the defaults (DemAtomKeys / DemContactKeys).
-  std::map<std::string, std::string> atom_columns, contact_columns;
+  // dump local of grain-wall contacts with mesh walls (LIGGGHTS compute wall/gran/local), the
+  // same snapshots (optional): one row per contact, the grain's atom id and the force on it.
+  std::string wall_contacts_path;
+  // Key -> dump column name, over the defaults (DemAtomKeys / DemContactKeys / DemWallKeys).
+  std::map<std::string, std::string> atom_columns, contact_columns, wall_columns;
   double length_scale_mm = 1.0;  // mm per simulation length unit (1000 for SI metres), > 0
   double force_scale_N = 1.0;    // N per simulation force unit, > 0
   double pressure_scale = 1.0;   // multiplies the grain pressures (simulation units), > 0
@@ -32,6 +35,7 @@ struct DemImportOptions {
 // The keys and their default column names: LAMMPS's own names where it has them.
 const std::map<std::string, std::string>& DemAtomKeys();
 const std::map<std::string, std::string>& DemContactKeys();
+const std::map<std::string, std::string>& DemWallKeys();
 // "K=NAME,K=NAME" -> map; throws std::invalid_argument naming `flag` and the bad entry or an
 // unknown key (listing the keys).
 std::map<std::string, std::string> ParseDemColumns(const std::string& text,

@@ -531,3 +531,48 @@ TEST(DemDump, NumbersReadBackAsStrtodReadsThem) {
 
 }  // namespace
 }  // namespace fringe
+
+namespace fringe {
+namespace {
+
+// Mesh walls (LIGGGHTS compute wall/gran/local): the grain and the force on it; the side from
+// the force's direction, the tangential component along the grain's (-sin a, cos a).
+TEST(DemImport, MeshWallContactsFromTheirForces) {
+  testing::TempDir dir;
+  const std::string atoms = Snapshot("ATOMS", 0, Box(), "id radius x y",
+                                     {{1, 1.0, 1.05, 5}, {2, 1.0, 5, 8.9}, {3, 1.0, 5, 5}});
+  // Grain 1 pushed +x by the left wall (3 N) with a tangential force -y (on its rim at angle pi,
+  // (-sin, cos) = (0, -1): +2); grain 2 pushed -y by the bottom wall; a row with no force.
+  const std::string walls = Snapshot("ENTRIES", 0, Box(), "c_w[3] c_w[10] c_w[11] c_w[13] c_w[14]",
+                                     {{1, 3, 0, 0, -2}, {2, 0, -1.5, 0.5, 0}, {3, 0, 0, 0, 0}});
+  testing::Spit(dir.File("atoms.dump"), atoms);
+  testing::Spit(dir.File("walls.dump"), walls);
+  DemImportOptions o;
+  o.atoms_path = dir.File("atoms.dump");
+  o.wall_contacts_path = dir.File("walls.dump");
+  o.wall_columns = {{"atom", "c_w[3]"},
+                    {"fnx", "c_w[10]"},
+                    {"fny", "c_w[11]"},
+                    {"ftx", "c_w[13]"},
+                    {"fty", "c_w[14]"}};
+  const std::string out = dir.File("out");
+  std::filesystem::create_directory(out);
+  const DemImportSummary s = ImportDem(o, out);
+  EXPECT_EQ(s.wall_contacts, 2);
+  EXPECT_EQ(s.contact_rows_open, 1);
+  const Table c = Numeric(out + "/contacts.csv");
+  ASSERT_EQ(c.rows(), 2u);
+  EXPECT_EQ(c.Column("grain_a"), (std::vector<double>{1, 2}));
+  EXPECT_EQ(c.Column("normal_N"), (std::vector<double>{3, 1.5}));
+  EXPECT_CLOSE(c.Column("tangential_N")[0], 2.0);
+  // Grain 2's rim angle is +pi/2 (the wall below in image rows): (-sin, cos) = (-1, 0): -0.5.
+  EXPECT_CLOSE(c.Column("tangential_N")[1], -0.5);
+  const std::string text = testing::Slurp(out + "/contacts.csv");
+  EXPECT_NE(text.find(",1,-1,x_left,"), std::string::npos) << text;
+  EXPECT_NE(text.find(",2,-1,y_bottom,"), std::string::npos) << text;
+  // Love-Weber pressure with the wall's load: 3 N at l = R (no overlap column).
+  EXPECT_CLOSE(Numeric(out + "/tracks.csv").Column("pressure")[0], 3.0 / (2 * kPi));
+}
+
+}  // namespace
+}  // namespace fringe

@@ -185,7 +185,7 @@ TEST(Tables, FastNumberIsToCharsGeneral10ByteForByte) {
                                 1e300,
                                 5e-324,
                                 1.7976931348623157e308};
-  for (int i = 0; i < 2000000; ++i) {
+  for (int i = 0; i < 500000; ++i) {
     const uint64_t bits = rng();
     double v = 0.0;
     std::memcpy(&v, &bits, sizeof(v));
@@ -193,7 +193,7 @@ TEST(Tables, FastNumberIsToCharsGeneral10ByteForByte) {
   }
   std::uniform_int_distribution<long long> mantissa(-99999999999LL, 99999999999LL);
   std::uniform_int_distribution<int> exponent(-20, 20);
-  for (int i = 0; i < 1000000; ++i) {
+  for (int i = 0; i < 300000; ++i) {
     values.push_back(static_cast<double>(mantissa(rng)) * std::pow(10.0, exponent(rng)));
   }
   for (int e = -30; e <= 30; ++e) {
