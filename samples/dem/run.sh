@@ -72,10 +72,19 @@ if [[ "$np" -gt 1 ]]; then
   launch=("${mpi[@]}" "$exe")
 fi
 
+screen_filter=(cat)
+if [[ $engine == liggghts ]]; then
+  # in.shear.liggghts applies its rotational drag between chunks of nrot timesteps (runs with
+  # "every"); it pauses its log around them (-var logfile: the file to re-open) and the screen
+  # lines of every chunk (thermo header and lines, loop time, the set and its echo) are dropped
+  vars+=(-var logfile "$out/shear.log")
+  screen_filter=(grep -v -E '^(Setting atom values \.\.\.| +[0-9]+ settings made for omegaz|set group all omegaz.*|Loop time of .* for [0-9]+ steps with .*| +Step +Atoms .*| +[0-9]+ +[0-9]+( +[-+0-9.eEnaif]+){5} *|)$')
+fi
+
 echo "run.sh: $engine on $np process(es) -> $out"
 start=$(date +%s.%N)
 if ! "${launch[@]}" -in "$input" -var out "$out" "${vars[@]}" "${extra[@]}" \
-     -log "$out/shear.log" > "$out/shear.screen" 2>&1; then
+     -log "$out/shear.log" 2>&1 | "${screen_filter[@]}" > "$out/shear.screen"; then
   echo "run.sh: $engine failed; the end of $out/shear.screen:" >&2
   tail -5 "$out/shear.screen" >&2
   exit 1
@@ -83,6 +92,30 @@ fi
 end=$(date +%s.%N)
 snapshots=$(grep -c '^ITEM: TIMESTEP' "$out/atoms.dump")
 printf 'run.sh: %s done in %.1f s wall, %d snapshots\n' "$engine" "$(echo "$end - $start" | bc)" "$snapshots"
+
+if [[ $engine == liggghts ]]; then
+  # LIGGGHTS writes the dumps' BOX BOUNDS with %g (6 significant digits: ~1e-6 m off here, too
+  # coarse for the strain and the periodic unwrapping); in.shear.liggghts prints every
+  # snapshot's box at %.15g to box.txt: put those bounds into the dumps
+  for f in "$out"/atoms.dump* "$out"/contacts.dump*; do
+    [[ -f $f ]] || continue
+    reader=(cat); writer=(cat)
+    [[ $f == *.gz ]] && { reader=(gzip -dc); writer=(gzip -c); }
+    if ! "${reader[@]}" "$f" | awk -v boxfile="$out/box.txt" '
+        BEGIN { while ((getline l < boxfile) > 0) if (l !~ /^#/) { split(l, b, " ")
+                  box[b[1]] = b[2] " " b[3] "\n" b[4] " " b[5] "\n" b[6] " " b[7] } }
+        want { step = $1; want = 0 }
+        /^ITEM: TIMESTEP/ { want = 1 }
+        /^ITEM: BOX BOUNDS/ { print
+          if (!(step in box)) { print "no box in box.txt for timestep " step > "/dev/stderr"; exit 1 }
+          print box[step]; skip = 3; next }
+        skip > 0 { skip--; next }
+        { print }' | "${writer[@]}" > "$f.tmp"; then
+      echo "run.sh: could not put box.txt's bounds into $f" >&2; rm -f "$f.tmp"; exit 1
+    fi
+    mv "$f.tmp" "$f"
+  done
+fi
 
 if [[ $engine == lammps ]] && command -v python3 > /dev/null; then
   python3 "$here/check_dumps.py" "$out" > "$out/check.txt" || {
