@@ -9,12 +9,21 @@ target_compile_definitions(fringe_testing PUBLIC
   FRINGE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   FRINGE_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
 
-# fringe_test(name source...): one gtest binary, its cases registered with CTest.
+# fringe_test(name source...): one gtest binary, its cases registered with CTest. CTest starts
+# tests of a higher COST first; on a fresh build it has no timings of its own, so the binaries
+# holding the minutes-long end-to-end cases say so (FRINGE_TEST_COST_<name>), and those start
+# while the short ones fill the other core instead of running alone at the end.
+set(FRINGE_TEST_COST_apps_test 100)
+set(FRINGE_TEST_COST_forces_test 50)
 function(fringe_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE fringe_testing GTest::gtest_main fringe_options
                         fringe_executable_options)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  set(cost 0)
+  if(DEFINED FRINGE_TEST_COST_${name})
+    set(cost ${FRINGE_TEST_COST_${name}})
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 COST ${cost})
 endfunction()
 
 fringe_test(imaging_test
