@@ -533,19 +533,23 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
                                std::to_string(ptimestep) + ")");
     }
 
-    // Contacts of this snapshot.
-    cands.clear();
-    if (contacts) {
-      if (!contact_next.get()) {
-        throw std::runtime_error(cpath + ": ends after " + std::to_string(k) + " snapshots; " +
+    // Contacts of this snapshot. A side dump (contacts, walls) must have this snapshot, at the
+    // same timestep.
+    auto in_step = [&](bool read, const DumpSnapshot& side, const std::string& path) {
+      if (!read) {
+        throw std::runtime_error(path + ": ends after " + std::to_string(k) + " snapshots; " +
                                  apath + " has more (" + where + ")");
       }
-      const std::string cwhere = csnap.Where(cpath);
-      if (csnap.timestep != snap.timestep) {
-        throw std::runtime_error(cwhere + ": timestep " + std::to_string(csnap.timestep) +
+      if (side.timestep != snap.timestep) {
+        throw std::runtime_error(side.Where(path) + ": timestep " + std::to_string(side.timestep) +
                                  ", but " + where + " is timestep " +
                                  std::to_string(snap.timestep));
       }
+    };
+    cands.clear();
+    if (contacts) {
+      in_step(contact_next.get(), csnap, cpath);
+      const std::string cwhere = csnap.Where(cpath);
       sum.contact_rows_read += static_cast<long long>(csnap.rows);
       ccol = Resolve(csnap, cpath, DemContactKeys(), options.contact_columns,
                      k == 0 ? nullptr : &ccol);
@@ -618,16 +622,8 @@ DemImportSummary ImportDem(const DemImportOptions& options, const std::string& o
     if (walls) {
       // Mesh walls: the grain and the force on it; the wall's side from the normal force's
       // direction (it pushes the grain away from the wall), or the nearest box edge.
-      if (!walls->Next("ENTRIES", &wsnap, &wall_names)) {
-        throw std::runtime_error(wpath + ": ends after " + std::to_string(k) + " snapshots; " +
-                                 apath + " has more (" + where + ")");
-      }
+      in_step(walls->Next("ENTRIES", &wsnap, &wall_names), wsnap, wpath);
       const std::string wwhere = wsnap.Where(wpath);
-      if (wsnap.timestep != snap.timestep) {
-        throw std::runtime_error(wwhere + ": timestep " + std::to_string(wsnap.timestep) +
-                                 ", but " + where + " is timestep " +
-                                 std::to_string(snap.timestep));
-      }
       wcol = Resolve(wsnap, wpath, DemWallKeys(), options.wall_columns, k == 0 ? nullptr : &wcol);
       const int watom = wcol["atom"], wfn = wcol["fn"], wfnx = wcol["fnx"], wfny = wcol["fny"];
       const int wft = wcol["ft"], wftx = wcol["ftx"], wfty = wcol["fty"], wov = wcol["overlap"];
