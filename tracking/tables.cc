@@ -26,6 +26,52 @@ void Optional(const std::optional<double>& v, std::string* out) {
 
 void Comma(std::string* out) { out->push_back(','); }
 
+// The 10 significant digits of |v| and its decimal exponent (|v| = d.ddddddddd x 10^e), exactly
+// as the correctly rounded conversion gives them: |v| x 10^(9 - e), by an exact power of ten
+// (10^22 at most) in one rounding, is within 2^-53 x 10^10 < 1.2e-6 of the true scaled value, so
+// rounding it to an integer is exact unless its fraction lies within 1e-5 of one half: then, and
+// outside the exact powers' range, false (the caller converts exactly).
+bool TenDigits(double v, char digits[10], int* exponent) {
+  static constexpr double kPow10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                        1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                        1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+  const double a = std::fabs(v);
+  if (!(a >= 1e-13 && a < 1e31)) return false;
+  uint64_t bits = 0;
+  std::memcpy(&bits, &v, sizeof(bits));
+  const int binary = static_cast<int>((bits >> 52) & 0x7ff) - 1022;  // frexp's exponent
+  // floor(log10(2) x (binary - 1)), a lower bound of the decimal exponent (within one).
+  int e = ((binary - 1) * 78913) >> 18;
+  double scaled = 0.0;
+  for (int tries = 0; tries < 3; ++tries) {
+    const int k = 9 - e;
+    if (k > 22 || k < -22) return false;
+    scaled = k >= 0 ? a * kPow10[k] : a / kPow10[-k];
+    if (scaled < 1e9) {
+      --e;
+    } else if (scaled >= 1e10) {
+      ++e;
+    } else {
+      break;
+    }
+  }
+  if (!(scaled >= 1e9 && scaled < 1e10)) return false;
+  int64_t m = static_cast<int64_t>(scaled);  // scaled > 0: truncation is the floor
+  const double fraction = scaled - static_cast<double>(m);
+  if (std::fabs(fraction - 0.5) < 1e-5) return false;
+  m += fraction > 0.5 ? 1 : 0;
+  if (m == 10000000000LL) {
+    m = 1000000000LL;
+    ++e;
+  }
+  for (int i = 9; i >= 0; --i) {
+    digits[i] = static_cast<char>('0' + m % 10);
+    m /= 10;
+  }
+  *exponent = e;
+  return true;
+}
+
 }  // namespace
 
 void AppendNumber(double v, std::string* out) {
@@ -34,40 +80,43 @@ void AppendNumber(double v, std::string* out) {
     // Never produced from validated input; an empty field keeps the table readable.
     return;
   }
-  // The shortest round-trip digits (Ryu, fast) rounded to 10 significant digits are the exact
-  // value's 10 digits, except when the 11th of exactly 11 digits is a 5: the exact value may
-  // then lie on either side of the tie, and the exact (slower) conversion decides.
-  const auto s = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::scientific);
-  const char* p = buf;
-  const bool negative = *p == '-';
-  if (negative) ++p;
   char digits[20];
-  int n = 0;
-  while (p < s.ptr && *p != 'e') {
-    if (*p != '.') digits[n++] = *p;
-    ++p;
-  }
-  int exponent = 0;
-  std::from_chars(p + 1 + (p[1] == '+'), s.ptr, exponent);
-  if ((n == 11 && digits[10] == '5') || (v != 0.0 && std::abs(v) < 2.2250738585072014e-308)) {
-    // (Subnormals too: their few bits leave the shortest digits wider than 10 digits.)
-    const auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::general, 10);
-    out->append(buf, r.ptr);
-    return;
-  }
-  if (n > 10) {
-    const bool up = digits[10] >= '5';
-    n = 10;
-    if (up) {
-      int i = 9;
-      while (i >= 0 && digits[i] == '9') digits[i--] = '0';
-      if (i >= 0) {
-        ++digits[i];
-      } else {
-        digits[0] = '1';  // 9.999999999|5 -> 10.00000000
-        ++exponent;
+  int n = 0, exponent = 0;
+  bool negative = std::signbit(v);
+  if (!TenDigits(v, digits, &exponent)) {
+    // The shortest round-trip digits (Ryu) rounded to 10 significant digits are the exact
+    // value's 10 digits, except when the 11th of exactly 11 digits is a 5: the exact value may
+    // then lie on either side of the tie, and the exact (slower) conversion decides.
+    const auto s = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::scientific);
+    const char* p = buf;
+    if (*p == '-') ++p;
+    while (p < s.ptr && *p != 'e') {
+      if (*p != '.') digits[n++] = *p;
+      ++p;
+    }
+    std::from_chars(p + 1 + (p[1] == '+'), s.ptr, exponent);
+    if ((n == 11 && digits[10] == '5') || (v != 0.0 && std::abs(v) < 2.2250738585072014e-308)) {
+      // (Subnormals too: their few bits leave the shortest digits wider than 10 digits.)
+      const auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::general, 10);
+      out->append(buf, r.ptr);
+      return;
+    }
+    if (n > 10) {
+      const bool up = digits[10] >= '5';
+      n = 10;
+      if (up) {
+        int i = 9;
+        while (i >= 0 && digits[i] == '9') digits[i--] = '0';
+        if (i >= 0) {
+          ++digits[i];
+        } else {
+          digits[0] = '1';  // 9.999999999|5 -> 10.00000000
+          ++exponent;
+        }
       }
     }
+  } else {
+    n = 10;
   }
   while (n > 1 && digits[n - 1] == '0') --n;
   if (negative) out->push_back('-');

@@ -201,6 +201,15 @@ TEST(Tables, FastNumberIsToCharsGeneral10ByteForByte) {
     values.push_back(-3 * std::pow(10.0, e));
   }
   for (int k = 0; k < 10000; ++k) values.push_back(0.0025 * k);
+  // Log-uniform magnitudes over the fast path's range, and values next to a tie at the 10th
+  // digit ((m + 1/2) x 10^k rounded to a double), which the fast path hands to the exact one.
+  std::uniform_real_distribution<double> log_magnitude(-17.0, 36.0);
+  std::uniform_int_distribution<long long> ten_digits(1000000000LL, 9999999999LL);
+  for (int i = 0; i < 300000; ++i) {
+    values.push_back((i % 2 ? -1 : 1) * std::pow(10.0, log_magnitude(rng)));
+    const int k = exponent(rng);
+    values.push_back((static_cast<double>(ten_digits(rng)) + 0.5) * std::pow(10.0, k));
+  }
   for (double v : values) ASSERT_EQ(Fast(v), Reference(v)) << std::hexfloat << v;
 }
 
