@@ -383,6 +383,42 @@ void ImagePipelineAgainstTheSimulation() {
   EXPECT_LT(p90(rel), 0.1);
 }
 
+// Bad input at the command line (no LAMMPS needed): exit 1, one line on stderr naming the file
+// and the line, and no output folder left behind.
+TEST(DemCli, BadDumpsExitOneWithOneLineAndWriteNothing) {
+  testing::TempDir dir;
+  testing::Spit(dir.File("atoms.dump"),
+                "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 10\n"
+                "0 10\n0 1\nITEM: ATOMS id radius x y\n1 1 2 2\n");
+  const std::string out = dir.File("out");
+  auto r = Fringe("import dem --atoms " + dir.File("atoms.dump") + " --out " + out);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("atoms.dump"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("line 10: file ends after 1 of 2 rows"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  r = Fringe("import dem --atoms " + dir.File("missing.dump") + " --out " + out);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("missing.dump"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  r = Fringe("import dem --atoms " + dir.File("atoms.dump") + " --length-scale 0 --out " + out);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--length-scale"), std::string::npos) << r.err;
+  r = Fringe("import dem --atoms " + dir.File("atoms.dump") + " --atom-columns bogus=x --out " +
+             out);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("unknown key 'bogus'"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  // A folder that is no import, and a step that is not there.
+  r = Fringe("synth scene --from-dem " + dir.path() + " --step 0 --out " + dir.File("s.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("import.json"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("s.json")));
+  r = Fringe("report " + dir.File("nowhere"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("tracks.csv"), std::string::npos) << r.err;
+}
+
 // One LAMMPS run (ctest starts every test in its own process), every check on it.
 TEST(DemRun, TinyLammpsRunThroughFringe) {
   SKIP_WITHOUT_LAMMPS();
