@@ -24,6 +24,7 @@ add_subdirectory(calibration)
 add_subdirectory(tracking)
 add_subdirectory(forces)
 add_subdirectory(avalanche)
+add_subdirectory(pipeline)
 add_subdirectory(apps)
 
 if(FRINGE_TESTS)

@@ -20,27 +20,17 @@ add_executable(fringe
   synth_scene_command.cc
   dem_scene.cc
   track_command.cc)
-# The detection stage of fringe process and what it shares with other commands (benchmarks link
-# it too).
-add_library(fringe_pipeline step_runner.cc forces_stage.cc overlay.cc progress.cc html_report.cc)
-target_include_directories(fringe_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fringe_pipeline PUBLIC fringe::forces fringe::tracking fringe::calibration
-                      fringe::imaging opencv_imgproc PRIVATE fringe_options)
-target_compile_definitions(fringe_pipeline PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")
-target_link_libraries(fringe PRIVATE fringe_pipeline)
+target_link_libraries(fringe PRIVATE fringe::pipeline)
 target_link_libraries(fringe PRIVATE fringe::forces fringe::tracking fringe::calibration fringe::synthetic fringe::imaging
                       CLI11::CLI11 fringe_options fringe_executable_options)
 
 # fringe bench accuracy: the sweep, its baselines and the Pareto front (tests and bench link it).
 # Its forces stage times fringe::forces.
-add_library(fringe_accuracy accuracy_sweep.cc accuracy_baselines.cc pareto.cc g2_operator_sweep.cc
-            ${PROJECT_SOURCE_DIR}/bench/bench_scenes.cc)
+add_library(fringe_accuracy accuracy_sweep.cc accuracy_baselines.cc pareto.cc g2_operator_sweep.cc)
 target_include_directories(fringe_accuracy PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fringe_accuracy PUBLIC fringe::synthetic fringe::imaging opencv_imgproc
+target_link_libraries(fringe_accuracy PUBLIC fringe::pipeline fringe::synthetic fringe::imaging opencv_imgproc
                       PRIVATE fringe::forces fringe_options)
 target_sources(fringe PRIVATE bench_command.cc)
 target_link_libraries(fringe PRIVATE fringe_accuracy)
-# fringe avalanches: the avalanche library and the figures module (plot.h, shared by every figure).
-target_sources(fringe PRIVATE plot.cc)
 target_link_libraries(fringe PRIVATE fringe::avalanche opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(fringe PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")

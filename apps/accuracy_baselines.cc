@@ -271,4 +271,16 @@ std::vector<BaselineCircle> FindGrainsDirectScore(const cv::Mat& white,
   return accepted;
 }
 
+HoughCirclesSettings TunedHoughCircles() {
+  HoughCirclesSettings s;
+  s.dp = 1.0;
+  s.min_dist_px = 59.69;
+  s.param1 = 50.0;
+  s.param2 = 15.0;
+  s.min_radius_px = 53;
+  s.max_radius_px = 83;
+  s.blur_sigma_px = 2.0;
+  return s;
+}
+
 }  // namespace fringe

@@ -34,6 +34,10 @@ struct HoughCirclesSettings {
   int max_radius_px = 0;       //
   double blur_sigma_px = 0.0;  // Gaussian pre-blur of the gray image, px; 0: none
 };
+// cv::HoughCircles as tuned by fringe bench accuracy on the small scene (the best of its grid,
+// README "Accuracy and speed"): the baseline every full-frame Hough benchmark runs.
+HoughCirclesSettings TunedHoughCircles();
+
 nlohmann::json HoughCirclesSettingsToJson(const HoughCirclesSettings& s);
 std::string Describe(const HoughCirclesSettings& s);  // "HOUGH_GRADIENT dp=1 minDist=60 ..."
 

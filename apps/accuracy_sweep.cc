@@ -13,7 +13,6 @@
 
 #include "apps/accuracy_baselines.h"
 #include "apps/pareto.h"
-#include "bench/bench_scenes.h"
 #include "forces/contact_forces.h"
 #include "imaging/disk_finder.h"
 #include "imaging/grain_g2.h"
@@ -23,6 +22,7 @@
 #include "imaging/step_detector.h"
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/packing.h"
+#include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {

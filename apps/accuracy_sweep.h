@@ -7,9 +7,9 @@
 // sweep (every stage then runs on one thread), so other jobs on a shared machine inflate it far
 // less than wall time; the wall times of the same calls are kept too.
 //
-// Scenes. full: bench/bench_scenes.h's FullFramePacking() (5184 x 3456 px, 1000 grains, 9.4
-// px/mm, seed 1), the frame every benchmark shares. small: the same packing generator on
-// 1296 x 864 px with 50 grains (seed 1). The measured images carry the rig's optics (blur 1 px,
+// Scenes. full: imaging/synthetic/reference_scenes.h's FullFramePacking() (5184 x 3456 px, 1000
+// grains, 9.4 px/mm, seed 1), the frame every benchmark shares. small: the same packing generator
+// on 1296 x 864 px with 50 grains (seed 1). The measured images carry the rig's optics (blur 1 px,
 // then Gaussian noise sigma 0.02, seed 1): 8-bit BGR white, 16-bit polarized, 8-bit UV.
 //
 // Stages, each a table, with its primary error (the y axis of its Pareto front) first:

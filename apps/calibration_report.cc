@@ -4,7 +4,7 @@
 #include <cmath>
 #include <limits>
 
-#include "apps/plot.h"
+#include "pipeline/plot.h"
 
 namespace fringe {
 

@@ -12,10 +12,10 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/plot.h"
 #include "apps/synthetic_calibration.h"
 #include "calibration/calibration.h"
 #include "imaging/atomic_file.h"
+#include "pipeline/plot.h"
 
 namespace fringe {
 namespace {

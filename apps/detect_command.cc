@@ -6,12 +6,12 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/overlay.h"
 #include "calibration/calibration.h"
 #include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
 #include "imaging/step_detector.h"
+#include "pipeline/overlay.h"
 
 namespace fringe {
 namespace {

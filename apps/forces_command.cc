@@ -14,7 +14,6 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/forces_stage.h"
 #include "forces/contact_forces.h"
 #include "forces/scene_guess.h"
 #include "imaging/atomic_file.h"
@@ -23,6 +22,7 @@
 #include "imaging/json_reader.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
+#include "pipeline/forces_stage.h"
 #include "tracking/contacts.h"
 
 namespace fringe {

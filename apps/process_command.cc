@@ -1,5 +1,5 @@
 // fringe process EXPERIMENT.json --out DIR: the daily run. Detection (and calibration) of every
-// step in parallel, resumable (apps/step_runner.h), then tracking, then avalanches, then
+// step in parallel, resumable (pipeline/step_runner.h), then tracking, then avalanches, then
 // DIR/report.html. A step that fails is listed in DIR/failed_steps.json and the rest goes on;
 // the exit code is then kExitPartial (3).
 #include <algorithm>
@@ -10,17 +10,17 @@
 #include <stdexcept>
 #include <thread>
 
-#include "apps/avalanche_stage.h"
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/forces_stage.h"
-#include "apps/html_report.h"
 #include "apps/manifest_options.h"
-#include "apps/progress.h"
-#include "apps/step_runner.h"
 #include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
+#include "pipeline/avalanche_stage.h"
+#include "pipeline/forces_stage.h"
+#include "pipeline/html_report.h"
+#include "pipeline/progress.h"
+#include "pipeline/step_runner.h"
 #include "tracking/contacts.h"
 #include "tracking/tables.h"
 #include "tracking/tracker.h"

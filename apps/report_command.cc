@@ -9,11 +9,11 @@
 #include <string>
 #include <vector>
 
-#include "apps/avalanche_stage.h"
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/html_report.h"
 #include "imaging/json_reader.h"
+#include "pipeline/avalanche_stage.h"
+#include "pipeline/html_report.h"
 
 namespace fringe {
 namespace {

@@ -13,13 +13,13 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/progress.h"
 #include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
 #include "imaging/synthetic/truth.h"
+#include "pipeline/progress.h"
 #include "tracking/experiment.h"
 
 namespace fringe {

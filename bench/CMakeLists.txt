@@ -16,12 +16,12 @@ target_link_libraries(fringe_benchmarks PRIVATE fringe::synthetic benchmark::ben
 target_link_libraries(fringe_benchmarks PRIVATE fringe::tracking)
 target_include_directories(fringe_benchmarks PRIVATE ${PROJECT_SOURCE_DIR})
 # kernels_benchmark.cc times the baselines of fringe bench accuracy (apps/accuracy_baselines.h);
-# fringe_accuracy also holds the benchmarks' reference scenes (bench_scenes.cc).
+# The reference scenes are in fringe::synthetic (imaging/synthetic/reference_scenes.h).
 target_link_libraries(fringe_benchmarks PRIVATE fringe_accuracy)
 # avalanche_benchmark.cc: issue 6 §6, the whole avalanche analysis of an 8000-step run.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::avalanche)
 # process_benchmark.cc: issue 7 §6, the detection stage of fringe process on full frames.
-target_link_libraries(fringe_benchmarks PRIVATE fringe_pipeline)
+target_link_libraries(fringe_benchmarks PRIVATE fringe::pipeline fringe::synthetic)
 # forces_benchmark.cc: issue 14 §4, contact forces per grain.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::forces)
 # dem_import_benchmark.cc: issue 15 §6, fringe import dem of 8000 snapshots x 1000 atoms.

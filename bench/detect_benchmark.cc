@@ -7,10 +7,11 @@
 #include <filesystem>
 #include <string>
 
-#include "bench/bench_scenes.h"
+#include "apps/accuracy_baselines.h"
 #include "imaging/image_io.h"
 #include "imaging/step_detector.h"
 #include "imaging/synthetic/crowded_frame.h"
+#include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {

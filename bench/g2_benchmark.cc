@@ -5,10 +5,10 @@
 
 #include <vector>
 
-#include "bench/bench_scenes.h"
 #include "imaging/gradient_squared.h"
 #include "imaging/grain_g2.h"
 #include "imaging/image_io.h"
+#include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {

@@ -17,8 +17,8 @@
 #include <vector>
 
 #include "apps/accuracy_baselines.h"
-#include "bench/bench_scenes.h"
 #include "imaging/image_io.h"
+#include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {

@@ -7,8 +7,8 @@
 #include <cmath>
 #include <vector>
 
-#include "bench/bench_scenes.h"
 #include "imaging/orientation.h"
+#include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {

@@ -11,12 +11,12 @@
 #include <fstream>
 #include <string>
 
-#include "apps/step_runner.h"
-#include "bench/bench_scenes.h"
 #include "imaging/image_buffer.h"
 #include "imaging/image_io.h"
 #include "imaging/step_detector.h"
+#include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
+#include "pipeline/step_runner.h"
 
 namespace fringe {
 namespace {

@@ -3,7 +3,7 @@
 // is lazy: the same scene without loads renders its polarized image far faster.
 #include <benchmark/benchmark.h>
 
-#include "bench/bench_scenes.h"
+#include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
 
 namespace fringe {

@@ -13,5 +13,6 @@ fringe_library(synthetic
     calibration_scenes.cc
     sequence.cc
     crowded_frame.cc
+    reference_scenes.cc
   LINKS
     fringe::imaging Eigen3::Eigen)

@@ -1,6 +1,6 @@
 // Overlay images for people: detected circles, ids, orientation bars and G^2 as colour.
-#ifndef FRINGE_APPS_OVERLAY_H_
-#define FRINGE_APPS_OVERLAY_H_
+#ifndef FRINGE_PIPELINE_OVERLAY_H_
+#define FRINGE_PIPELINE_OVERLAY_H_
 
 #include <opencv2/core.hpp>
 #include <vector>
@@ -17,4 +17,4 @@ cv::Mat DrawOverlay(const cv::Mat& base, const std::vector<GrainRecord>& grains,
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_OVERLAY_H_
+#endif  // FRINGE_PIPELINE_OVERLAY_H_

@@ -1,4 +1,4 @@
-#include "apps/forces_stage.h"
+#include "pipeline/forces_stage.h"
 
 #include <algorithm>
 #include <chrono>

@@ -1,4 +1,4 @@
-#include "apps/progress.h"
+#include "pipeline/progress.h"
 
 #include <unistd.h>
 

@@ -5,8 +5,8 @@
 // previous step's forces of the same contacts, then reconciled across the network. contacts.csv
 // gains the forces, tracks.csv each grain's sum |f| and force-based pressure, and the step's
 // folder a forces.json with the per-grain figures.
-#ifndef FRINGE_APPS_FORCES_STAGE_H_
-#define FRINGE_APPS_FORCES_STAGE_H_
+#ifndef FRINGE_PIPELINE_FORCES_STAGE_H_
+#define FRINGE_PIPELINE_FORCES_STAGE_H_
 
 #include <map>
 #include <nlohmann/json.hpp>
@@ -82,4 +82,4 @@ cv::Mat DrawForceNetwork(const cv::Mat& polarized, const StepTables& tables, int
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_FORCES_STAGE_H_
+#endif  // FRINGE_PIPELINE_FORCES_STAGE_H_

@@ -1,4 +1,4 @@
-#include "apps/step_runner.h"
+#include "pipeline/step_runner.h"
 
 #include <algorithm>
 #include <atomic>
@@ -9,11 +9,11 @@
 #include <stdexcept>
 #include <thread>
 
-#include "apps/overlay.h"
 #include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
 #include "imaging/option_util.h"
+#include "pipeline/overlay.h"
 
 #ifndef FRINGE_VERSION
 #define FRINGE_VERSION "unknown"

@@ -1,7 +1,7 @@
 // Progress of a long run on stderr: on a terminal one bar redrawn in place with the rate and the
 // time left; otherwise (a log file, CI) a plain line every `line_every` items or 10 s.
-#ifndef FRINGE_APPS_PROGRESS_H_
-#define FRINGE_APPS_PROGRESS_H_
+#ifndef FRINGE_PIPELINE_PROGRESS_H_
+#define FRINGE_PIPELINE_PROGRESS_H_
 
 #include <chrono>
 #include <cstdio>
@@ -36,4 +36,4 @@ class ProgressReporter {
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_PROGRESS_H_
+#endif  // FRINGE_PIPELINE_PROGRESS_H_

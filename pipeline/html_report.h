@@ -2,8 +2,8 @@
 // SVG), styles inline. A small script marks, once the page has loaded, how many images the
 // browser decoded (<p id="image-check">images loaded N of M</p>), so a headless browser can
 // check that the report renders.
-#ifndef FRINGE_APPS_HTML_REPORT_H_
-#define FRINGE_APPS_HTML_REPORT_H_
+#ifndef FRINGE_PIPELINE_HTML_REPORT_H_
+#define FRINGE_PIPELINE_HTML_REPORT_H_
 
 #include <string>
 #include <vector>
@@ -36,4 +36,4 @@ class HtmlReport {
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_HTML_REPORT_H_
+#endif  // FRINGE_PIPELINE_HTML_REPORT_H_

@@ -3,8 +3,8 @@
 // DIR/steps/step_NNNNN/grains.json with the hash of everything that made it. A rerun skips every
 // step whose grains.json carries the hash it would write now, and redoes the rest; a step that
 // fails (missing or corrupt image, images of different sizes) is reported and the others go on.
-#ifndef FRINGE_APPS_STEP_RUNNER_H_
-#define FRINGE_APPS_STEP_RUNNER_H_
+#ifndef FRINGE_PIPELINE_STEP_RUNNER_H_
+#define FRINGE_PIPELINE_STEP_RUNNER_H_
 
 #include <cstdint>
 #include <functional>
@@ -72,4 +72,4 @@ std::string StepDir(const std::string& out_dir, int index);
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_STEP_RUNNER_H_
+#endif  // FRINGE_PIPELINE_STEP_RUNNER_H_

@@ -1,4 +1,4 @@
-#include "apps/plot.h"
+#include "pipeline/plot.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,8 +10,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "apps/html_report.h"
 #include "imaging/atomic_file.h"
+#include "pipeline/html_report.h"
 
 namespace fringe {
 namespace plot {

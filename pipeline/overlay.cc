@@ -1,4 +1,4 @@
-#include "apps/overlay.h"
+#include "pipeline/overlay.h"
 
 #include <algorithm>
 #include <cmath>

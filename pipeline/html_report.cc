@@ -1,4 +1,4 @@
-#include "apps/html_report.h"
+#include "pipeline/html_report.h"
 
 #include <filesystem>
 

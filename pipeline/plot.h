@@ -24,8 +24,8 @@
 // Heat maps: Panel::heat_map (nx × ny values, row-major with y rows ascending, over [x0, x1] ×
 // [y0, y1]) with a colour bar (viridis) labelled heat_map->label; NaN cells are left blank.
 // Bands: filled polygons between y_lo(x) and y_hi(x) (confidence bands). Text is ASCII.
-#ifndef FRINGE_APPS_PLOT_H_
-#define FRINGE_APPS_PLOT_H_
+#ifndef FRINGE_PIPELINE_PLOT_H_
+#define FRINGE_PIPELINE_PLOT_H_
 
 #include <cstdint>
 #include <deque>
@@ -150,4 +150,4 @@ Ticks AxisTicks(double lo, double hi, Scale scale);
 }  // namespace plot
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_PLOT_H_
+#endif  // FRINGE_PIPELINE_PLOT_H_

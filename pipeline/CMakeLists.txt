@@ -1,0 +1,22 @@
+# fringe::pipeline: the run of an experiment without the command line (issue 16 §4). The
+# per-step detection (resumable, shardable), the forces stage, the avalanche stage, the HTML
+# report, overlays, plots and progress. Between tracking/avalanche/forces and apps: the fringe
+# command, the benchmarks and later language bindings link it.
+fringe_library(pipeline
+  SOURCES
+    step_runner.cc
+    forces_stage.cc
+    avalanche_stage.cc
+    overlay.cc
+    progress.cc
+    html_report.cc
+    plot.cc
+  LINKS
+    fringe::forces
+    fringe::tracking
+    fringe::calibration
+    fringe::avalanche
+    fringe::imaging
+    opencv_imgproc
+    opencv_imgcodecs)
+target_compile_definitions(fringe_pipeline PRIVATE FRINGE_VERSION="${PROJECT_VERSION}")
