@@ -2,10 +2,14 @@
 // step in parallel, resumable (pipeline/step_runner.h), then tracking, then avalanches, then
 // DIR/report.html. A step that fails is listed in DIR/failed_steps.json and the rest goes on;
 // the exit code is then kExitPartial (3).
+// With --shard I/N only shard I's block of steps is detected (pipeline/shards.h); the run
+// without --shard on a sharded folder is the merge: it computes no step, lists the missing ones
+// with their shards (exit 3, nothing tracked), and otherwise tracks as a single run would.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -17,9 +21,11 @@
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
 #include "pipeline/avalanche_stage.h"
+#include "pipeline/file_lock.h"
 #include "pipeline/forces_stage.h"
 #include "pipeline/html_report.h"
 #include "pipeline/progress.h"
+#include "pipeline/shards.h"
 #include "pipeline/step_runner.h"
 #include "tracking/contacts.h"
 #include "tracking/tables.h"
@@ -115,6 +121,10 @@ int RunProcess(int argc, char** argv) {
       ->check(CLI::Range(1, 256));
   app.add_option("--steps", steps_range, "only steps A:B (manifest indices, inclusive)");
   app.add_flag("--no-report", no_report, "skip report.html");
+  std::string shard_text;
+  app.add_option("--shard", shard_text,
+                 "I/N: detect only shard I's contiguous block of the N (0 <= I < N) into DIR, "
+                 "no tracking; the run without --shard then merges (docs/cluster.md)");
 
   int exit_code = kExitOk;
   const int rc = RunCommand(app, argc, argv, [&] {
@@ -163,10 +173,28 @@ int RunProcess(int argc, char** argv) {
           which[std::min(which.size() - 1, k * which.size() / std::max(1, config.overlays))];
       run.overlay_steps.push_back(experiment.steps[pos].index);
     }
+    const std::optional<ShardSpec> shard =
+        shard_text.empty() ? std::nullopt : std::optional<ShardSpec>(ParseShard(shard_text));
+    const std::vector<size_t> block = shard ? ShardBlock(which, *shard) : which;
+    run.Check();
     fs::create_directories(out);
+    // Shards share the folder; a merge or a single run has it to itself.
+    const FileLock dir_lock = FileLock::Try(
+        out + "/.fringe.lock", shard ? FileLock::Mode::kShared : FileLock::Mode::kExclusive);
+    if (!dir_lock.held()) {
+      throw std::runtime_error(out + ": another fringe process is running on this folder (" +
+                               (shard ? std::string("a merge or a single run")
+                                      : std::string("a run, a merge or shards")) +
+                               "); wait for it to finish, or use another --out");
+    }
+    std::optional<json> identity = ReadRunIdentity(out);
+    const int shards = shard ? shard->count : identity ? identity->at("shards").get<int>() : 0;
+    if (shards > 0) {
+      CheckOrWriteRunIdentity(out, RunIdentity(experiment, manifest, run, which, shards));
+    }
 
-    // 1. Detection.
-    ProgressReporter bar("steps", static_cast<int>(which.size()));
+    // 1. Detection: of this shard's block; of every step in a single run; of none in a merge.
+    ProgressReporter bar("steps", static_cast<int>(block.size()));
     std::vector<std::string> warnings;
     run.progress = [&](const StepRunProgress& p, const StepOutcome& o) {
       if (o.status == StepStatus::kFailed) {
@@ -174,7 +202,105 @@ int RunProcess(int argc, char** argv) {
       }
       bar.Update(p.done, p.resumed, p.failed);
     };
-    const std::vector<StepOutcome> outcomes = RunSteps(experiment, out, run, which);
+    if (shard) {
+      std::vector<int> indices;
+      for (size_t p : block) indices.push_back(experiment.steps[p].index);
+      WriteShardRecord(out, *shard, indices, "running", {});
+      const std::vector<StepOutcome> outcomes = RunSteps(experiment, out, run, block);
+      bar.Finish();
+      WriteShardRecord(out, *shard, indices, "finished", outcomes);
+      int failed = 0, resumed = 0, computed = 0;
+      for (const StepOutcome& o : outcomes) {
+        failed += o.status == StepStatus::kFailed;
+        resumed += o.status == StepStatus::kResumed;
+        computed += o.status == StepStatus::kDone;
+      }
+      for (const std::string& w : warnings) std::cerr << "warning: " << w << "\n";
+      std::printf("shard      %s: steps %d-%d, %d computed, %d resumed, %d failed\n",
+                  ToString(*shard).c_str(), indices.front(), indices.back(), computed, resumed,
+                  failed);
+      std::printf("record     %s\n", ShardRecordPath(out, *shard).c_str());
+      std::printf("time       %.2f s\n",
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      if (failed > 0) exit_code = kExitPartial;
+      return;
+    }
+    std::vector<StepOutcome> outcomes;
+    std::vector<size_t> outcome_at;  // each outcome's position in experiment.steps
+    std::map<size_t, int> shard_of;  // a merge: the shard of each failed step's position
+    if (shards > 0) {
+      const MergeCheck check = CheckShardedRun(experiment, out, run, which, shards);
+      if (!check.missing.empty()) {
+        json missing = json::array();
+        for (const auto& m : check.missing) {
+          missing.push_back({{"step", experiment.steps[m.position].index}, {"shard", m.shard}});
+        }
+        WriteFileAtomic(out + "/missing_steps.json", json{{"missing", missing},
+                                                          {"count", check.missing.size()},
+                                                          {"shards", shards},
+                                                          {"rerun", check.shards_to_rerun},
+                                                          {"notes", check.shard_notes}}
+                                                             .dump(1) +
+                                                         "\n");
+        std::string list;
+        for (size_t i = 0; i < check.missing.size() && i < 40; ++i) {
+          list +=
+              (i ? ", " : "") + std::to_string(experiment.steps[check.missing[i].position].index);
+        }
+        if (check.missing.size() > 40) list += ", ...";
+        std::cerr << out << ": " << check.missing.size() << " of " << which.size()
+                  << " steps missing, nothing tracked: steps " << list << "\n";
+        for (const std::string& note : check.shard_notes) std::cerr << "  " << note << "\n";
+        std::string array;
+        for (int i : check.shards_to_rerun) {
+          array += (array.empty() ? "" : ",") + std::to_string(i);
+        }
+        if (fs::exists(out + "/slurm/process.sbatch")) {
+          std::cerr << "  rerun them: jid=$(sbatch --parsable --array=" << array << " " << out
+                    << "/slurm/process.sbatch) && sbatch --dependency=afterok:$jid " << out
+                    << "/slurm/merge.sbatch\n";
+        } else {
+          for (int i : check.shards_to_rerun) {
+            std::cerr << "  rerun: fringe process " << manifest << " --out " << out << " --shard "
+                      << ToString(ShardSpec{i, shards}) << " (with the same options)\n";
+          }
+        }
+        std::cerr << "  (listed in " << out << "/missing_steps.json)\n";
+        exit_code = kExitPartial;
+        return;
+      }
+      fs::remove(out + "/missing_steps.json");
+      // Every step is done or failed in its shard: resume the done ones (nothing is computed).
+      outcomes = RunSteps(experiment, out, run, check.done);
+      outcome_at = check.done;
+      for (const auto& f : check.failed) {
+        StepOutcome o;
+        o.index = experiment.steps[f.position].index;
+        o.status = StepStatus::kFailed;
+        o.error = f.error;
+        warnings.push_back("step " + std::to_string(o.index) + " failed in shard " +
+                           ToString(ShardSpec{f.shard, shards}) + ": " + o.error);
+        shard_of[f.position] = f.shard;
+        outcomes.push_back(o);
+        outcome_at.push_back(f.position);
+      }
+      // Back in manifest order.
+      std::vector<size_t> order(outcomes.size());
+      for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::sort(order.begin(), order.end(),
+                [&](size_t a, size_t b) { return outcome_at[a] < outcome_at[b]; });
+      std::vector<StepOutcome> sorted;
+      std::vector<size_t> sorted_at;
+      for (size_t i : order) {
+        sorted.push_back(outcomes[i]);
+        sorted_at.push_back(outcome_at[i]);
+      }
+      outcomes = std::move(sorted);
+      outcome_at = std::move(sorted_at);
+    } else {
+      outcomes = RunSteps(experiment, out, run, which);
+      outcome_at = which;
+    }
     bar.Finish();
     const double detect_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -188,7 +314,11 @@ int RunProcess(int argc, char** argv) {
       const StepOutcome& o = outcomes[k];
       if (o.status == StepStatus::kFailed) {
         ++failed;
-        failed_json.push_back({{"step", o.index}, {"error", o.error}});
+        json f = {{"step", o.index}, {"error", o.error}};
+        if (const auto it = shard_of.find(outcome_at[k]); it != shard_of.end()) {
+          f["shard"] = ToString(ShardSpec{it->second, shards});
+        }
+        failed_json.push_back(f);
         continue;
       }
       resumed += o.status == StepStatus::kResumed;
@@ -196,8 +326,8 @@ int RunProcess(int argc, char** argv) {
         ++computed;
         compute_s += o.seconds;
       }
-      ExperimentStep s = experiment.steps[which[k]];
-      tracked_from.push_back(which[k]);
+      ExperimentStep s = experiment.steps[outcome_at[k]];
+      tracked_from.push_back(outcome_at[k]);
       s.images.reset();
       s.grains = fs::absolute(o.grains_path).string();
       tracked.steps.push_back(s);

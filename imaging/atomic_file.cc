@@ -14,11 +14,21 @@
 namespace fringe {
 namespace {
 
-// A name unique to this process and call: "<path>.tmp.<pid>.<n>", in the destination's folder so
-// that the rename stays on one file system.
+// This machine's name, once: processes on several machines may write into one shared folder.
+const std::string& Host() {
+  static const std::string host = [] {
+    char name[256] = {0};
+    return ::gethostname(name, sizeof name - 1) == 0 ? std::string(name) : std::string("host");
+  }();
+  return host;
+}
+
+// A name unique to this machine, process and call: "<path>.tmp.<host>.<pid>.<n>", in the
+// destination's folder so that the rename stays on one file system.
 std::string TemporaryPathFor(const std::string& path) {
   static std::atomic<unsigned long> counter{0};
-  return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+  return path + ".tmp." + Host() + "." + std::to_string(::getpid()) + "." +
+         std::to_string(counter++);
 }
 
 }  // namespace

@@ -5,6 +5,8 @@
 fringe_library(pipeline
   SOURCES
     step_runner.cc
+    shards.cc
+    file_lock.cc
     forces_stage.cc
     avalanche_stage.cc
     overlay.cc

@@ -13,6 +13,7 @@
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
 #include "imaging/option_util.h"
+#include "pipeline/file_lock.h"
 #include "pipeline/overlay.h"
 
 #ifndef FRINGE_VERSION
@@ -47,6 +48,21 @@ std::string FileIdentity(const std::string& reference) {
   return path + " " + std::to_string(size) + " " + std::to_string(mtime.time_since_epoch().count());
 }
 
+// The grain count of grains_path if it exists and carries `hash`.
+std::optional<int> GrainsWithHash(const std::string& grains_path, const std::string& hash) {
+  std::error_code ec;
+  if (!fs::exists(grains_path, ec)) return std::nullopt;
+  try {
+    const nlohmann::json old = LoadJsonFile(grains_path);
+    if (old.contains("provenance") && old["provenance"].value("hash", "") == hash) {
+      return static_cast<int>(old["grains"].size());
+    }
+  } catch (const std::exception&) {
+    // Unreadable: not done.
+  }
+  return std::nullopt;
+}
+
 struct Worker {
   StepImages images;  // buffers reused from step to step
 };
@@ -61,20 +77,29 @@ StepOutcome RunOne(const Experiment& experiment,
   const std::string dir = StepDir(out_dir, step.index);
   const std::string grains_path = dir + "/grains.json";
   const std::string hash = StepInputHash(experiment, step, options);
-  // Resume: the same inputs made this file before.
+  // One process at a time on a step (shards or runs sharing the folder): the second waits, then
+  // finds the step done.
   std::error_code ec;
-  if (fs::exists(grains_path, ec)) {
-    try {
-      const nlohmann::json old = LoadJsonFile(grains_path);
-      if (old.contains("provenance") && old["provenance"].value("hash", "") == hash) {
-        outcome.status = StepStatus::kResumed;
-        outcome.grains_path = grains_path;
-        outcome.grains = static_cast<int>(old["grains"].size());
-        return outcome;
-      }
-    } catch (const std::exception&) {
-      // Unreadable: redo it.
-    }
+  fs::create_directories(dir, ec);
+  if (ec) {
+    outcome.status = StepStatus::kFailed;
+    outcome.error = dir + ": cannot create: " + ec.message();
+    return outcome;
+  }
+  FileLock lock;
+  try {
+    lock = FileLock::Wait(dir + "/.lock", FileLock::Mode::kExclusive);
+  } catch (const std::exception& e) {
+    outcome.status = StepStatus::kFailed;
+    outcome.error = e.what();
+    return outcome;
+  }
+  // Resume: the same inputs made this file before.
+  if (const std::optional<int> grains = GrainsWithHash(grains_path, hash)) {
+    outcome.status = StepStatus::kResumed;
+    outcome.grains_path = grains_path;
+    outcome.grains = *grains;
+    return outcome;
   }
   const auto start = std::chrono::steady_clock::now();
   try {
@@ -126,7 +151,6 @@ StepOutcome RunOne(const Experiment& experiment,
     if (g2_operator && !result.g2_summary) j["g2_operator"] = ToString(*g2_operator);
     j["step"] = {{"index", step.index}, {"strain", step.strain}, {"direction", step.direction}};
     j["provenance"] = {{"hash", hash}, {"fringe_version", FRINGE_VERSION}};
-    fs::create_directories(dir);
     WriteFileAtomic(grains_path, j.dump(1) + "\n");
     if (overlay_base != nullptr && !overlay_base->empty() &&
         std::find(options.overlay_steps.begin(), options.overlay_steps.end(), step.index) !=
@@ -166,6 +190,14 @@ void StepRunOptions::Check() const {
     ThrowOptionError("StepRunOptions", "overlay_px", std::to_string(overlay_px), "in [64, 65535]");
   }
   detect.Check();
+}
+
+std::optional<int> DoneStepGrains(const Experiment& experiment,
+                                  const ExperimentStep& step,
+                                  const std::string& out_dir,
+                                  const StepRunOptions& options) {
+  return GrainsWithHash(StepDir(out_dir, step.index) + "/grains.json",
+                        StepInputHash(experiment, step, options));
 }
 
 std::string StepDir(const std::string& out_dir, int index) {

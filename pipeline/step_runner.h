@@ -3,6 +3,8 @@
 // DIR/steps/step_NNNNN/grains.json with the hash of everything that made it. A rerun skips every
 // step whose grains.json carries the hash it would write now, and redoes the rest; a step that
 // fails (missing or corrupt image, images of different sizes) is reported and the others go on.
+// Each step is worked on under its folder's lock (step_NNNNN/.lock), so processes sharing the
+// output folder (shards, pipeline/shards.h) never compute or write one step at once.
 #ifndef FRINGE_PIPELINE_STEP_RUNNER_H_
 #define FRINGE_PIPELINE_STEP_RUNNER_H_
 
@@ -66,6 +68,13 @@ std::vector<StepOutcome> RunSteps(const Experiment& experiment,
                                   const std::string& out_dir,
                                   const StepRunOptions& options,
                                   const std::vector<size_t>& which = {});
+
+// The grain count of the step's grains.json when it carries the hash this run would write (the
+// step is done and would be resumed); nullopt otherwise.
+std::optional<int> DoneStepGrains(const Experiment& experiment,
+                                  const ExperimentStep& step,
+                                  const std::string& out_dir,
+                                  const StepRunOptions& options);
 
 // out_dir/steps/step_NNNNN (index zero-padded to 5 digits).
 std::string StepDir(const std::string& out_dir, int index);

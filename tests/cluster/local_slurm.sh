@@ -13,8 +13,8 @@
 #                              shows the node idle, then writes DIR/env.sh and prints its line
 #                              "export SLURM_CONF=DIR/slurm.conf" on stdout.
 #   local_slurm.sh stop DIR    Cancels any jobs left, then stops slurmd, slurmctld and munged by the
-#                              PIDs in their pid files (SIGTERM, up to 10 s, then SIGKILL). Never
-#                              selects processes by name. Safe to call twice or after a failed start.
+#                              PIDs in their pid files (SIGTERM, up to 10 s, then SIGKILL), never
+#                              by name. Safe to call twice or after a failed start.
 #
 # Exit codes of start: 0 ready; 77 this machine cannot run the cluster (not root, binaries
 # missing, a daemon exits at start); exactly one line on stderr then says why, the daemons' logs
@@ -24,7 +24,10 @@
 # Clients find the cluster through SLURM_CONF alone: slurm.conf's AuthInfo=socket=DIR/munge.socket
 # makes sbatch & co. and both daemons use DIR's munged. Finished jobs stay visible to
 # `scontrol show job` for MinJobAge (600 s) and are logged to DIR/jobcomp.log (jobcomp/filetxt);
-# sacct does not work (it needs slurmdbd and a database).
+# sacct does not work (it needs slurmdbd and a database). LOCAL_SLURM_EXTRA_CONF: lines appended
+# to slurm.conf (a later key wins). The first job after start waits ~3 s for slurmctld's first
+# scheduling pass; later ones start within ~1 s. A job whose afterok dependency failed stays
+# PENDING (Reason=DependencyNeverSatisfied) until scancel'ed, unless kill_invalid_depend is set.
 #
 # Needs Debian's slurm-wlm and munge (.ci/install-deps) and root (slurmd runs jobs as root here).
 set -euo pipefail
@@ -38,18 +41,22 @@ usage() {
 }
 
 # skip WHY: the one-line "cannot run here" answer (exit 77) after undoing a partial start.
+STARTED=""
 skip() {
-  stop_cluster >/dev/null 2>&1 || true
+  [ -z "$STARTED" ] || stop_cluster >/dev/null 2>&1 || true
   echo "$PROG: $*" >&2
   exit 77
 }
 
-# last_error LOG: the last error line of a daemon's log, for the one-line reason.
+# last_error NAME: the last fatal line, else the last error line, of the daemon's stderr
+# (DIR/NAME.out, before its log is opened) and log (DIR/NAME.log), for the one-line reason.
 last_error() {
-  local line=""
-  # Skip the errors every start logs here: PMIx missing, no saved state in a new StateSaveLocation.
-  [ -r "$1" ] && line=$(grep -iE 'error|fatal' "$1" |
-    grep -vE 'pmix|MPI: Cannot create context|state file|NOTE: Trying backup' | tail -n 1 || true)
+  local lines line
+  # Skip the errors every start logs here: no PMIx, no saved state in a new StateSaveLocation.
+  lines=$(cat "$DIR/$1.out" "$DIR/$1.log" 2>/dev/null | grep -iE 'error|fatal' |
+    grep -vE 'pmix|MPI: Cannot create context|state file|NOTE: Trying backup' || true)
+  line=$(grep -i fatal <<<"$lines" | tail -n 1 || true)
+  [ -n "$line" ] || line=$(tail -n 1 <<<"$lines")
   echo "${line:-no error logged}"
 }
 
@@ -84,19 +91,27 @@ stop_pids() {
   for pid in "${alive[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
 }
 
+# tree PID: PID's descendants, deepest first, then PID.
+tree() {
+  local c
+  for c in $(ps -o pid= --ppid "$1" 2>/dev/null); do tree "$c"; done
+  echo "$1"
+}
+
 stop_cluster() {
-  # Jobs first: their slurmstepd processes outlive slurmd, so ask slurmctld to end them.
+  # Jobs first: their slurmstepd processes outlive slurmd, so ask slurmctld to end them. %F is
+  # the array's job id (scancel refuses a task's own job id) or the plain job's id.
   if [ -n "$(pid_of slurmctld)" ] && [ -n "$(pid_of slurmd)" ]; then
     local ids i node
     export SLURM_CONF="$DIR/slurm.conf"
-    ids=$(timeout 10 squeue -h -o %A 2>/dev/null || true)
+    ids=$(timeout 10 squeue -h -o %F 2>/dev/null | sort -u || true)
     if [ -n "$ids" ]; then
       # shellcheck disable=SC2086  # one job id per word
       timeout 10 scancel $ids 2>/dev/null || true
       # Wait (<= 10 s) until no job is left and no slurmstepd socket (NODE_JOB.STEP) remains.
       node=$(sed -n 's/^NodeName=\([^ ]*\).*/\1/p' "$SLURM_CONF")
       for ((i = 0; i < 100; i++)); do
-        [ -z "$(timeout 5 squeue -h -o %A 2>/dev/null || true)" ] &&
+        [ -z "$(timeout 5 squeue -h -o %F 2>/dev/null || true)" ] &&
           ! compgen -G "$DIR/spool/${node}_[0-9]*" >/dev/null && break
         sleep 0.1
       done
@@ -104,6 +119,14 @@ stop_cluster() {
   fi
   # Together: each takes about 2 s to exit, and neither daemon needs munged to shut down.
   stop_pids slurmd slurmctld munged
+  # Last resort: a slurmstepd still listening on its socket in DIR/spool, with its job's processes.
+  if command -v ss >/dev/null 2>&1; then
+    local stepd pid
+    for stepd in $(ss -Hxlp 2>/dev/null | grep -F " $DIR/spool/" | grep -o 'pid=[0-9]*' |
+      cut -d= -f2 | sort -u); do
+      for pid in $(tree "$stepd"); do kill -KILL "$pid" 2>/dev/null || true; done
+    done
+  fi
 }
 
 # free_port: sets PORT to a random TCP port in 20000-59999 that nothing uses now and that was not
@@ -128,32 +151,31 @@ free_port() {
 start_cluster() {
   [ "$(id -u)" -eq 0 ] || skip "needs root (slurmd runs the jobs and must be root)"
   local b
+  PATH="$PATH:/usr/sbin:/sbin"  # the daemons live there, outside a non-login root's PATH maybe
   for b in munged slurmctld slurmd sinfo sbatch squeue scontrol scancel; do
-    command -v "$b" >/dev/null 2>&1 || PATH="$PATH:/usr/sbin:/sbin" command -v "$b" >/dev/null 2>&1 ||
+    command -v "$b" >/dev/null 2>&1 ||
       skip "$b not found (install Debian's slurm-wlm and munge: .ci/install-deps)"
   done
-  PATH="$PATH:/usr/sbin:/sbin"
   if [ -n "$(pid_of slurmctld)$(pid_of slurmd)$(pid_of munged)" ]; then
     echo "$PROG: a cluster is already running in $DIR (stop it first)" >&2
     exit 1
   fi
+  rm -f "$DIR"/{munged,slurmctld,slurmd}.pid  # stale ones from a cluster stopped before
+  STARTED=1
 
   # munged insists that every directory above its socket is searchable by all (o+x) and that
   # the key is private; 0711 keeps DIR's listing private.
   chmod 0711 "$DIR"
   mkdir -p "$DIR/state" "$DIR/spool"
   rm -f "$DIR/munge.key"
-  if command -v mungekey >/dev/null 2>&1 || [ -x /usr/sbin/mungekey ]; then
-    mungekey --create --keyfile="$DIR/munge.key" --bits=1024 >/dev/null 2>&1 ||
-      dd if=/dev/urandom of="$DIR/munge.key" bs=128 count=1 status=none
-  else
+  # mungekey (munge >= 0.5.14), else 1024 random bits straight from dd.
+  mungekey --create --keyfile="$DIR/munge.key" --bits=1024 >/dev/null 2>&1 ||
     dd if=/dev/urandom of="$DIR/munge.key" bs=128 count=1 status=none
-  fi
   chmod 0400 "$DIR/munge.key"
   munged --key-file="$DIR/munge.key" --socket="$DIR/munge.socket" \
     --pid-file="$DIR/munged.pid" --log-file="$DIR/munged.log" --seed-file="$DIR/munged.seed" \
     </dev/null >>"$DIR/munged.out" 2>&1 ||
-    skip "munged did not start: $(last_error "$DIR/munged.log") (see $DIR/munged.log)"
+    skip "munged did not start: $(last_error munged) (see $DIR/munged.log)"
 
   # The node: this machine as slurmd sees it (CPUs, sockets, cores, threads, memory), so that
   # slurmd's registration matches; nproc when slurmd -C says nothing usable.
@@ -211,23 +233,27 @@ $node NodeAddr=127.0.0.1 State=UNKNOWN
 PartitionName=debug Nodes=$host Default=YES MaxTime=INFINITE State=UP
 EOF
   # A caller's extra lines, e.g. "SchedulerParameters=batch_sched_delay=0,kill_invalid_depend".
-  [ -z "${LOCAL_SLURM_EXTRA_CONF:-}" ] || printf '%s\n' "$LOCAL_SLURM_EXTRA_CONF" >>"$DIR/slurm.conf"
+  if [ -n "${LOCAL_SLURM_EXTRA_CONF:-}" ]; then
+    printf '%s\n' "$LOCAL_SLURM_EXTRA_CONF" >>"$DIR/slurm.conf"
+  fi
   : >"$DIR/plugstack.conf"
   printf 'export SLURM_CONF=%q\n' "$DIR/slurm.conf" >"$DIR/env.sh"
   export SLURM_CONF="$DIR/slurm.conf"
 
   slurmctld -f "$SLURM_CONF" </dev/null >>"$DIR/slurmctld.out" 2>&1 ||
-    skip "slurmctld did not start: $(last_error "$DIR/slurmctld.log") (see $DIR/slurmctld.log)"
+    skip "slurmctld did not start: $(last_error slurmctld) (see $DIR/slurmctld.log)"
   slurmd -f "$SLURM_CONF" -N "$host" </dev/null >>"$DIR/slurmd.out" 2>&1 ||
-    skip "slurmd did not start: $(last_error "$DIR/slurmd.log") (see $DIR/slurmd.log)"
+    skip "slurmd did not start: $(last_error slurmd) (see $DIR/slurmd.log)"
 
-  # Both daemons fork and return at once; the child writes its pid file soon after, so a daemon
-  # with no live PID two seconds on has died (bad config, port taken, ...).
+  # Both daemons fork and return at once; the child writes its pid file soon after. A daemon
+  # has died (bad config, port taken, ...) when its pid file names no live process, or when it
+  # wrote none in 5 s.
   local started=$SECONDS deadline=$((SECONDS + TIMEOUT)) state="" name
   while [ "$SECONDS" -lt "$deadline" ]; do
     for name in munged slurmctld slurmd; do
-      if [ $((SECONDS - started)) -ge 2 ] && [ -z "$(pid_of "$name")" ]; then
-        skip "$name exited at start: $(last_error "$DIR/$name.log") (see $DIR/$name.log)"
+      if [ -z "$(pid_of "$name")" ] &&
+        { [ -e "$DIR/$name.pid" ] || [ $((SECONDS - started)) -ge 5 ]; }; then
+        skip "$name exited at start: $(last_error "$name") (see $DIR/$name.log)"
       fi
     done
     state=$(timeout 5 sinfo -h -n "$host" -o %t 2>/dev/null || true)
@@ -249,6 +275,13 @@ EOF
 [ $# -eq 2 ] || usage
 [ -d "$2" ] || { echo "$PROG: $2 is not a directory" >&2; exit 1; }
 DIR=$(cd "$2" && pwd -P)
+# slurm.conf values cannot hold blanks or '#', and a Unix socket path has at most 107 bytes.
+case "$DIR" in *[[:space:]#]*)
+  echo "$PROG: $DIR: no blanks or '#' allowed in DIR" >&2
+  exit 1
+  ;;
+esac
+[ ${#DIR} -le 80 ] || { echo "$PROG: $DIR: longer than 80 characters" >&2; exit 1; }
 case "$1" in
   start) start_cluster ;;
   stop) stop_cluster ;;
