@@ -167,6 +167,15 @@ int RunProcess(int argc, char** argv) {
     track_json["detect"] = StepOptionsToJson(config.detect);
     const TrackOptions track = TrackOptionsFromJson(track_json, config_path + " (track)");
     const std::vector<size_t> which = SelectSteps(experiment, steps_range);
+    if (config.forces) {
+      // The forces are per-step work: fitted chain by chain in the detection stage.
+      StepForcesOptions f;
+      f.config = *config.forces;
+      f.track = track;
+      f.chain_steps = config.forces->chain_steps;
+      f.text = config.forces->json_text + " track " + TrackOptionsToJson(track).dump();
+      run.forces = f;
+    }
     // Overlays for a few steps spread over the run.
     for (int k = 0; k < config.overlays && !which.empty(); ++k) {
       const size_t pos =
@@ -175,7 +184,7 @@ int RunProcess(int argc, char** argv) {
     }
     const std::optional<ShardSpec> shard =
         shard_text.empty() ? std::nullopt : std::optional<ShardSpec>(ParseShard(shard_text));
-    const std::vector<size_t> block = shard ? ShardBlock(which, *shard) : which;
+    const std::vector<size_t> block = shard ? ShardBlock(which, *shard, run) : which;
     run.Check();
     fs::create_directories(out);
     // Shards share the folder; a merge or a single run has it to itself.
@@ -340,13 +349,9 @@ int RunProcess(int argc, char** argv) {
     // 2. Tracking.
     const auto track_start = std::chrono::steady_clock::now();
     Tracker tracker(experiment.px_per_mm, track);
+    // The forces were fitted with the detection (chain by chain); here they join the tables.
     std::optional<ForcesStage> forces;
-    if (config.forces) {
-      ForcesStageConfig fc = *config.forces;
-      fc.fit.threads = threads;
-      forces.emplace(fc, experiment.px_per_mm);
-    }
-    ProgressReporter forces_bar("forces", forces ? static_cast<int>(tracked.steps.size()) : 0);
+    if (config.forces) forces.emplace(*config.forces, experiment.px_per_mm);
     bool forces_skipped_warned = false;
     const int network_k = static_cast<int>(tracked.steps.size()) / 2;  // the report's step
     std::optional<StepTables> network_tables;
@@ -361,7 +366,7 @@ int RunProcess(int argc, char** argv) {
       };
       for (size_t k = 0; k < tracked.steps.size(); ++k) {
         const LoadedStep loaded = LoadStep(tracked, k, track);
-        // The forces stage: the step's polarized image confirms its contacts, then its forces.
+        // With forces, the step's polarized image confirms its contacts as in its chain.
         cv::Mat polarized, g2_map;
         const ExperimentStep& original = experiment.steps[tracked_from[k]];
         if (forces && original.images && !original.images->polarized.empty()) {
@@ -375,8 +380,7 @@ int RunProcess(int argc, char** argv) {
         StepTables tables =
             tracker.Add(tracked.steps[k], loaded.grains, g2_map.empty() ? nullptr : &g2_map);
         if (!polarized.empty()) {
-          forces->Run(polarized, &tables, StepDir(out, tables.step.step));
-          forces_bar.Update(static_cast<int>(forces->steps().size()), 0, 0);
+          forces->Record(ApplyStepForces(StepDir(out, tables.step.step) + "/forces.json", &tables));
           if (static_cast<int>(k) == network_k) {
             network_tables = tables;
             network_image = polarized;
@@ -384,7 +388,6 @@ int RunProcess(int argc, char** argv) {
         }
         if (auto done = gate.Push(std::move(tables), loaded.poor_detection)) write(*done);
       }
-      if (forces) forces_bar.Finish();
       if (auto last = gate.Flush()) write(*last);
       files.Commit();
     }

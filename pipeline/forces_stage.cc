@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -11,6 +12,7 @@
 #include "imaging/atomic_file.h"
 #include "imaging/detection_stages.h"
 #include "imaging/image_io.h"
+#include "imaging/json_reader.h"
 
 namespace fringe {
 namespace {
@@ -58,6 +60,17 @@ ForcesStageConfig ForcesStageConfigFromJson(const nlohmann::json& json,
     c.confirmed_only = json["confirmed_only"].get<bool>();
     fit.erase("confirmed_only");
   }
+  if (json.contains("chain_steps")) {
+    const nlohmann::json& k = json["chain_steps"];
+    if (!k.is_number_integer() || k.get<long>() < 1 || k.get<long>() > 10000) {
+      throw std::runtime_error(
+          source + ": forces.chain_steps must be an integer in [1, 10000], not " + k.dump());
+    }
+    c.chain_steps = k.get<int>();
+    fit.erase("chain_steps");
+  }
+  c.json_text = json.dump();
+  if (!c.optics_source.empty()) c.json_text += " optics " + ReadFileToString(c.optics_source);
   const bool warm_given = fit.contains("warm_start");
   c.fit = ForceFitOptionsFromJson(fit, source + " (forces)");
   if (!warm_given) c.fit.warm_start = true;
@@ -71,7 +84,8 @@ ForcesStage::ForcesStage(const ForcesStageConfig& config, double px_per_mm)
 
 ForcesStepSummary ForcesStage::Run(const cv::Mat& polarized,
                                    StepTables* tables,
-                                   const std::string& step_dir) {
+                                   const std::string& step_dir,
+                                   const std::string& hash) {
   const auto start = std::chrono::steady_clock::now();
   ForcesStepSummary summary;
   summary.step = tables->step.step;
@@ -149,6 +163,9 @@ ForcesStepSummary ForcesStage::Run(const cv::Mat& polarized,
     c.tangential_se_N = it->second.tangential_se_N;
   }
   const Scene fitted = WithFittedForces(scene, fits);
+  std::map<int, int> step_id;  // track id -> the step's grain id
+  for (const TrackRow& t : tables->tracks) step_id[t.grain_id] = t.grain.id;
+  nlohmann::json grain_forces = nlohmann::json::array();
   for (TrackRow& t : tables->tracks) {
     const Grain& g = fitted.grains[index.at(t.grain_id)];
     if (!g.contacts.empty() && !fit_of.count(t.grain_id)) continue;
@@ -156,11 +173,37 @@ ForcesStepSummary ForcesStage::Run(const cv::Mat& polarized,
     for (const Contact& c : g.contacts) sum += std::hypot(c.normal_N, c.tangential_N);
     t.force_sum_N = sum;
     t.force_pressure_N_per_m = GrainPressureNPerM(g, px_per_mm_);
+    grain_forces.push_back({{"grain", t.grain.id},
+                            {"force_sum_N", *t.force_sum_N},
+                            {"force_pressure_N_per_m", *t.force_pressure_N_per_m}});
+  }
+  // Every side of every fitted contact, by the step's grain ids (ApplyStepForces).
+  nlohmann::json sides = nlohmann::json::array();
+  for (const auto& [key, f] : by_key) {
+    const auto [grain, partner, wall] = key;
+    sides.push_back({{"grain", step_id.at(grain)},
+                     {"partner", partner >= 0 ? step_id.at(partner) : -1},
+                     {"wall", wall},
+                     {"normal_N", f.normal_N},
+                     {"tangential_N", f.tangential_N},
+                     {"normal_se_N", f.normal_se_N},
+                     {"tangential_se_N", f.tangential_se_N}});
   }
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const nlohmann::json report = {
       {"schema", "fringe.forces/1"},
       {"step", summary.step},
+      {"provenance", {{"hash", hash}}},
+      {"summary",
+       {{"grains", summary.grains},
+        {"contacts", summary.contacts},
+        {"flagged", summary.flagged},
+        {"median_chi2", summary.median_chi2},
+        {"seconds", summary.seconds},
+        {"disagreement_before", summary.network.disagreement_before},
+        {"imbalance_after", summary.network.imbalance_after}}},
+      {"sides", sides},
+      {"grain_forces", grain_forces},
       {"options", ForceFitOptionsToJson(config_.fit)},
       {"optics", config_.optics_source.empty() ? nlohmann::json("defaults")
                                                : nlohmann::json(config_.optics_source)},
@@ -171,6 +214,77 @@ ForcesStepSummary ForcesStage::Run(const cv::Mat& polarized,
   std::filesystem::create_directories(step_dir);
   WriteFileAtomic(step_dir + "/forces.json", report.dump(1) + "\n");
   steps_.push_back(summary);
+  return summary;
+}
+
+std::string ForcesJsonHash(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return "";
+  try {
+    const nlohmann::json j = LoadJsonFile(path);
+    if (j.contains("provenance") && j["provenance"].is_object()) {
+      return j["provenance"].value("hash", "");
+    }
+  } catch (const std::exception&) {
+    // Unreadable: not done.
+  }
+  return "";
+}
+
+ForcesStepSummary ApplyStepForces(const std::string& forces_json, StepTables* tables) {
+  const nlohmann::json j = LoadJsonFile(forces_json);
+  // JSON has no NaN: a non-finite figure was written as null.
+  auto num = [](const nlohmann::json& v) {
+    return v.is_null() ? std::numeric_limits<double>::quiet_NaN() : v.get<double>();
+  };
+  ForcesStepSummary summary;
+  try {
+    summary.step = j.at("step").get<int>();
+    const nlohmann::json& s = j.at("summary");
+    summary.grains = s.at("grains").get<int>();
+    summary.contacts = s.at("contacts").get<int>();
+    summary.flagged = s.at("flagged").get<int>();
+    summary.median_chi2 = num(s.at("median_chi2"));
+    summary.seconds = num(s.at("seconds"));
+    summary.network.disagreement_before = num(s.at("disagreement_before"));
+    summary.network.imbalance_after = num(s.at("imbalance_after"));
+    std::map<int, int> track_of;  // the step's grain id -> track id
+    for (const TrackRow& t : tables->tracks) track_of[t.grain.id] = t.grain_id;
+    auto track = [&](int step_grain) {
+      const auto it = track_of.find(step_grain);
+      if (it == track_of.end()) {
+        throw std::runtime_error("grain " + std::to_string(step_grain) +
+                                 " is not in the step's tables");
+      }
+      return it->second;
+    };
+    std::map<std::tuple<int, int, int>, const nlohmann::json*> side;
+    for (const nlohmann::json& e : j.at("sides")) {
+      const int partner = e.at("partner").get<int>();
+      side[{track(e.at("grain").get<int>()), partner >= 0 ? track(partner) : -1,
+            e.at("wall").get<int>()}] = &e;
+    }
+    for (ContactRow& c : tables->contacts) {
+      const auto it = side.find(Key(c.grain_a, c.grain_b, SceneWall(c.wall)));
+      if (it == side.end()) continue;
+      const nlohmann::json& e = *it->second;
+      c.normal_N = num(e.at("normal_N"));
+      c.tangential_N = num(e.at("tangential_N"));
+      c.normal_se_N = num(e.at("normal_se_N"));
+      c.tangential_se_N = num(e.at("tangential_se_N"));
+    }
+    std::map<int, const nlohmann::json*> grain;
+    for (const nlohmann::json& e : j.at("grain_forces"))
+      grain[track(e.at("grain").get<int>())] = &e;
+    for (TrackRow& t : tables->tracks) {
+      const auto it = grain.find(t.grain_id);
+      if (it == grain.end()) continue;
+      t.force_sum_N = num(it->second->at("force_sum_N"));
+      t.force_pressure_N_per_m = num(it->second->at("force_pressure_N_per_m"));
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error(forces_json + ": " + e.what());
+  }
   return summary;
 }
 

@@ -37,11 +37,16 @@ struct ForcesStageConfig {
   // the strongest contacts, whose fringes the camera does not resolve: 15 of 110 loaded contacts
   // of the sample's sequence at 265 N/m, each leaving its grain unexplainable).
   bool confirmed_only = false;
+  // Warm-start chains (pipeline/step_runner.h): each run of this many consecutive manifest
+  // positions is fitted in order by one worker, its first step cold; 1..10000. A split run's
+  // shards hold whole chains, so its forces are those of a single run.
+  int chain_steps = 8;
+  std::string json_text;  // the "forces" object as given, for the hash of forces.json
 };
 
-// "forces": {ForceFitOptions keys..., "optics": "scene.json", "confirmed_only": false}; `base_dir`
-// resolves a relative
-// optics path. Strict: unknown keys throw std::runtime_error naming `source`.
+// "forces": {ForceFitOptions keys..., "optics": "scene.json", "confirmed_only": false,
+// "chain_steps": 8}; `base_dir` resolves a relative optics path. Strict: unknown keys throw
+// std::runtime_error naming `source`.
 ForcesStageConfig ForcesStageConfigFromJson(const nlohmann::json& json,
                                             const std::string& source,
                                             const std::string& base_dir);
@@ -61,8 +66,17 @@ class ForcesStage {
   ForcesStage(const ForcesStageConfig& config, double px_per_mm);
 
   // Fits the step's forces on `polarized` (gray) and fills the force columns of `tables`; writes
-  // step_dir/forces.json (atomic). Throws std::runtime_error naming the step on a bad image.
-  ForcesStepSummary Run(const cv::Mat& polarized, StepTables* tables, const std::string& step_dir);
+  // step_dir/forces.json (atomic) with `hash` as its provenance. The file keys every result by
+  // the step's own grain ids (grains.json), not by track ids, so that ApplyStepForces can put
+  // them into another tracker's tables of the same step. Throws std::runtime_error naming the
+  // step on a bad image.
+  ForcesStepSummary Run(const cv::Mat& polarized,
+                        StepTables* tables,
+                        const std::string& step_dir,
+                        const std::string& hash = "");
+
+  // A step fitted elsewhere (its forces.json, through ApplyStepForces) into the summary.
+  void Record(const ForcesStepSummary& step) { steps_.push_back(step); }
 
   const std::vector<ForcesStepSummary>& steps() const { return steps_; }
   nlohmann::json SummaryJson() const;
@@ -74,6 +88,14 @@ class ForcesStage {
   std::map<std::tuple<int, int, int>, std::pair<double, double>> previous_;
   std::vector<ForcesStepSummary> steps_;
 };
+
+// The provenance hash of a forces.json ("" when it has none or cannot be read).
+std::string ForcesJsonHash(const std::string& path);
+
+// Fills the force columns of `tables` (any tracker's tables of the same step: matched through
+// each track's step grain id) from a step's forces.json; returns the step's summary. Throws
+// std::runtime_error naming the file when it is unreadable or names a grain the step lacks.
+ForcesStepSummary ApplyStepForces(const std::string& forces_json, StepTables* tables);
 
 // The force network over a polarized image (8-bit BGR, longest side `longest_px`): a line from
 // grain to grain (to the rim for a wall) for every fitted contact, width proportional to its

@@ -87,23 +87,35 @@ std::string ToString(const ShardSpec& shard) {
   return std::to_string(shard.index) + "/" + std::to_string(shard.count);
 }
 
-std::vector<size_t> ShardBlock(const std::vector<size_t>& which, const ShardSpec& shard) {
-  const size_t n = which.size();
-  if (static_cast<size_t>(shard.count) > n) {
-    throw std::runtime_error("--shard " + ToString(shard) + ": N must be at most the run's " +
-                             std::to_string(n) + " steps");
-  }
-  const size_t lo = shard.index * n / shard.count;
-  const size_t hi = (shard.index + 1) * n / shard.count;
-  return std::vector<size_t>(which.begin() + lo, which.begin() + hi);
+namespace {
+
+// The shard of each unit: units [I u / N, (I + 1) u / N) go to shard I.
+int ShardOfUnit(size_t unit, size_t units, int count) {
+  int i = static_cast<int>((unit * count) / units);
+  while (i + 1 < count && (i + 1) * units / count <= unit) ++i;
+  while (i > 0 && i * units / count > unit) --i;
+  return i;
 }
 
-int ShardOf(size_t k, size_t n, int count) {
-  // The largest I with I n / N <= k.
-  int i = static_cast<int>((k * count) / n);
-  while (i + 1 < count && (i + 1) * n / count <= k) ++i;
-  while (i > 0 && i * n / count > k) --i;
-  return i;
+}  // namespace
+
+std::vector<size_t> ShardBlock(const std::vector<size_t>& which,
+                               const ShardSpec& shard,
+                               const StepRunOptions& options) {
+  const std::vector<std::vector<size_t>> units = WorkUnits(which, options);
+  if (static_cast<size_t>(shard.count) > units.size()) {
+    throw std::runtime_error("--shard " + ToString(shard) + ": N must be at most the run's " +
+                             std::to_string(units.size()) +
+                             (options.forces ? " warm-start chains of " +
+                                                   std::to_string(options.forces->chain_steps) +
+                                                   " steps (forces.chain_steps)"
+                                             : std::string(" steps")));
+  }
+  std::vector<size_t> block;
+  const size_t lo = shard.index * units.size() / shard.count;
+  const size_t hi = (shard.index + 1) * units.size() / shard.count;
+  for (size_t u = lo; u < hi; ++u) block.insert(block.end(), units[u].begin(), units[u].end());
+  return block;
 }
 
 json RunIdentity(const Experiment& experiment,
@@ -246,16 +258,21 @@ MergeCheck CheckShardedRun(const Experiment& experiment,
   }
   MergeCheck check;
   std::set<int> rerun;
-  for (size_t k = 0; k < which.size(); ++k) {
-    const ExperimentStep& step = experiment.steps[which[k]];
-    const int shard = ShardOf(k, which.size(), shards);
-    if (DoneStepGrains(experiment, step, out_dir, options)) {
-      check.done.push_back(which[k]);
-    } else if (const auto it = failed_error.find(step.index); it != failed_error.end()) {
-      check.failed.push_back({which[k], shard, it->second});
-    } else {
-      check.missing.push_back({which[k], shard});
-      rerun.insert(shard);
+  const std::vector<std::vector<size_t>> units = WorkUnits(which, options);
+  for (size_t u = 0; u < units.size(); ++u) {
+    const int shard = ShardOfUnit(u, units.size(), shards);
+    const std::vector<bool> done = UnitStepsDone(experiment, units[u], out_dir, options);
+    for (size_t i = 0; i < units[u].size(); ++i) {
+      const size_t p = units[u][i];
+      if (done[i]) {
+        check.done.push_back(p);
+      } else if (const auto it = failed_error.find(experiment.steps[p].index);
+                 it != failed_error.end()) {
+        check.failed.push_back({p, shard, it->second});
+      } else {
+        check.missing.push_back({p, shard});
+        rerun.insert(shard);
+      }
     }
   }
   check.shards_to_rerun.assign(rerun.begin(), rerun.end());

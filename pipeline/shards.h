@@ -33,15 +33,16 @@ constexpr int kMaxShards = 100000;
 ShardSpec ParseShard(const std::string& text);
 std::string ToString(const ShardSpec& shard);  // "I/N"
 
-// The positions (into `which`) of shard I's block: [I n / N, (I + 1) n / N) of n = which.size().
-// Throws std::runtime_error when N > n (a shard would be empty).
-std::vector<size_t> ShardBlock(const std::vector<size_t>& which, const ShardSpec& shard);
-// The shard whose block holds position k of n.
-int ShardOf(size_t k, size_t n, int count);
+// Shard I's block of `which`: whole work units (pipeline/step_runner.h WorkUnits: single steps,
+// or with forces whole warm-start chains), units [I u / N, (I + 1) u / N) of the u units.
+// Throws std::runtime_error when N > u (a shard would be empty).
+std::vector<size_t> ShardBlock(const std::vector<size_t>& which,
+                               const ShardSpec& shard,
+                               const StepRunOptions& options);
 
 // The identity every shard and the merge must share: schema, Fringe version, the manifest's
 // absolute path and FNV-1a hash, the selected steps' indices (first, last, count), the detection
-// options, the calibration's hash, and the shard count.
+// options, the calibration's hash, the forces options' hash, and the shard count.
 nlohmann::json RunIdentity(const Experiment& experiment,
                            const std::string& manifest_path,
                            const StepRunOptions& options,

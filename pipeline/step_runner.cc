@@ -15,6 +15,7 @@
 #include "imaging/option_util.h"
 #include "pipeline/file_lock.h"
 #include "pipeline/overlay.h"
+#include "tracking/contacts.h"
 
 #ifndef FRINGE_VERSION
 #define FRINGE_VERSION "unknown"
@@ -66,6 +67,78 @@ std::optional<int> GrainsWithHash(const std::string& grains_path, const std::str
 struct Worker {
   StepImages images;  // buffers reused from step to step
 };
+
+bool HasPolarized(const ExperimentStep& step) {
+  return step.images && !step.images->polarized.empty();
+}
+
+std::string Hex(std::uint64_t h) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
+// The hash forces.json of unit[i] must carry: the forces options and every step of the chain up
+// to it (its warm start came through them).
+std::string ForcesHash(const Experiment& experiment,
+                       const std::vector<size_t>& unit,
+                       size_t i,
+                       const StepRunOptions& options) {
+  std::string key = std::string("fringe ") + FRINGE_VERSION + "\nforces " + options.forces->text +
+                    "\nchain " + std::to_string(options.forces->chain_steps) + "\n";
+  for (size_t k = 0; k <= i; ++k) {
+    key += std::to_string(unit[k]) + " " +
+           StepInputHash(experiment, experiment.steps[unit[k]], options) + "\n";
+  }
+  return Hex(Fnv1a(key));
+}
+
+// The forces of a unit's steps, in order, on a tracker and a forces stage of the unit's own:
+// the first step cold, each next one warm-started from the one before. `outcomes` are the
+// unit's detection outcomes; a step whose forces fail becomes kFailed with the reason.
+void RunUnitForces(const Experiment& experiment,
+                   const std::vector<size_t>& unit,
+                   const std::string& out_dir,
+                   const StepRunOptions& options,
+                   int fit_threads,
+                   std::vector<StepOutcome>* outcomes) {
+  const StepForcesOptions& f = *options.forces;
+  Tracker tracker(experiment.px_per_mm, f.track);
+  ForcesStageConfig config = f.config;
+  config.fit.threads = fit_threads;
+  ForcesStage stage(config, experiment.px_per_mm);
+  for (size_t i = 0; i < unit.size(); ++i) {
+    StepOutcome& o = (*outcomes)[i];
+    if (o.status == StepStatus::kFailed) continue;
+    const ExperimentStep& step = experiment.steps[unit[i]];
+    try {
+      Experiment one = experiment;
+      one.steps = {step};
+      one.steps[0].images.reset();
+      one.steps[0].grains = fs::absolute(o.grains_path).string();
+      const LoadedStep loaded = LoadStep(one, 0, f.track);
+      if (!HasPolarized(step)) {
+        tracker.Add(one.steps[0], loaded.grains);
+        continue;
+      }
+      const auto start = std::chrono::steady_clock::now();
+      const cv::Mat polarized =
+          ReadImage(ResolveExperimentPath(experiment, step.images->polarized));
+      cv::Mat g2_map;
+      if (f.track.contacts.confirm) g2_map = ContactG2Map(polarized);
+      StepTables tables =
+          tracker.Add(one.steps[0], loaded.grains, g2_map.empty() ? nullptr : &g2_map);
+      stage.Run(polarized, &tables, StepDir(out_dir, step.index),
+                ForcesHash(experiment, unit, i, options));
+      o.forces_fitted = true;
+      o.forces_seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    } catch (const std::exception& e) {
+      o.status = StepStatus::kFailed;
+      o.error = std::string("forces: ") + e.what();
+    }
+  }
+}
 
 StepOutcome RunOne(const Experiment& experiment,
                    const ExperimentStep& step,
@@ -190,6 +263,10 @@ void StepRunOptions::Check() const {
     ThrowOptionError("StepRunOptions", "overlay_px", std::to_string(overlay_px), "in [64, 65535]");
   }
   detect.Check();
+  if (forces && (forces->chain_steps < 1 || forces->chain_steps > 10000)) {
+    ThrowOptionError("StepRunOptions", "forces.chain_steps", std::to_string(forces->chain_steps),
+                     "in [1, 10000]");
+  }
 }
 
 std::optional<int> DoneStepGrains(const Experiment& experiment,
@@ -198,6 +275,35 @@ std::optional<int> DoneStepGrains(const Experiment& experiment,
                                   const StepRunOptions& options) {
   return GrainsWithHash(StepDir(out_dir, step.index) + "/grains.json",
                         StepInputHash(experiment, step, options));
+}
+
+std::vector<std::vector<size_t>> WorkUnits(const std::vector<size_t>& positions,
+                                           const StepRunOptions& options) {
+  std::vector<std::vector<size_t>> units;
+  const size_t k = options.forces ? static_cast<size_t>(options.forces->chain_steps) : 1;
+  for (size_t p : positions) {
+    if (units.empty() || p / k != units.back().back() / k || p != units.back().back() + 1) {
+      units.emplace_back();
+    }
+    units.back().push_back(p);
+  }
+  return units;
+}
+
+std::vector<bool> UnitStepsDone(const Experiment& experiment,
+                                const std::vector<size_t>& unit,
+                                const std::string& out_dir,
+                                const StepRunOptions& options) {
+  std::vector<bool> done(unit.size());
+  for (size_t i = 0; i < unit.size(); ++i) {
+    const ExperimentStep& step = experiment.steps[unit[i]];
+    done[i] = DoneStepGrains(experiment, step, out_dir, options).has_value();
+    if (done[i] && options.forces && HasPolarized(step)) {
+      done[i] = ForcesJsonHash(StepDir(out_dir, step.index) + "/forces.json") ==
+                ForcesHash(experiment, unit, i, options);
+    }
+  }
+  return done;
 }
 
 std::string StepDir(const std::string& out_dir, int index) {
@@ -246,29 +352,58 @@ std::vector<StepOutcome> RunSteps(const Experiment& experiment,
   fs::create_directories(fs::path(out_dir) / "steps", ec);
   if (ec) throw std::runtime_error(out_dir + "/steps: cannot create: " + ec.message());
 
+  // Units of work: single steps, or with forces the runs of one chain (worked in order).
+  const std::vector<std::vector<size_t>> units = WorkUnits(todo, options);
+  std::vector<size_t> first_outcome(units.size());  // where each unit's outcomes go
+  for (size_t u = 0, k = 0; u < units.size(); k += units[u].size(), ++u) first_outcome[u] = k;
   std::vector<StepOutcome> outcomes(todo.size());
   std::atomic<size_t> next{0};
   std::mutex mutex;
   StepRunProgress progress;
   progress.total = static_cast<int>(todo.size());
   const auto start = std::chrono::steady_clock::now();
+  const int n = std::max(1, std::min<int>(options.threads, static_cast<int>(units.size())));
+  // Workers left over (fewer chains than threads) fit each chain's grains in parallel instead.
+  const int fit_threads = std::max(1, options.threads / n);
   auto work = [&] {
     Worker worker;
     while (true) {
-      const size_t k = next.fetch_add(1);
-      if (k >= todo.size()) return;
-      StepOutcome o = RunOne(experiment, experiment.steps[todo[k]], out_dir, options, &worker);
+      const size_t u = next.fetch_add(1);
+      if (u >= units.size()) return;
+      const std::vector<size_t>& unit = units[u];
+      std::vector<StepOutcome> done;
+      {
+        // One process at a time on a chain (its forces are fitted in order).
+        FileLock chain_lock;
+        if (options.forces) {
+          const std::string first = StepDir(out_dir, experiment.steps[unit.front()].index);
+          std::error_code ec;
+          fs::create_directories(first, ec);
+          chain_lock = FileLock::Wait(first + "/.chain.lock", FileLock::Mode::kExclusive);
+        }
+        for (size_t p : unit) {
+          done.push_back(RunOne(experiment, experiment.steps[p], out_dir, options, &worker));
+        }
+        if (options.forces) {
+          const std::vector<bool> finished = UnitStepsDone(experiment, unit, out_dir, options);
+          if (std::find(finished.begin(), finished.end(), false) != finished.end()) {
+            RunUnitForces(experiment, unit, out_dir, options, fit_threads, &done);
+          }
+        }
+      }
       std::lock_guard<std::mutex> lock(mutex);
-      ++progress.done;
-      progress.failed += o.status == StepStatus::kFailed;
-      progress.resumed += o.status == StepStatus::kResumed;
-      progress.elapsed_s =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      if (options.progress) options.progress(progress, o);
-      outcomes[k] = std::move(o);
+      for (size_t i = 0; i < done.size(); ++i) {
+        StepOutcome& o = done[i];
+        ++progress.done;
+        progress.failed += o.status == StepStatus::kFailed;
+        progress.resumed += o.status == StepStatus::kResumed && !o.forces_fitted;
+        progress.elapsed_s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        if (options.progress) options.progress(progress, o);
+        outcomes[first_outcome[u] + i] = std::move(o);
+      }
     }
   };
-  const int n = std::min<int>(options.threads, static_cast<int>(todo.size()));
   std::vector<std::thread> threads;
   for (int t = 1; t < n; ++t) threads.emplace_back(work);
   work();

@@ -5,6 +5,11 @@
 // fails (missing or corrupt image, images of different sizes) is reported and the others go on.
 // Each step is worked on under its folder's lock (step_NNNNN/.lock), so processes sharing the
 // output folder (shards, pipeline/shards.h) never compute or write one step at once.
+// With forces configured, the unit of work is a chain of `chain_steps` consecutive manifest
+// positions (position / chain_steps): one worker detects them in order, tracks them with a
+// tracker of its own, and fits each step's contact forces warm-started from the step before
+// in the chain (the first cold), writing step_NNNNN/forces.json. A step's forces thus depend on
+// its chain alone, never on how the run was split or scheduled.
 #ifndef FRINGE_PIPELINE_STEP_RUNNER_H_
 #define FRINGE_PIPELINE_STEP_RUNNER_H_
 
@@ -16,7 +21,9 @@
 
 #include "calibration/calibration.h"
 #include "imaging/step_detector.h"
+#include "pipeline/forces_stage.h"
 #include "tracking/experiment.h"
+#include "tracking/tracker.h"
 
 namespace fringe {
 
@@ -28,8 +35,18 @@ struct StepOutcome {
   StepStatus status = StepStatus::kDone;
   std::string error;        // kFailed: what went wrong, naming the file
   std::string grains_path;  // the step's grains.json (absent when failed)
-  double seconds = 0.0;     // wall time of this step (0 when resumed)
+  double seconds = 0.0;     // wall time of this step's detection (0 when resumed)
   int grains = 0;
+  bool forces_fitted = false;  // forces.json written by this run
+  double forces_seconds = 0.0;
+};
+
+// The forces stage run step by step (see above).
+struct StepForcesOptions {
+  ForcesStageConfig config;  // fit options, optics
+  TrackOptions track;        // the chain tracker's: contacts and their confirmation
+  int chain_steps = 8;       // warm-start chain length, 1..10000 (1: every step cold)
+  std::string text;          // the forces and track config as JSON text, for the hash
 };
 
 struct StepRunProgress {
@@ -41,12 +58,13 @@ struct StepRunProgress {
 };
 
 struct StepRunOptions {
-  int threads = 1;                         // workers, 1..256; each holds one step's images
-  StepOptions detect;                      // as for fringe detect
-  std::optional<Calibration> calibration;  // applied to each step's grains when given
-  std::string calibration_text;            // its file's bytes, for the hash
-  std::vector<int> overlay_steps;          // step indices that also get an overlay.png
-  int overlay_px = 1600;                   // longest side of an overlay, px
+  int threads = 1;                          // workers, 1..256; each holds one step's images
+  StepOptions detect;                       // as for fringe detect
+  std::optional<Calibration> calibration;   // applied to each step's grains when given
+  std::string calibration_text;             // its file's bytes, for the hash
+  std::optional<StepForcesOptions> forces;  // the forces stage, when configured
+  std::vector<int> overlay_steps;           // step indices that also get an overlay.png
+  int overlay_px = 1600;                    // longest side of an overlay, px
   // Called (from any worker, serialised) after each step; may be empty.
   std::function<void(const StepRunProgress&, const StepOutcome&)> progress;
 
@@ -75,6 +93,19 @@ std::optional<int> DoneStepGrains(const Experiment& experiment,
                                   const ExperimentStep& step,
                                   const std::string& out_dir,
                                   const StepRunOptions& options);
+
+// The units of work of `positions` (manifest positions, in order): runs of consecutive
+// positions in one chain (position / chain_steps) with forces configured, single steps without.
+std::vector<std::vector<size_t>> WorkUnits(const std::vector<size_t>& positions,
+                                           const StepRunOptions& options);
+
+// For each step of `unit` (one of WorkUnits), whether it is done: its grains.json carries this
+// run's hash and, with forces configured and a polarized image, its forces.json carries the
+// hash of its chain up to it.
+std::vector<bool> UnitStepsDone(const Experiment& experiment,
+                                const std::vector<size_t>& unit,
+                                const std::string& out_dir,
+                                const StepRunOptions& options);
 
 // out_dir/steps/step_NNNNN (index zero-padded to 5 digits).
 std::string StepDir(const std::string& out_dir, int index);

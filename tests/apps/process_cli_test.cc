@@ -152,16 +152,38 @@ TEST_F(ProcessCli, TracksMatchTheTruthAndTheReportRenders) {
 // contacts.csv's force columns and tracks.csv's sum |f| and force-based pressure, writes each
 // step's forces.json, and the report shows the force network. Scored against the sequence's
 // truth (each step's scene.json: the forces the DEM relaxation found), grains matched by
-// position; steps after the first start from the one before (warm start).
+// position; in each warm-start chain the steps after the first start from the one before.
 TEST_F(ProcessCli, ForcesStageFillsTheTablesAgainstTheTruth) {
   testing::TempDir out;
   Scene optics = LoadScene(Seq() + "/step_00000/scene.json");
   optics.effects = BlurThenNoise(0.7, 0.01, 1);
   SaveScene(optics, out.File("optics.json"));
-  Spit(out.File("c.json"), R"({"forces": {"optics": "optics.json"}})");
-  const auto r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " +
-                        out.File("c.json") + " --out " + out.File("run"));
+  // Chains of two steps: step 0 cold, step 1 warm from it, step 2 cold again.
+  Spit(out.File("c.json"), R"({"forces": {"optics": "optics.json", "chain_steps": 2}})");
+  auto r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " +
+                  out.File("c.json") + " --out " + out.File("run"));
   ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  // The same run as two shards (a whole chain each) and the merge: the forces are the single
+  // run's, byte for byte; three shards would split a chain and are refused.
+  for (const char* shard : {"0/2", "1/2"}) {
+    r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " +
+               out.File("c.json") + " --out " + out.File("sharded") + " --shard " + shard);
+    ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  }
+  r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " + out.File("c.json") +
+             " --out " + out.File("sharded") + " --shard 0/3");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--shard 0/3: N must be at most the run's 2 warm-start chains of 2 steps "
+                       "(forces.chain_steps)"),
+            std::string::npos)
+      << r.err;
+  r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --no-report --config " +
+             out.File("c.json") + " --out " + out.File("sharded"));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  EXPECT_EQ(ReadJson(out.File("sharded/process.json"))["headline"]["forces"]["steps"], 3);
+  for (const char* f : {"tracks.csv", "contacts.csv", "steps.csv"}) {
+    EXPECT_TRUE(Slurp(out.File("run/") + f) == Slurp(out.File("sharded/") + f)) << f;
+  }
   const json forces = ReadJson(out.File("run/process.json"))["headline"]["forces"];
   EXPECT_EQ(forces["steps"], 3);
   EXPECT_TRUE(fs::exists(out.File("run/force_network.png")));
