@@ -166,8 +166,8 @@ TEST_F(ProcessCli, ForcesStageFillsTheTablesAgainstTheTruth) {
   // The same run as two shards (a whole chain each) and the merge: the forces are the single
   // run's, byte for byte; three shards would split a chain and are refused.
   for (const char* shard : {"0/2", "1/2"}) {
-    r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " +
-               out.File("c.json") + " --out " + out.File("sharded") + " --shard " + shard);
+    r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " + out.File("c.json") +
+               " --out " + out.File("sharded") + " --shard " + shard);
     ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
   }
   r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " + out.File("c.json") +
