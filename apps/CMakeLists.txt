@@ -12,6 +12,7 @@ add_executable(fringe
   manifest_command.cc
   process_command.cc
   report_command.cc
+  slurm_command.cc
   synthetic_calibration.cc
   synth_packing_command.cc
   synth_render_command.cc

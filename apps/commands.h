@@ -15,6 +15,7 @@ int RunImportDem(int argc, char** argv);              // fringe import dem
 int RunManifest(int argc, char** argv);               // fringe manifest
 int RunProcess(int argc, char** argv);                // fringe process
 int RunReport(int argc, char** argv);                 // fringe report
+int RunSlurm(int argc, char** argv);                  // fringe slurm
 int RunSynthCalibrationStudy(int argc, char** argv);  // fringe synth calibration-study
 int RunSynthPacking(int argc, char** argv);           // fringe synth packing
 int RunSynthRender(int argc, char** argv);            // fringe synth render
