@@ -26,12 +26,12 @@ namespace {
 namespace fs = std::filesystem;
 using testing::Slurp;
 
-testing::CommandResult Run(const std::string& command_line) {
+testing::CommandResult Shell(const std::string& command_line) {
   return testing::RunCommandLine(command_line);
 }
 
 testing::CommandResult Fringe(const std::string& args) {
-  return Run(std::string(FRINGE_BINARY) + " " + args);
+  return Shell(std::string(FRINGE_BINARY) + " " + args);
 }
 
 std::string Trim(std::string s) {
@@ -41,7 +41,7 @@ std::string Trim(std::string s) {
 
 // A job's (or an array task's, "J_1") state as squeue keeps it for finished jobs (MinJobAge).
 std::string JobState(const std::string& job) {
-  return Trim(Run("squeue -h -t all -j " + job + " -o %T").out);
+  return Trim(Shell("squeue -h -t all -j " + job + " -o %T").out);
 }
 
 // Polls until `job` (and every task of an array) has ended; returns its state(s), one per line.
@@ -69,7 +69,7 @@ class SlurmEndToEnd : public ::testing::Test {
     dir_ = new testing::TempDir();
     const std::string cluster = dir_->File("cluster");
     fs::create_directories(cluster);
-    const auto r = Run(std::string("bash ") + FRINGE_LOCAL_SLURM + " start " + cluster);
+    const auto r = Shell(std::string("bash ") + FRINGE_LOCAL_SLURM + " start " + cluster);
     if (r.exit_code != 0) {
       skip_ = r.exit_code == 77 ? Trim(r.err)
                                 : "local_slurm.sh start failed (exit " +
@@ -93,7 +93,7 @@ class SlurmEndToEnd : public ::testing::Test {
   }
   static void TearDownTestSuite() {
     if (started_) {
-      Run(std::string("bash ") + FRINGE_LOCAL_SLURM + " stop " + dir_->File("cluster"));
+      Shell(std::string("bash ") + FRINGE_LOCAL_SLURM + " stop " + dir_->File("cluster"));
       unsetenv("SLURM_CONF");
     }
     delete dir_;
@@ -137,8 +137,7 @@ TEST_F(SlurmEndToEnd, AJobArrayAndItsMergeGiveTheSingleRunsTables) {
   ExpectSameTables(out);
   // Each task did its own block.
   for (int i = 0; i < 2; ++i) {
-    const std::string record =
-        Slurp(out + "/shards/shard_" + std::to_string(i) + "_of_2.json");
+    const std::string record = Slurp(out + "/shards/shard_" + std::to_string(i) + "_of_2.json");
     EXPECT_NE(record.find("\"status\": \"finished\""), std::string::npos) << record;
   }
   EXPECT_TRUE(fs::exists(out + "/report.html"));
@@ -159,19 +158,19 @@ TEST_F(SlurmEndToEnd, ACancelledTaskIsNamedByTheMergeAndResubmittingItCompletesT
   }
   ASSERT_TRUE(fs::exists(record)) << JobState(array);
   EXPECT_EQ(JobState(array + "_1"), "RUNNING");
-  ASSERT_EQ(Run("scancel " + array + "_1").exit_code, 0);
+  ASSERT_EQ(Shell("scancel " + array + "_1").exit_code, 0);
   EXPECT_EQ(WaitForJob(array + "_1"), "CANCELLED");
   EXPECT_EQ(WaitForJob(array + "_0"), "COMPLETED");
   held.Release();
   // The merge's afterok can never be met: SLURM leaves it pending; cancel it.
   std::string reason;
   for (int i = 0; i < 100; ++i) {
-    reason = Trim(Run("squeue -h -j " + merge + " -o %r").out);
+    reason = Trim(Shell("squeue -h -j " + merge + " -o %r").out);
     if (reason == "DependencyNeverSatisfied") break;
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
   EXPECT_EQ(reason, "DependencyNeverSatisfied");
-  Run("scancel " + merge);
+  Shell("scancel " + merge);
 
   // The merge by hand: exit 3, the cancelled task's steps and how to resubmit it.
   r = Fringe("process " + Manifest() + " --out " + out + " --no-report");
@@ -186,10 +185,10 @@ TEST_F(SlurmEndToEnd, ACancelledTaskIsNamedByTheMergeAndResubmittingItCompletesT
   EXPECT_FALSE(fs::exists(out + "/tracks.csv"));
 
   // Resubmit that task alone, then the merge after it.
-  r = Run("sbatch --parsable --array=1 " + out + "/slurm/process.sbatch");
+  r = Shell("sbatch --parsable --array=1 " + out + "/slurm/process.sbatch");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string again = Trim(r.out.substr(0, r.out.find(';')));
-  r = Run("sbatch --parsable --dependency=afterok:" + again + " " + out + "/slurm/merge.sbatch");
+  r = Shell("sbatch --parsable --dependency=afterok:" + again + " " + out + "/slurm/merge.sbatch");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string merge2 = Trim(r.out.substr(0, r.out.find(';')));
   EXPECT_EQ(WaitForJob(merge2), "COMPLETED") << Slurp(out + "/slurm/merge_" + merge2 + ".out");
