@@ -17,6 +17,8 @@
 #include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
 #include "pipeline/step_runner.h"
+#include "tracking/contacts.h"
+#include "tracking/tracker.h"
 
 namespace fringe {
 namespace {
@@ -114,6 +116,44 @@ BENCHMARK(BM_ProcessDetectFullFrame)
     ->Unit(benchmark::kSecond)
     ->UseRealTime()
     ->Iterations(1);
+
+// Issue 16 §3: what a merge pays per step, serially, on the same frames. Arg 0: the resume
+// check of a finished step (its input hash from the images' size and time, its grains.json
+// parsed for the hash) and loading its grains for tracking; arg 1: with forces configured, also
+// re-reading its polarized image and its G^2 map for the contact confirmation.
+void BM_MergePerStep(benchmark::State& state) {
+  const Experiment& e = FullFrameExperiment();
+  cv::Mat::setDefaultAllocator(LargeImageAllocator());
+  StepRunOptions options;
+  options.threads = 2;
+  const std::string out = (fs::temp_directory_path() / "fringe_merge_bench_out").string();
+  fs::remove_all(out);
+  RunSteps(e, out, options);  // the shards' work, once
+  options.threads = 1;
+  TrackOptions track;
+  long steps = 0;
+  for (auto _ : state) {
+    for (size_t k = 0; k < e.steps.size(); ++k) {
+      if (!DoneStepGrains(e, e.steps[k], out, options)) state.SkipWithError("not done");
+      Experiment one = e;
+      one.steps = {e.steps[k]};
+      one.steps[0].images.reset();
+      one.steps[0].grains = StepDir(out, e.steps[k].index) + "/grains.json";
+      benchmark::DoNotOptimize(LoadStep(one, 0, track).grains.size());
+      if (state.range(0) == 1) {
+        const cv::Mat polarized = ReadImage(ResolveExperimentPath(e, e.steps[k].images->polarized));
+        benchmark::DoNotOptimize(ContactG2Map(polarized).data);
+      }
+      ++steps;
+    }
+  }
+  state.SetLabel(state.range(0) == 1 ? "resume check, grains, polarized image and G2 map"
+                                     : "resume check and grains");
+  state.counters["s_per_step"] = benchmark::Counter(
+      static_cast<double>(steps), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  fs::remove_all(out);
+}
+BENCHMARK(BM_MergePerStep)->Arg(0)->Arg(1)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 
 }  // namespace
 }  // namespace fringe

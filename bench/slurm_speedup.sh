@@ -38,7 +38,9 @@ steps=$(grep -c '"index"' "$work/images/experiment.json")
 cluster=$work/cluster
 rm -rf "$cluster"
 mkdir -p "$cluster"
-bash "$root/tests/cluster/local_slurm.sh" start "$cluster" >/dev/null
+# task/affinity pins each task to its CPUs, as a cluster does: a one-CPU task then sees one CPU
+# (OpenCV sizes its thread pool from the affinity mask).
+LOCAL_SLURM_EXTRA_CONF=TaskPlugin=task/affinity bash "$root/tests/cluster/local_slurm.sh" start "$cluster" >/dev/null
 trap 'bash "$root/tests/cluster/local_slurm.sh" stop "$cluster" >/dev/null' EXIT
 export SLURM_CONF=$cluster/slurm.conf
 
@@ -83,3 +85,22 @@ for f in tracks.csv contacts.csv steps.csv; do
 done
 printf 'speed-up 2 shards / 1 shard: %.2f (tables byte-identical)\n' \
   "$(echo "${wall[1]} / ${wall[2]}" | bc -l)"
+
+# The same detection without SLURM, in this run: 1 process, then 2 processes at once (each one
+# worker): what two cores give this work here, the ceiling of the sharded speed-up.
+direct() {
+  local out=$work/direct_$1 t0 t1 i
+  rm -rf "$out"
+  t0=$(date +%s.%N)
+  for ((i = 0; i < $1; i++)); do
+    "$fringe" process "$work/images/experiment.json" --out "$out" --threads 1 \
+      --shard "$i/$1" >/dev/null 2>&1 &
+  done
+  wait
+  t1=$(date +%s.%N)
+  echo "$t1 - $t0" | bc -l
+}
+d1=$(direct 1)
+d2=$(direct 2)
+printf 'without SLURM, detection only: 1 process %.1f s, 2 processes %.1f s: %.2f\n' "$d1" "$d2" \
+  "$(echo "$d1 / $d2" | bc -l)"
