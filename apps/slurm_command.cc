@@ -27,6 +27,7 @@
 #include "imaging/atomic_file.h"
 #include "imaging/json_reader.h"
 #include "imaging/step_detector.h"
+#include "pipeline/shards.h"
 #include "tracking/experiment.h"
 
 extern char** environ;
@@ -37,7 +38,6 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-constexpr int kMaxShards = 100000;    // array tasks; sites cap arrays at their MaxArraySize
 constexpr int kMaxCpusPerTask = 256;  // fringe process --threads' bound
 
 // The absolute, lexically normal form of `path`, without a trailing separator.
@@ -384,6 +384,15 @@ int RunSlurm(int argc, char** argv) {
       throw std::runtime_error("--shards " + std::to_string(shards) + ": must be <= " +
                                std::to_string(experiment.steps.size()) + ", the steps of " +
                                manifest + " (a task per shard, a step at least per task)");
+    }
+    // A folder already split another way: every task would refuse; say so now.
+    if (const std::optional<json> run = ReadRunIdentity(out)) {
+      const int was = run->at("shards").get<int>();
+      if (was > 0 && was != shards) {
+        throw std::runtime_error(out + "/run.json: this folder's run is split into " +
+                                 std::to_string(was) + " shards: use --shards " +
+                                 std::to_string(was) + ", or another --out");
+      }
     }
     parts.manifest = AbsolutePath(manifest);
     CheckOneLine(manifest, parts.manifest);

@@ -76,6 +76,13 @@ class BenchAccuracy : public ::testing::Test {
     return nullptr;
   }
 
+  // The checks of one sweep, in one test: under CTest each test is a process of its own, and the
+  // sweep in the suite's set-up is the cost (about 36 s under the sanitizers).
+  static void WritesEveryTableAndTheJson();
+  static void JsonRowsAreWellFormed();
+  static void FrontsAreTheParetoFrontsOfTheRows();
+  static void EveryPresetHasAnEligibleRow();
+  static void ErrorsAgainstTruth();
   static testing::TempDir* dir_;
   static Result* run_;
   static nlohmann::json* json_;
@@ -84,7 +91,7 @@ testing::TempDir* BenchAccuracy::dir_ = nullptr;
 Result* BenchAccuracy::run_ = nullptr;
 nlohmann::json* BenchAccuracy::json_ = nullptr;
 
-TEST_F(BenchAccuracy, WritesEveryTableAndTheJson) {
+void BenchAccuracy::WritesEveryTableAndTheJson() {
   ASSERT_EQ(run_->exit_code, 0) << run_->err;
   ASSERT_TRUE(json_->is_object()) << "accuracy.json is not JSON";
   const std::string all = Slurp(Out() + "/accuracy.md");
@@ -101,7 +108,7 @@ TEST_F(BenchAccuracy, WritesEveryTableAndTheJson) {
   EXPECT_NE(run_->out.find("wrote"), std::string::npos) << run_->out;
 }
 
-TEST_F(BenchAccuracy, JsonRowsAreWellFormed) {
+void BenchAccuracy::JsonRowsAreWellFormed() {
   ASSERT_TRUE(json_->is_object());
   EXPECT_EQ((*json_)["schema"], "fringe.bench_accuracy/1");
   EXPECT_EQ((*json_)["size"], "small");
@@ -126,7 +133,7 @@ TEST_F(BenchAccuracy, JsonRowsAreWellFormed) {
   EXPECT_TRUE((*json_)["hough_tuning"].contains("best")) << json_->dump(1);
 }
 
-TEST_F(BenchAccuracy, FrontsAreTheParetoFrontsOfTheRows) {
+void BenchAccuracy::FrontsAreTheParetoFrontsOfTheRows() {
   ASSERT_TRUE(json_->is_object());
   for (const std::string& stage : kStages) {
     const std::vector<nlohmann::json> rows = Rows(stage);
@@ -159,7 +166,7 @@ TEST_F(BenchAccuracy, FrontsAreTheParetoFrontsOfTheRows) {
 // Of the quick knob set (each stage's presets, plus one cheap variant of centres and G2): every
 // preset has its row in every stage, and may be on the front (it loses no grain, finds every bar).
 // Not asserted: that it IS on the front, which depends on the timings (see the file comment).
-TEST_F(BenchAccuracy, EveryPresetHasAnEligibleRow) {
+void BenchAccuracy::EveryPresetHasAnEligibleRow() {
   ASSERT_TRUE(json_->is_object());
   for (const char* stage : {"detection", "g2", "orientation"}) {
     for (const char* preset : {"default", "fast"}) {
@@ -175,7 +182,7 @@ TEST_F(BenchAccuracy, EveryPresetHasAnEligibleRow) {
 // Errors against truth, for the bounds README's accuracy tables hold the presets to: nothing
 // missed or invented, centres < 0.1 px, theta < 0.5 deg, G2 < 2 %; the renderer's reference row
 // has zero error and a higher cap a smaller one.
-TEST_F(BenchAccuracy, ErrorsAgainstTruth) {
+void BenchAccuracy::ErrorsAgainstTruth() {
   ASSERT_TRUE(json_->is_object());
   for (const char* preset : {"default", "fast"}) {
     const nlohmann::json* det = Preset("detection", preset);
@@ -202,6 +209,15 @@ TEST_F(BenchAccuracy, ErrorsAgainstTruth) {
   bool baseline = false;
   for (const auto& r : Rows("detection")) baseline = baseline || r["kind"] == "baseline";
   EXPECT_TRUE(baseline);
+}
+
+TEST_F(BenchAccuracy, TablesJsonFrontsPresetsAndErrorsAgainstTruth) {
+  WritesEveryTableAndTheJson();
+  if (HasFatalFailure()) return;  // no sweep to check
+  JsonRowsAreWellFormed();
+  FrontsAreTheParetoFrontsOfTheRows();
+  EveryPresetHasAnEligibleRow();
+  ErrorsAgainstTruth();
 }
 
 TEST(BenchAccuracyCli, BadArgumentsFailWithoutOutput) {

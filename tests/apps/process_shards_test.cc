@@ -53,6 +53,15 @@ class ProcessShards : public ::testing::Test {
       EXPECT_TRUE(a == b) << f << " differs from the single run's";
     }
   }
+  // The cases, grouped into three tests below: each test is a process of its own under CTest,
+  // and the suite's set-up (rendering, the single run) is paid once per test.
+  static void ShardsSideBySideThenTheMergeGiveTheSingleRunsTables();
+  static void AMissingShardMakesTheMergeExitThreeAndRerunningItCompletesTheRun();
+  static void ShardsOfOneRunRefuseToMixOptionsOrShardCounts();
+  static void BadShardSpecsExitOneAndWriteNothing();
+  static void AStepThatFailsInItsShardIsListedWithItsShardAndTheRestIsTracked();
+  static void TwoProcessesOnOneShardComputeEachStepOnce();
+  static void TheFolderLockRefusesAMergeWhileAShardHoldsIt();
   static testing::TempDir* dir_;
 };
 testing::TempDir* ProcessShards::dir_ = nullptr;
@@ -64,7 +73,7 @@ int Computed(const std::string& out) {
   return std::stoi(m[1]);
 }
 
-TEST_F(ProcessShards, ShardsSideBySideThenTheMergeGiveTheSingleRunsTables) {
+void ProcessShards::ShardsSideBySideThenTheMergeGiveTheSingleRunsTables() {
   testing::TempDir out;
   // Three shards at once, one worker each, into one folder.
   std::string cmd;
@@ -102,7 +111,7 @@ TEST_F(ProcessShards, ShardsSideBySideThenTheMergeGiveTheSingleRunsTables) {
   ExpectSameTables(out.path());
 }
 
-TEST_F(ProcessShards, AMissingShardMakesTheMergeExitThreeAndRerunningItCompletesTheRun) {
+void ProcessShards::AMissingShardMakesTheMergeExitThreeAndRerunningItCompletesTheRun() {
   testing::TempDir out;
   auto r = Fringe("process " + Manifest() + " --threads 2 --out " + out.path() + " --shard 0/2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -142,7 +151,7 @@ TEST_F(ProcessShards, AMissingShardMakesTheMergeExitThreeAndRerunningItCompletes
   ExpectSameTables(out.path());
 }
 
-TEST_F(ProcessShards, ShardsOfOneRunRefuseToMixOptionsOrShardCounts) {
+void ProcessShards::ShardsOfOneRunRefuseToMixOptionsOrShardCounts() {
   testing::TempDir out;
   auto r = Fringe("process " + Manifest() + " --threads 2 --out " + out.path() + " --shard 0/2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -169,7 +178,7 @@ TEST_F(ProcessShards, ShardsOfOneRunRefuseToMixOptionsOrShardCounts) {
   EXPECT_EQ(Slurp(out.File("shards/shard_0_of_2.json")), steps_before);
 }
 
-TEST_F(ProcessShards, BadShardSpecsExitOneAndWriteNothing) {
+void ProcessShards::BadShardSpecsExitOneAndWriteNothing() {
   testing::TempDir dir;
   const std::string out = dir.File("out");
   for (const auto& [spec, names] : std::vector<std::pair<std::string, std::string>>{
@@ -187,7 +196,7 @@ TEST_F(ProcessShards, BadShardSpecsExitOneAndWriteNothing) {
   }
 }
 
-TEST_F(ProcessShards, AStepThatFailsInItsShardIsListedWithItsShardAndTheRestIsTracked) {
+void ProcessShards::AStepThatFailsInItsShardIsListedWithItsShardAndTheRestIsTracked() {
   testing::TempDir out;
   // A copy of the images with step 5's polarized image truncated.
   const std::string images = out.File("images");
@@ -219,7 +228,7 @@ TEST_F(ProcessShards, AStepThatFailsInItsShardIsListedWithItsShardAndTheRestIsTr
   EXPECT_TRUE(fs::exists(run + "/tracks.csv"));
 }
 
-TEST_F(ProcessShards, TwoProcessesOnOneShardComputeEachStepOnce) {
+void ProcessShards::TwoProcessesOnOneShardComputeEachStepOnce() {
   testing::TempDir out;
   const std::string one = std::string(FRINGE_BINARY) + " process " + Manifest() +
                           " --threads 1 --out " + out.path() + " --shard 0/1";
@@ -235,7 +244,7 @@ TEST_F(ProcessShards, TwoProcessesOnOneShardComputeEachStepOnce) {
   ExpectSameTables(out.path());
 }
 
-TEST_F(ProcessShards, TheFolderLockRefusesAMergeWhileAShardHoldsIt) {
+void ProcessShards::TheFolderLockRefusesAMergeWhileAShardHoldsIt() {
   testing::TempDir out;
   auto r = Fringe("process " + Manifest() + " --threads 2 --out " + out.path() + " --shard 0/1");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -259,6 +268,22 @@ TEST_F(ProcessShards, TheFolderLockRefusesAMergeWhileAShardHoldsIt) {
   r = testing::RunCommandLine("flock -s " + lock + " " + FRINGE_BINARY + " process " + Manifest() +
                               " --out " + out.path() + " --shard 0/1");
   EXPECT_EQ(r.exit_code, 0) << r.err;
+}
+
+TEST_F(ProcessShards, SideBySideShardsAndTheirLocksGiveTheSingleRunsTables) {
+  ShardsSideBySideThenTheMergeGiveTheSingleRunsTables();
+  TwoProcessesOnOneShardComputeEachStepOnce();
+  TheFolderLockRefusesAMergeWhileAShardHoldsIt();
+}
+
+TEST_F(ProcessShards, MissingAndFailedStepsAreNamedWithTheirShard) {
+  AMissingShardMakesTheMergeExitThreeAndRerunningItCompletesTheRun();
+  AStepThatFailsInItsShardIsListedWithItsShardAndTheRestIsTracked();
+}
+
+TEST_F(ProcessShards, MixedOptionsAndBadShardSpecsAreRefused) {
+  ShardsOfOneRunRefuseToMixOptionsOrShardCounts();
+  BadShardSpecsExitOneAndWriteNothing();
 }
 
 }  // namespace

@@ -194,8 +194,17 @@ TEST_F(SlurmCli, BadInputFailsNamingTheOptionAndWritesNothing) {
   }
   // A folder that already exists keeps everything it had, and gets no slurm/.
   fs::create_directories(out);
-  const auto r = Fringe("slurm " + ok + " --shards 9");
+  auto r = Fringe("slurm " + ok + " --shards 9");
   EXPECT_EQ(r.exit_code, 1);
+  EXPECT_FALSE(fs::exists(out + "/slurm"));
+  // A folder whose shards ran split another way (its run.json, written by the first shard).
+  r = Fringe("process " + ok + " --shard 0/2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Fringe("slurm " + ok + " --shards 3");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find(out + "/run.json: this folder's run is split into 2 shards: use --shards 2"),
+            std::string::npos)
+      << r.err;
   EXPECT_FALSE(fs::exists(out + "/slurm"));
 }
 
