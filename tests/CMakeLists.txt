@@ -1,7 +1,7 @@
 include(GoogleTest)
 
 # Shared test helpers: temporary directories, scene builders, image comparison.
-add_library(fringe_testing testing/test_util.cc)
+add_library(fringe_testing testing/test_util.cc testing/hostile.cc)
 target_include_directories(fringe_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fringe_testing PUBLIC fringe::synthetic fringe::imaging GTest::gtest
                       PRIVATE fringe_options)
