@@ -307,27 +307,12 @@ int RunForces(int argc, char** argv) {
       }
     }
     // Every output under a temporary name first, renamed together at the end.
-    const std::string tag = ".tmp." + std::to_string(::getpid());
-    std::vector<std::pair<std::string, std::string>> pending;
-    try {
-      pending.emplace_back(out + tag, out);
-      WriteFileAtomic(out + tag, SceneToJson(fitted).dump(1) + "\n");
-      pending.emplace_back(out + ".fit.json" + tag, out + ".fit.json");
-      WriteFileAtomic(out + ".fit.json" + tag, report.dump(1) + "\n");
-      if (!csv_path.empty()) {
-        pending.emplace_back(csv_path + tag, csv_path);
-        WriteFileAtomic(csv_path + tag, csv.str());
-      }
-      if (!overlay.empty()) {
-        const std::string tmp = overlay_path + tag + ".png";
-        pending.emplace_back(tmp, overlay_path);
-        WriteImage(tmp, overlay);
-      }
-      for (const auto& [tmp, final_path] : pending) std::filesystem::rename(tmp, final_path);
-    } catch (...) {
-      for (const auto& p : pending) std::remove(p.first.c_str());
-      throw;
-    }
+    PendingFiles pending;
+    pending.AddBytes(out, SceneToJson(fitted).dump(1) + "\n");
+    pending.AddBytes(out + ".fit.json", report.dump(1) + "\n");
+    if (!csv_path.empty()) pending.AddBytes(csv_path, csv.str());
+    if (!overlay.empty()) WriteImage(pending.Add(overlay_path), overlay);
+    pending.Commit();
     const double s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::printf("forces     %zu grains, %d contacts fitted, %d grains flagged\n", fits.size(),

@@ -1,5 +1,6 @@
 // fringe: the one command. Dispatches to a subcommand's Run* function with the remaining
 // arguments, so each subcommand owns its CLI11 parser and its --help.
+#include <csignal>
 #include <cstring>
 #include <functional>
 #include <iostream>
@@ -107,6 +108,10 @@ int main(int argc, char** argv) {
   // huge-page allocator too: full-frame temporaries are allocated and freed every step, and in
   // 4 KiB pages their first touch cost fringe process ~15 % of its throughput (BM_Process...).
   cv::Mat::setDefaultAllocator(fringe::LargeImageAllocator());
+  // Past a file-size limit (ulimit -f, RLIMIT_FSIZE) a write fails with EFBIG and the command
+  // reports it, removes its temporary and keeps the earlier file; the default SIGXFSZ would
+  // kill it with a core dump instead.
+  std::signal(SIGXFSZ, SIG_IGN);
   if (argc < 2) {
     PrintHelp(std::cerr, "");
     return fringe::kExitUsage;

@@ -135,7 +135,7 @@ int RunProcess(int argc, char** argv) {
       scan.manifest_dir = out;
       const PatternScan found = ExperimentFromPattern(scan);
       for (const std::string& w : found.warnings) std::cerr << "warning: " << w << "\n";
-      fs::create_directories(out);
+      CreateOutputFolder("--out", out);
       manifest = (fs::path(out) / "experiment.json").string();
       SaveExperiment(found.experiment, manifest);
       std::cerr << manifest << ": " << found.experiment.steps.size() << " steps, "
@@ -186,7 +186,7 @@ int RunProcess(int argc, char** argv) {
         shard_text.empty() ? std::nullopt : std::optional<ShardSpec>(ParseShard(shard_text));
     const std::vector<size_t> block = shard ? ShardBlock(which, *shard, run) : which;
     run.Check();
-    fs::create_directories(out);
+    CreateOutputFolder("--out", out);
     // Shards share the folder; a merge or a single run has it to itself.
     const FileLock dir_lock = FileLock::Try(
         out + "/.fringe.lock", shard ? FileLock::Mode::kShared : FileLock::Mode::kExclusive);
@@ -195,6 +195,10 @@ int RunProcess(int argc, char** argv) {
                                (shard ? std::string("a merge or a single run")
                                       : std::string("a run, a merge or shards")) +
                                "); wait for it to finish, or use another --out");
+    }
+    // What killed runs left behind here: their temporaries (never a partial file by its name).
+    if (const int stale = RemoveStaleTemporaries(out)) {
+      std::cerr << out << ": removed " << stale << " temporary file(s) of killed runs\n";
     }
     std::optional<json> identity = ReadRunIdentity(out);
     const int shards = shard ? shard->count : identity ? identity->at("shards").get<int>() : 0;
@@ -341,9 +345,14 @@ int RunProcess(int argc, char** argv) {
       s.grains = fs::absolute(o.grains_path).string();
       tracked.steps.push_back(s);
     }
+    // Nothing to track: the earlier run's files stay as they were, failed_steps.json included.
+    if (tracked.steps.empty()) {
+      throw std::runtime_error("every step failed, nothing tracked (the first: step " +
+                               failed_json[0]["step"].dump() + ": " +
+                               failed_json[0]["error"].get<std::string>() + ")");
+    }
     WriteFileAtomic(out + "/failed_steps.json",
                     json{{"failed", failed_json}, {"count", failed}}.dump(1) + "\n");
-    if (tracked.steps.empty()) throw std::runtime_error("every step failed: nothing to track");
     DeriveReversals(&tracked.steps);
 
     // 2. Tracking.
@@ -394,9 +403,7 @@ int RunProcess(int argc, char** argv) {
     std::string network_png;
     if (network_tables) {
       network_png = out + "/force_network.png";
-      const std::string tmp = out + "/force_network.tmp.png";
-      WriteImage(tmp, DrawForceNetwork(network_image, *network_tables, 1600));
-      fs::rename(tmp, network_png);
+      WriteImage(network_png, DrawForceNetwork(network_image, *network_tables, 1600));  // atomic
     }
     json track_summary = TrackSummaryToJson(tracker.totals(), track, experiment.px_per_mm);
     WriteFileAtomic(out + "/summary.json", track_summary.dump(1) + "\n");

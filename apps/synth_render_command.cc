@@ -63,31 +63,19 @@ int RunSynthRender(int argc, char** argv) {
     // Write every file under a temporary name first and rename them all at the end, so a failure
     // leaves neither a partial file nor a mixed set of old and new images.
     std::map<std::string, std::string> files;
-    std::vector<std::pair<std::string, std::string>> pending;  // temporary, final
-    const std::string tag = ".tmp." + std::to_string(::getpid());
+    PendingFiles pending;
     auto stage = [&](const char* name, const cv::Mat& image) {
       if (image.empty()) return;
       const std::string file = std::string(name) + ".tiff";
-      const std::string final_path = (std::filesystem::path(out_dir) / file).string();
-      const std::string tmp =
-          (std::filesystem::path(out_dir) / (std::string(name) + tag + ".tiff")).string();
-      pending.emplace_back(tmp, final_path);
-      WriteImage(tmp, image);
+      WriteImage(pending.Add((std::filesystem::path(out_dir) / file).string()), image);
       files[name] = file;
     };
-    try {
-      stage("white", rendered.white);
-      stage("polarized", rendered.polarized);
-      stage("uv", rendered.uv);
-      const std::string truth_tmp =
-          (std::filesystem::path(out_dir) / ("truth" + tag + ".json")).string();
-      pending.emplace_back(truth_tmp, (std::filesystem::path(out_dir) / "truth.json").string());
-      WriteFileAtomic(truth_tmp, MakeTruth(scene, rendered, files).dump(1) + "\n");
-      for (const auto& [tmp, final_path] : pending) std::filesystem::rename(tmp, final_path);
-    } catch (...) {
-      for (const auto& p : pending) std::remove(p.first.c_str());
-      throw;
-    }
+    stage("white", rendered.white);
+    stage("polarized", rendered.polarized);
+    stage("uv", rendered.uv);
+    pending.AddBytes((std::filesystem::path(out_dir) / "truth.json").string(),
+                     MakeTruth(scene, rendered, files).dump(1) + "\n");
+    pending.Commit();
     const double total_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 

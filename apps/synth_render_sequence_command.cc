@@ -50,7 +50,7 @@ int RunSynthRenderSequence(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     const Experiment in = LoadExperiment(manifest);
     namespace fs = std::filesystem;
-    fs::create_directories(out);
+    CreateOutputFolder("--out", out);
     std::vector<std::string> scenes;
     for (const ExperimentStep& s : in.steps) {
       if (s.grains.empty()) {

@@ -82,6 +82,7 @@ fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.c
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
   apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc
   apps/dem_cli_test.cc apps/process_shards_test.cc apps/slurm_cli_test.cc apps/slurm_e2e_test.cc
+  apps/failing_disk_test.cc
   apps/avalanche_presets_e2e_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche fringe::tracking)
 target_link_libraries(apps_test PRIVATE fringe_accuracy fringe::pipeline)

@@ -14,6 +14,7 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "imaging/atomic_file.h"
 #include "tracking/coordination.h"
 #include "tracking/dem_dump.h"
 #include "tracking/tables.h"
@@ -114,13 +115,14 @@ WallSide NearestWall(const DumpBox& box, double x, double y) {
 class PendingFile {
  public:
   PendingFile(std::string path, const std::string& bytes)
-      : path_(std::move(path)), temporary_(path_ + ".tmp." + std::to_string(::getpid())) {
+      : path_(std::move(path)), temporary_(TemporaryPathFor(path_)) {
     std::ofstream f(temporary_, std::ios::binary | std::ios::trunc);
     f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     f.close();
     if (!f) {
+      const std::string reason = std::strerror(errno);
       std::remove(temporary_.c_str());
-      throw std::runtime_error(path_ + ": cannot write: write failed (disk full?)");
+      throw std::runtime_error(path_ + ": cannot write: write failed: " + reason);
     }
   }
   ~PendingFile() {

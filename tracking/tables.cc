@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "imaging/atomic_file.h"
+
 namespace fringe {
 namespace {
 
@@ -334,7 +336,7 @@ TrackTableFiles::TrackTableFiles(const std::string& dir) {
   for (int i = 0; i < 3; ++i) {
     File& f = files_[i];
     f.path = (std::filesystem::path(dir) / names[i]).string();
-    f.temporary = f.path + ".tmp." + std::to_string(::getpid());
+    f.temporary = TemporaryPathFor(f.path);
     f.stream.open(f.temporary, std::ios::binary | std::ios::trunc);
     if (!f.stream) {
       const std::string reason = std::strerror(errno);
@@ -356,7 +358,7 @@ TrackTableFiles::~TrackTableFiles() {
 void TrackTableFiles::Put(File* file, const std::string& bytes) {
   file->stream.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   if (!file->stream) {
-    throw std::runtime_error(file->path + ": cannot write: write failed (disk full?)");
+    throw std::runtime_error(file->path + ": cannot write: write failed: " + std::strerror(errno));
   }
 }
 
@@ -383,7 +385,9 @@ void TrackTableFiles::WriteRows(const std::string& tracks,
 void TrackTableFiles::Commit() {
   for (File& f : files_) {
     f.stream.close();
-    if (!f.stream) throw std::runtime_error(f.path + ": cannot write: write failed (disk full?)");
+    if (!f.stream) {
+      throw std::runtime_error(f.path + ": cannot write: write failed: " + std::strerror(errno));
+    }
   }
   for (File& f : files_) {
     if (std::rename(f.temporary.c_str(), f.path.c_str()) != 0) {

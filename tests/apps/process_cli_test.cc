@@ -164,11 +164,22 @@ TEST_F(ProcessCli, ForcesStageFillsTheTablesAgainstTheTruth) {
                   out.File("c.json") + " --out " + out.File("run"));
   ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
   // The same run as two shards (a whole chain each) and the merge: the forces are the single
-  // run's, byte for byte; three shards would split a chain and are refused.
+  // run's, byte for byte; three shards would split a chain and are refused. Shard 0's chain
+  // (steps 0 and 1) is the single run's, copied (it resumes: the fits cost minutes under the
+  // sanitizers); shard 1 fits step 2, its chain's first and only step, on its own.
+  fs::create_directories(out.File("sharded/steps"));
+  for (const char* step : {"step_00000", "step_00001"}) {
+    fs::copy(out.File("run/steps/") + step, out.File("sharded/steps/") + step,
+             fs::copy_options::recursive);
+  }
   for (const char* shard : {"0/2", "1/2"}) {
     r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " + out.File("c.json") +
                " --out " + out.File("sharded") + " --shard " + shard);
     ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+    EXPECT_NE(
+        r.out.find(std::string(shard) == "0/2" ? "0 computed, 2 resumed" : "1 computed, 0 resumed"),
+        std::string::npos)
+        << r.out;
   }
   r = Fringe("process " + Manifest() + " --steps 0:2 --threads 2 --config " + out.File("c.json") +
              " --out " + out.File("sharded") + " --shard 0/3");

@@ -1,6 +1,7 @@
 #include "imaging/atomic_file.h"
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -206,6 +207,71 @@ TEST(ReadFileToString, RoundTripsWithWriteFileAtomic) {
   const std::string bytes(100000, '\x7f');
   WriteFileAtomic(path, bytes);
   EXPECT_EQ(ReadFileToString(path), bytes);
+}
+
+TEST(TemporaryNames, KeepTheExtensionAndNameTheirHostAndPid) {
+  const std::string t = TemporaryPathFor("/a/b/tracks.csv");
+  EXPECT_EQ(std::filesystem::path(t).parent_path(), "/a/b");
+  EXPECT_EQ(std::filesystem::path(t).extension(), ".csv");
+  std::string host;
+  long pid = 0;
+  ASSERT_TRUE(ParseTemporaryName(std::filesystem::path(t).filename().string(), &host, &pid)) << t;
+  EXPECT_EQ(pid, static_cast<long>(::getpid()));
+  EXPECT_FALSE(host.empty());
+  EXPECT_NE(TemporaryPathFor("/a/b/tracks.csv"), t);  // a new name for every write
+  ASSERT_TRUE(ParseTemporaryName("white.tmp.node1.cluster.org.44.0.tiff", &host, &pid));
+  EXPECT_EQ(host, "node1.cluster.org");
+  EXPECT_EQ(pid, 44);
+  EXPECT_TRUE(ParseTemporaryName("x.tmp.h.12.3", &host, &pid));
+  EXPECT_EQ(pid, 12);
+  for (const char* real : {"tracks.csv", "grains.json", "step.tmp.json", "a.tmp.h.x.3.csv",
+                           "a.tmp..12.3.csv", ".fringe.lock"}) {
+    EXPECT_FALSE(ParseTemporaryName(real, nullptr, nullptr)) << real;
+  }
+}
+
+TEST(TemporaryNames, OnlyThoseOfDeadProcessesOfThisHostAreRemoved) {
+  TempDir dir;
+  std::filesystem::create_directories(dir.File("steps/step_00001"));
+  // A pid that has just exited: fork a child and reap it.
+  const pid_t child = fork();
+  if (child == 0) _exit(0);
+  ASSERT_GT(child, 0);
+  int status = 0;
+  waitpid(child, &status, 0);
+  const std::string mine = TemporaryPathFor(dir.File("steps/step_00001/grains.json"));
+  std::string host;
+  long pid = 0;
+  ASSERT_TRUE(ParseTemporaryName(std::filesystem::path(mine).filename().string(), &host, &pid));
+  const std::string dead =
+      dir.File("steps/step_00001/grains.tmp." + host + "." + std::to_string(child) + ".0.json");
+  const std::string elsewhere =
+      dir.File("tracks.tmp.another-host." + std::to_string(child) + ".0.csv");
+  for (const std::string& f : {mine, dead, elsewhere}) Spit(f, "partial");
+  EXPECT_EQ(RemoveStaleTemporaries(dir.path()), 1);
+  EXPECT_FALSE(std::filesystem::exists(dead));
+  EXPECT_TRUE(std::filesystem::exists(mine));       // this process runs
+  EXPECT_TRUE(std::filesystem::exists(elsewhere));  // another host's: not ours to judge
+}
+
+TEST(PendingFiles, AppearTogetherOnCommitOrNotAtAll) {
+  TempDir dir;
+  Spit(dir.File("a.json"), "old");
+  {
+    PendingFiles p;
+    p.AddBytes(dir.File("a.json"), "new a");
+    p.AddBytes(dir.File("b.csv"), "new b");
+  }  // never committed
+  EXPECT_EQ(ReadFileToString(dir.File("a.json")), "old");
+  EXPECT_FALSE(std::filesystem::exists(dir.File("b.csv")));
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()), {}), 1);
+  PendingFiles p;
+  p.AddBytes(dir.File("a.json"), "new a");
+  Spit(p.Add(dir.File("c.txt")), "written by another writer");
+  p.Commit();
+  EXPECT_EQ(ReadFileToString(dir.File("a.json")), "new a");
+  EXPECT_EQ(ReadFileToString(dir.File("c.txt")), "written by another writer");
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()), {}), 2);
 }
 
 }  // namespace
