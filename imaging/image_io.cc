@@ -1,9 +1,11 @@
 #include "imaging/image_io.h"
 
 #include <libraw/libraw.h>
+#include <sys/stat.h>
 #include <tiffio.h>
 
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <cctype>
 #include <cerrno>
@@ -11,6 +13,7 @@
 #include <cstdarg>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -50,6 +53,177 @@ std::string LowerExtension(const std::string& path) {
 }
 
 bool IsTiffExtension(const std::string& ext) { return ext == ".tif" || ext == ".tiff"; }
+
+// ---------------------------------------------------------------------------------------------
+// Hostile input: the pixel cap and the checks made before a file is opened or decoded.
+
+// Refuses an image of width x height pixels above the cap, before anything is allocated.
+void CheckPixelCap(const std::string& path, uint64_t width, uint64_t height) {
+  uint64_t cap = 0;
+  try {
+    cap = MaxImagePixels();
+  } catch (const std::runtime_error& e) {
+    Fail(path, std::string("cannot check the pixel cap: ") + e.what());
+  }
+  const uint64_t pixels = width * height;  // each side is below 2^32: no overflow
+  if (pixels <= cap) return;
+  char count[32];
+  std::snprintf(count, sizeof count, "%.4g", static_cast<double>(pixels));
+  Fail(path, std::to_string(width) + " x " + std::to_string(height) + " px (" + count +
+                 " pixels) exceeds the pixel cap of " + std::to_string(cap) + " (" +
+                 kMaxPixelsVariable + ")");
+}
+
+// The formats told apart by their first bytes.
+enum class Format { kTiff, kPng, kJpeg, kRaw, kOther };
+
+// Files larger than this are not read into memory for OpenCV (cv::imdecode takes an int size).
+constexpr uintmax_t kMaxEncodedBytes = INT_MAX;
+
+// Stats `path` without opening it and returns its size: refuses a missing path, a folder, a
+// FIFO or device (opening one could block for ever or never end) and an empty file.
+uintmax_t CheckRegularFile(const std::string& path) {
+  if (path.empty()) throw std::runtime_error("cannot read an image: empty path");
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    const int error = errno;
+    if (error == ENOENT || error == ENOTDIR) Fail(path, "file does not exist");
+    Fail(path, std::string("cannot read: ") + std::strerror(error));
+  }
+  if (S_ISDIR(st.st_mode)) Fail(path, "is a folder, not an image file");
+  if (!S_ISREG(st.st_mode)) {
+    const char* kind = S_ISFIFO(st.st_mode)   ? "a FIFO (named pipe)"
+                       : S_ISCHR(st.st_mode)  ? "a character device"
+                       : S_ISBLK(st.st_mode)  ? "a block device"
+                       : S_ISSOCK(st.st_mode) ? "a socket"
+                                              : "a special file";
+    Fail(path, std::string("is ") + kind + ", not a regular image file");
+  }
+  if (st.st_size == 0) Fail(path, "empty file (0 bytes)");
+  return static_cast<uintmax_t>(st.st_size);
+}
+
+// The first bytes of a file in hex, for messages about signatures ("00 50 4e 47").
+std::string HexBytes(const char* head, size_t size) {
+  std::string hex;
+  char byte[4];
+  for (size_t i = 0; i < size && i < 8; ++i) {
+    std::snprintf(byte, sizeof byte, "%s%02x", i ? " " : "", static_cast<unsigned char>(head[i]));
+    hex += byte;
+  }
+  return hex;
+}
+
+uint32_t BigEndian32(const std::string& bytes, size_t at) {
+  const auto b = [&](size_t i) {
+    return static_cast<uint32_t>(static_cast<unsigned char>(bytes[i]));
+  };
+  return (b(at) << 24) | (b(at + 1) << 16) | (b(at + 2) << 8) | b(at + 3);
+}
+
+// A PNG's size from its IHDR chunk (`bytes` holds at least the file's first 33 bytes, or all of
+// it); refuses a header that is cut short, malformed or over the pixel cap.
+void ReadPngHeader(const std::string& path, const std::string& bytes, ImageHeader* header) {
+  constexpr size_t kHeaderBytes = 33;  // signature 8, IHDR length 4, type 4, data 13, CRC 4
+  if (bytes.size() < kHeaderBytes) {
+    Fail(path, "truncated PNG: " + std::to_string(bytes.size()) +
+                   " bytes, fewer than the signature and IHDR header need (33)");
+  }
+  if (BigEndian32(bytes, 8) != 13 || bytes.compare(12, 4, "IHDR") != 0) {
+    Fail(path, "corrupt PNG: the first chunk is not a 13-byte IHDR header");
+  }
+  const uint32_t width = BigEndian32(bytes, 16);
+  const uint32_t height = BigEndian32(bytes, 20);
+  constexpr uint32_t kPngMaxSide = 0x7fffffffu;  // the PNG specification's bound
+  if (width == 0 || height == 0 || width > kPngMaxSide || height > kPngMaxSide) {
+    Fail(path, "corrupt PNG: IHDR size " + std::to_string(width) + " x " + std::to_string(height) +
+                   " px (each side must be in [1, 2^31 - 1])");
+  }
+  CheckPixelCap(path, width, height);
+  header->width = static_cast<int>(width);
+  header->height = static_cast<int>(height);
+}
+
+// CRC-32 as PNG chunks use it (ISO 3309: polynomial 0xedb88320, reflected), table-driven.
+uint32_t PngCrc(const char* data, size_t n) {
+  static const std::array<uint32_t, 256> kTable = [] {
+    std::array<uint32_t, 256> table{};
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+      table[i] = c;
+    }
+    return table;
+  }();
+  uint32_t c = 0xffffffffu;
+  for (size_t i = 0; i < n; ++i) {
+    c = kTable[(c ^ static_cast<unsigned char>(data[i])) & 0xffu] ^ (c >> 8);
+  }
+  return c ^ 0xffffffffu;
+}
+
+// Refuses a PNG whose chunks end before its IEND chunk (a file cut short, which libpng reports
+// only as a failed read or decodes with missing rows) or whose chunk fails its CRC (damaged
+// bytes, which libpng would report on stderr on its own).
+void CheckPngComplete(const std::string& path, const std::string& bytes) {
+  const size_t n = bytes.size();
+  size_t pos = 8;
+  while (true) {
+    if (pos + 12 > n) {
+      Fail(path,
+           "truncated PNG: the file ends at byte " + std::to_string(n) + " before its IEND chunk");
+    }
+    const uint64_t length = BigEndian32(bytes, pos);
+    const std::string type = bytes.substr(pos + 4, 4);
+    if (pos + 12 + length > n) {
+      Fail(path, "truncated PNG: its '" + type + "' chunk at byte " + std::to_string(pos) +
+                     " needs " + std::to_string(length) + " bytes, but the file ends at byte " +
+                     std::to_string(n));
+    }
+    if (PngCrc(bytes.data() + pos + 4, 4 + length) != BigEndian32(bytes, pos + 8 + length)) {
+      Fail(path, "corrupt PNG: its '" + type + "' chunk at byte " + std::to_string(pos) +
+                     " fails its CRC (damaged bytes)");
+    }
+    if (type == "IEND") return;
+    pos += 12 + length;
+  }
+}
+
+// A JPEG's size from its start-of-frame marker, walking the markers before it (bounds-checked;
+// `bytes` is the whole file). Leaves the size 0 when no frame header precedes the first scan, and
+// leaves a damaged marker structure to libjpeg and the truncation check.
+void ReadJpegHeader(const std::string& path, const std::string& bytes, ImageHeader* header) {
+  const size_t n = bytes.size();
+  const auto at = [&](size_t i) {
+    return static_cast<unsigned>(static_cast<unsigned char>(bytes[i]));
+  };
+  size_t pos = 2;
+  while (pos + 4 <= n && at(pos) == 0xFF) {
+    while (pos < n && at(pos) == 0xFF) ++pos;  // fill bytes
+    if (pos + 3 > n) return;
+    const unsigned marker = at(pos++);
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;  // no payload
+    if (marker == 0xD9 || marker == 0xDA) return;  // end of image or start of scan: no frame
+    const size_t length = (at(pos) << 8) | at(pos + 1);
+    if (length < 2) return;
+    const bool frame = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 &&
+                       marker != 0xCC;  // SOF0-SOF15 but DHT, JPG and DAC
+    if (frame) {
+      if (length < 8 || pos + 7 > n) {
+        Fail(path, "truncated JPEG: the file ends inside its frame header");
+      }
+      const uint32_t height = (at(pos + 3) << 8) | at(pos + 4);
+      const uint32_t width = (at(pos + 5) << 8) | at(pos + 6);
+      if (width == 0) Fail(path, "corrupt JPEG: its frame header gives a width of 0 px");
+      if (height == 0) return;  // the height comes later (a DNL marker): left to libjpeg
+      CheckPixelCap(path, width, height);
+      header->width = static_cast<int>(width);
+      header->height = static_cast<int>(height);
+      return;
+    }
+    pos += length;
+  }
+}
 
 // Camera raw extensions that go to LibRaw whatever the file's first bytes (most are TIFF-like).
 bool IsRawExtension(const std::string& ext) {
@@ -144,6 +318,8 @@ void ReadRawInto(const std::string& path, cv::Mat* out) {
     check(opened, "cannot open (not a camera raw file LibRaw knows, or a truncated one)");
   }
   check(opened, "cannot open");
+  // LibRaw has read the header: refuse an image over the cap before unpacking allocates it.
+  CheckPixelCap(path, raw->imgdata.sizes.width, raw->imgdata.sizes.height);
   const float* as_shot = raw->imgdata.color.cam_mul;
   if (!(as_shot[0] > 0.0f && as_shot[1] > 0.0f && as_shot[2] > 0.0f)) {
     params.use_camera_wb = 0;  // no white balance rather than LibRaw's daylight guess
@@ -322,6 +498,7 @@ TiffLayout ReadTiffLayout(TIFF* tif, const std::string& path) {
       !TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &height) || width == 0 || height == 0) {
     Fail(path, corrupt + "missing or zero image size");
   }
+  CheckPixelCap(path, width, height);  // before the layout is checked or anything allocated
   if (width > INT_MAX || height > INT_MAX) {
     Fail(path, unsupported + std::to_string(width) + " x " + std::to_string(height) +
                    " pixels is too large");
@@ -557,9 +734,26 @@ bool IsTruncatedJpeg(const std::string& bytes) {
   }
 }
 
-void ReadWithOpenCvInto(const std::string& path, cv::Mat* out) {
+// Decodes a PNG, JPEG or any other format with OpenCV: PNG and JPEG headers are checked here
+// first (the cap, truncation), the rest is left to OpenCV and its own size limit.
+void ReadWithOpenCvInto(const std::string& path,
+                        uintmax_t file_bytes,
+                        Format format,
+                        const char* head,
+                        size_t head_bytes,
+                        cv::Mat* out) {
+  if (file_bytes > kMaxEncodedBytes) {
+    Fail(path, "file too large to decode: " + std::to_string(file_bytes) + " bytes (at most " +
+                   std::to_string(kMaxEncodedBytes) + " for formats other than TIFF)");
+  }
   std::string bytes = ReadFileToString(path);
-  if (bytes.size() > static_cast<size_t>(INT_MAX)) Fail(path, "file too large to decode");
+  ImageHeader header;
+  if (format == Format::kPng) {
+    ReadPngHeader(path, bytes, &header);
+    CheckPngComplete(path, bytes);
+  } else if (format == Format::kJpeg) {
+    ReadJpegHeader(path, bytes, &header);
+  }
   if (IsTruncatedJpeg(bytes)) Fail(path, "truncated JPEG: the file ends before its last marker");
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, bytes.data());
   try {
@@ -568,9 +762,21 @@ void ReadWithOpenCvInto(const std::string& path, cv::Mat* out) {
     Fail(path, "not an image OpenCV can decode: " + e.err);
   }
   if (out->empty()) {
-    Fail(path, IsTiffExtension(LowerExtension(path))
-                   ? "truncated or corrupt TIFF: not a TIFF file (no TIFF signature)"
-                   : "not an image OpenCV can decode (unknown format, truncated or corrupt)");
+    const std::string ext = LowerExtension(path);
+    const std::string first = "first bytes " + HexBytes(head, head_bytes);
+    if (format == Format::kPng || format == Format::kJpeg) {
+      Fail(path, std::string("corrupt ") + (format == Format::kPng ? "PNG" : "JPEG") +
+                     ": OpenCV cannot decode it (its header is sound, its data is not)");
+    }
+    if (IsTiffExtension(ext)) {
+      Fail(path, "truncated or corrupt TIFF: not a TIFF file (no TIFF signature: " + first +
+                     ", a TIFF starts 49 49 2a 00 or 4d 4d 00 2a)");
+    }
+    const std::string expected = ext == ".png"                     ? ", a PNG starts 89 50 4e 47"
+                                 : ext == ".jpg" || ext == ".jpeg" ? ", a JPEG starts ff d8 ff"
+                                                                   : "";
+    Fail(path, "not an image OpenCV can decode (unknown format, truncated or corrupt: " + first +
+                   expected + ")");
   }
   const int depth = out->depth();
   if (depth != CV_8U && depth != CV_16U && depth != CV_32F) {
@@ -596,35 +802,54 @@ void ReadWithOpenCvInto(const std::string& path, cv::Mat* out) {
   }
 }
 
+// The format a file's first bytes (and a raw extension) name.
+Format SniffFormat(const std::string& path, const char* head, size_t size) {
+  const auto starts = [&](const char* magic, size_t n) {
+    return size >= n && std::memcmp(head, magic, n) == 0;
+  };
+  if (IsRawExtension(LowerExtension(path)) || HasRawSignature(head, size)) return Format::kRaw;
+  if (starts("II*\0", 4) || starts("MM\0*", 4) || starts("II+\0", 4) || starts("MM\0+", 4)) {
+    return Format::kTiff;
+  }
+  if (starts("\x89PNG\r\n\x1a\n", 8)) return Format::kPng;
+  if (starts("\xff\xd8\xff", 3)) return Format::kJpeg;
+  return Format::kOther;
+}
+
+// The first bytes of an existing regular file, to tell its format.
+struct FileHead {
+  uintmax_t bytes = 0;  // the file's size
+  char head[16] = {};
+  size_t head_bytes = 0;
+  Format format = Format::kOther;
+};
+
+FileHead OpenFileHead(const std::string& path) {
+  FileHead f;
+  f.bytes = CheckRegularFile(path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) Fail(path, std::string("cannot open: ") + std::strerror(errno));
+  in.read(f.head, sizeof(f.head));
+  f.head_bytes = static_cast<size_t>(in.gcount());
+  f.format = SniffFormat(path, f.head, f.head_bytes);
+  return f;
+}
+
 // Reads the whole image stored at `path`, choosing the decoder from the file's first bytes.
 void ReadFileInto(const std::string& path, cv::Mat* out) {
-  if (path.empty()) throw std::runtime_error("cannot read an image: empty path");
-  std::error_code error;
-  const fs::file_status status = fs::status(path, error);
-  if (!fs::exists(status)) Fail(path, "file does not exist");
-  if (fs::is_directory(status)) Fail(path, "is a folder, not an image file");
-  const uintmax_t file_bytes = fs::file_size(path, error);
-  if (error) Fail(path, "cannot read: " + error.message());
-  if (file_bytes == 0) Fail(path, "empty file (0 bytes)");
-
-  char magic[12] = {};
-  size_t magic_bytes = 0;
-  {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) Fail(path, std::string("cannot open: ") + std::strerror(errno));
-    in.read(magic, sizeof(magic));
-    magic_bytes = static_cast<size_t>(in.gcount());
-  }
-  if (IsRawExtension(LowerExtension(path)) || HasRawSignature(magic, magic_bytes)) {
-    ReadRawInto(path, out);
-    return;
-  }
-  const bool tiff = std::memcmp(magic, "II*\0", 4) == 0 || std::memcmp(magic, "MM\0*", 4) == 0 ||
-                    std::memcmp(magic, "II+\0", 4) == 0 || std::memcmp(magic, "MM\0+", 4) == 0;
-  if (tiff) {
-    ReadTiffInto(path, file_bytes, out);
-  } else {
-    ReadWithOpenCvInto(path, out);
+  const FileHead f = OpenFileHead(path);
+  switch (f.format) {
+    case Format::kRaw:
+      ReadRawInto(path, out);
+      return;
+    case Format::kTiff:
+      ReadTiffInto(path, f.bytes, out);
+      return;
+    case Format::kPng:
+    case Format::kJpeg:
+    case Format::kOther:
+      ReadWithOpenCvInto(path, f.bytes, f.format, f.head, f.head_bytes, out);
+      return;
   }
 }
 
@@ -697,6 +922,76 @@ ImageReference ParseImageReference(const std::string& reference) {
   if (suffix.find('/') != std::string::npos) return {reference, Channel::kAll};
   throw std::runtime_error(reference + ": no such file, and '" + suffix +
                            "' is not a channel (known channels: " + kKnownChannels + ")");
+}
+
+uint64_t MaxImagePixels() {
+  const char* text = std::getenv(kMaxPixelsVariable);
+  if (text == nullptr || *text == '\0') return kDefaultMaxPixels;
+  const std::string value = text;
+  uint64_t cap = 0;
+  bool ok = value.size() <= 13;  // 2^40 has 13 digits
+  for (char c : value) {
+    if (!ok || c < '0' || c > '9') {
+      ok = false;
+      break;
+    }
+    cap = 10 * cap + static_cast<uint64_t>(c - '0');
+  }
+  if (!ok || cap < 1 || cap > kMaxPixelsLimit) {
+    throw std::runtime_error(std::string(kMaxPixelsVariable) + " = '" + value +
+                             "': must be a whole number of pixels in [1, " +
+                             std::to_string(kMaxPixelsLimit) + "] (default " +
+                             std::to_string(kDefaultMaxPixels) + ")");
+  }
+  return cap;
+}
+
+ImageHeader ReadImageHeader(const std::string& path) {
+  const FileHead f = OpenFileHead(path);
+  ImageHeader header;
+  switch (f.format) {
+    case Format::kRaw:
+      header.format = "camera raw";
+      return header;
+    case Format::kTiff: {
+      header.format = "TIFF";
+      BeginTiffCall();
+      TiffPtr tif(TIFFOpen(path.c_str(), "r"));
+      if (!tif) Fail(path, "truncated or corrupt TIFF: " + TiffMessage(path));
+      uint32_t width = 0;
+      uint32_t height = 0;
+      if (!TIFFGetField(tif.get(), TIFFTAG_IMAGEWIDTH, &width) ||
+          !TIFFGetField(tif.get(), TIFFTAG_IMAGELENGTH, &height) || width == 0 || height == 0) {
+        Fail(path, "truncated or corrupt TIFF: missing or zero image size");
+      }
+      CheckPixelCap(path, width, height);
+      if (width > INT_MAX || height > INT_MAX) {
+        Fail(path, "unsupported TIFF: " + std::to_string(width) + " x " + std::to_string(height) +
+                       " pixels is too large");
+      }
+      header.width = static_cast<int>(width);
+      header.height = static_cast<int>(height);
+      return header;
+    }
+    case Format::kPng: {
+      header.format = "PNG";
+      std::ifstream in(path, std::ios::binary);
+      std::string bytes(33, '\0');
+      in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+      bytes.resize(static_cast<size_t>(in.gcount()));
+      ReadPngHeader(path, bytes, &header);
+      return header;
+    }
+    case Format::kJpeg:
+      header.format = "JPEG";
+      if (f.bytes > kMaxEncodedBytes) Fail(path, "file too large to decode");
+      ReadJpegHeader(path, ReadFileToString(path), &header);
+      return header;
+    case Format::kOther:
+      break;
+  }
+  header.format = "other";
+  return header;
 }
 
 cv::Mat ReadImage(const std::string& reference) {

@@ -20,9 +20,20 @@
 // failure throws std::runtime_error whose message starts with the file path (or reference) and
 // says what is wrong. Writes are atomic (see imaging/atomic_file.h): a failed write leaves no
 // partial file and the previous file untouched.
+//
+// Hostile input (issue 17). Before opening a file the reader stats it and refuses anything but a
+// regular, non-empty file (a folder, a FIFO that would block the read, a device). Before
+// allocating pixels it reads the image size from the header (libtiff for TIFF, Fringe's own
+// bounds-checked parsers for PNG's IHDR and JPEG's SOF) and refuses an image of more pixels than
+// the pixel cap (MaxImagePixels), naming the size and the cap; a PNG or JPEG that ends before its
+// last chunk or marker is refused as truncated instead of decoded with missing rows. Camera raw
+// files are checked against the cap once LibRaw has read their header; other formats OpenCV
+// decodes are bounded by OpenCV's own limit (OPENCV_IO_MAX_IMAGE_PIXELS, 2^30 by default), its
+// refusal reported with the file's name like any other.
 #ifndef FRINGE_IMAGING_IMAGE_IO_H_
 #define FRINGE_IMAGING_IMAGE_IO_H_
 
+#include <cstdint>
 #include <opencv2/core.hpp>
 #include <string>
 
@@ -53,6 +64,35 @@ struct ImageReference {
 // whose literal name is the whole reference wins over that split. Throws if the literal file
 // does not exist and the suffix looks like a misspelt channel (it contains no '/').
 ImageReference ParseImageReference(const std::string& reference);
+
+// The default pixel cap: 2^29 = 536,870,912 pixels. That is 30 times the 18 MP frames of the
+// lab's cameras and 3.5 times the largest single-shot sensors sold (150 MP), so no real frame
+// meets it, while the image it admits is at most 3 GiB in memory (16-bit RGB) and the
+// detection's float working copies stay within a workstation's RAM. A header claiming 10^10
+// pixels, however, is refused before a byte is allocated.
+constexpr uint64_t kDefaultMaxPixels = uint64_t{1} << 29;
+
+// The environment variable that overrides the cap, and the largest value it may take (2^40).
+constexpr const char* kMaxPixelsVariable = "FRINGE_MAX_PIXELS";
+constexpr uint64_t kMaxPixelsLimit = uint64_t{1} << 40;
+
+// The pixel cap in force: FRINGE_MAX_PIXELS when set and not empty (a whole number of pixels in
+// [1, 2^40], decimal digits only), else kDefaultMaxPixels. Throws std::runtime_error naming the
+// variable, its value and the valid range for any other value.
+uint64_t MaxImagePixels();
+
+// What an image file's header says, read without decoding a pixel.
+struct ImageHeader {
+  std::string format;  // "TIFF", "PNG", "JPEG", "camera raw" or "other" (left to OpenCV)
+  int width = 0;       // px; 0 when the header was not read (camera raw and "other")
+  int height = 0;      // px; 0 likewise
+};
+
+// Reads only the header of the file at `path` (a path, not a reference with a channel): the
+// checks ReadImage makes before it allocates (a regular, readable, non-empty file; a TIFF, PNG
+// or JPEG signature and a consistent header; a size within MaxImagePixels()). Throws
+// std::runtime_error like ReadImage.
+ImageHeader ReadImageHeader(const std::string& path);
 
 // Reads the image (and channel) that `reference` names; see ReadImageInto.
 cv::Mat ReadImage(const std::string& reference);
