@@ -81,6 +81,7 @@ int RunDetect(int argc, char** argv) {
     auto load = [&](const std::string& ref, const char* name, cv::Mat* m) {
       if (ref.empty()) return;
       *m = ReadImage(ref);
+      CheckStepImage(ref, name, *m);
       if (first_name.empty()) {
         first_name = ref;
         first_size = m->size();

@@ -104,6 +104,14 @@ StepOptions StepOptionsFromConfig(const std::string& name_or_path) {
   return StepOptionsFromJson(LoadJsonFile(name_or_path), name_or_path);
 }
 
+void CheckStepImage(const std::string& reference, const std::string& role, const cv::Mat& image) {
+  if (role == "white" || image.channels() == 1) return;
+  throw std::runtime_error(
+      reference + ": the " + role + " image must be gray (1 channel), but it has " +
+      std::to_string(image.channels()) + " channels: name the channel that carries it, e.g. " +
+      reference + ":green");
+}
+
 StepResult DetectStep(const StepImages& images,
                       const StepOptions& options,
                       const std::vector<GrainRecord>* positions) {

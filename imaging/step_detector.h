@@ -81,6 +81,14 @@ struct StepResult {
   std::vector<std::string> warnings;
 };
 
+// Refuses an image read from `reference` that cannot be the step's `role` ("white",
+// "polarized" or "uv"), with a std::runtime_error naming the reference: the polarized and UV
+// images must be gray, since G^2 and the bar are measured on one channel and which channel
+// carries them depends on the light, so none is picked silently ("name a channel, e.g.
+// frame.png:green"); the white image may be gray or colour. Called where the images are read,
+// before any measurement.
+void CheckStepImage(const std::string& reference, const std::string& role, const cv::Mat& image);
+
 // Measures one step. Centres come from images.white, or, when `positions` is given, from it
 // (only their geometry: id, centre, radius, size class, edge; G^2 and theta are measured afresh
 // at those circles). Throws std::invalid_argument when neither

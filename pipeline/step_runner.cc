@@ -191,6 +191,7 @@ StepOutcome RunOne(const Experiment& experiment,
         }
         const std::string path = ResolveExperimentPath(experiment, ref);
         ReadImageInto(path, m);
+        CheckStepImage(path, name, *m);
         if (first.empty()) {
           first = path;
           first_size = m->size();
