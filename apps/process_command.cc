@@ -343,7 +343,17 @@ int RunProcess(int argc, char** argv) {
     }
     WriteFileAtomic(out + "/failed_steps.json",
                     json{{"failed", failed_json}, {"count", failed}}.dump(1) + "\n");
-    if (tracked.steps.empty()) throw std::runtime_error("every step failed: nothing to track");
+    if (tracked.steps.empty()) {
+      // The first step's reason is the one line a user reads (it names the file at fault).
+      std::string first;
+      for (const StepOutcome& o : outcomes) {
+        if (o.status != StepStatus::kFailed) continue;
+        first = "; step " + std::to_string(o.index) + ": " + o.error;
+        break;
+      }
+      throw std::runtime_error("every step failed: nothing to track (" + std::to_string(failed) +
+                               " listed in " + out + "/failed_steps.json)" + first);
+    }
     DeriveReversals(&tracked.steps);
 
     // 2. Tracking.
