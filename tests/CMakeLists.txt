@@ -9,6 +9,16 @@ target_compile_definitions(fringe_testing PUBLIC
   FRINGE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   FRINGE_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
 
+# The hostile-input corpus (issue 17): a library that writes it, and fringe_hostile_corpus DIR
+# that writes it for fuzzers and people. No GoogleTest in either.
+add_library(fringe_hostile_corpus_lib hostile/image_corpus.cc)
+target_include_directories(fringe_hostile_corpus_lib PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fringe_hostile_corpus_lib PUBLIC fringe::imaging
+                      PRIVATE TIFF::TIFF opencv_imgcodecs opencv_imgproc fringe_options)
+add_executable(fringe_hostile_corpus hostile/make_corpus_main.cc)
+target_link_libraries(fringe_hostile_corpus PRIVATE fringe_hostile_corpus_lib fringe_options
+                      fringe_executable_options)
+
 # fringe_test(name source...): one gtest binary, its cases registered with CTest. CTest starts
 # tests of a higher COST first; on a fresh build it has no timings of its own, so the binaries
 # holding the minutes-long end-to-end cases say so (FRINGE_TEST_COST_<name>), and those start
@@ -82,8 +92,9 @@ fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.c
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
   apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc
   apps/dem_cli_test.cc apps/process_shards_test.cc apps/slurm_cli_test.cc apps/slurm_e2e_test.cc
-  apps/avalanche_presets_e2e_test.cc)
+  apps/avalanche_presets_e2e_test.cc apps/hostile_images_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche fringe::tracking)
+target_link_libraries(apps_test PRIVATE fringe_hostile_corpus_lib)
 target_link_libraries(apps_test PRIVATE fringe_accuracy fringe::pipeline)
 add_dependencies(apps_test fringe)
 target_compile_definitions(apps_test PRIVATE FRINGE_BINARY="$<TARGET_FILE:fringe>"
