@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,7 @@
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
@@ -901,6 +903,158 @@ TEST(ImageIoErrors, UnsupportedTiffs) {
     WriteTiffWithLibtiff(path, c.spec);
     EXPECT_TRUE(FailsWith([&] { ReadImage(path); }, path, "unsupported TIFF: " + c.reason))
         << c.name;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The pixel cap (issue 17): checked from the header, before any pixel is allocated.
+
+// Sets FRINGE_MAX_PIXELS (or unsets it, for nullptr) for its lifetime, then restores it.
+class ScopedMaxPixels {
+ public:
+  explicit ScopedMaxPixels(const char* value) {
+    if (const char* old = std::getenv(kMaxPixelsVariable)) old_ = old;
+    if (value != nullptr) {
+      setenv(kMaxPixelsVariable, value, 1);
+    } else {
+      unsetenv(kMaxPixelsVariable);
+    }
+  }
+  ~ScopedMaxPixels() {
+    if (old_) {
+      setenv(kMaxPixelsVariable, old_->c_str(), 1);
+    } else {
+      unsetenv(kMaxPixelsVariable);
+    }
+  }
+
+ private:
+  std::optional<std::string> old_;
+};
+
+void SetBigEndian(std::string* bytes, size_t at, uint32_t value, int n) {
+  for (int i = 0; i < n; ++i) (*bytes)[at + i] = static_cast<char>(value >> (8 * (n - 1 - i)));
+}
+
+// An encoded JPEG's start-of-frame offset (the marker's first byte).
+size_t JpegFrameOffset(const std::string& jpeg) {
+  for (size_t i = 2; i + 1 < jpeg.size(); ++i) {
+    if (static_cast<unsigned char>(jpeg[i]) == 0xFF &&
+        static_cast<unsigned char>(jpeg[i + 1]) == 0xC0) {
+      return i;
+    }
+  }
+  return std::string::npos;
+}
+
+TEST(ImageIoPixelCap, HeaderGivesTheSizeWithoutDecoding) {
+  ScopedMaxPixels unset(nullptr);
+  TempDir dir;
+  const cv::Mat image = SmoothImage(37, 50, CV_8UC3);
+  WriteImage(dir.File("a.tiff"), image);
+  WriteImage(dir.File("a.png"), image);
+  WriteImage(dir.File("a.jpg"), image);
+  for (const auto& [name, format] : std::vector<std::pair<std::string, std::string>>{
+           {"a.tiff", "TIFF"}, {"a.png", "PNG"}, {"a.jpg", "JPEG"}}) {
+    const ImageHeader header = ReadImageHeader(dir.File(name));
+    EXPECT_EQ(header.format, format) << name;
+    EXPECT_EQ(header.width, 50) << name;
+    EXPECT_EQ(header.height, 37) << name;
+  }
+  // Only the signature and IHDR of the PNG: the header reads, the image does not.
+  Spit(dir.File("head.png"), Slurp(dir.File("a.png")).substr(0, 33));
+  EXPECT_EQ(ReadImageHeader(dir.File("head.png")).width, 50);
+  EXPECT_TRUE(
+      FailsWith([&] { ReadImage(dir.File("head.png")); }, dir.File("head.png"), "truncated PNG"));
+  // A BMP is left to OpenCV: no size from the header.
+  WriteImage(dir.File("a.bmp"), image);
+  EXPECT_EQ(ReadImageHeader(dir.File("a.bmp")).format, "other");
+  EXPECT_EQ(ReadImageHeader(dir.File("a.bmp")).width, 0);
+}
+
+TEST(ImageIoPixelCap, OversizedHeadersAreRefusedNamingSizeAndCap) {
+  ScopedMaxPixels unset(nullptr);
+  TempDir dir;
+  const std::string expected =
+      "60000 x 50000 px (3e+09 pixels) exceeds the pixel cap of 536870912 (FRINGE_MAX_PIXELS)";
+  // PNG: IHDR patched (libpng would stop at the CRC, but the cap comes first).
+  const cv::Mat small = SmoothImage(16, 16, CV_8UC1);
+  WriteImage(dir.File("big.png"), small);
+  std::string png = Slurp(dir.File("big.png"));
+  SetBigEndian(&png, 16, 60000, 4);
+  SetBigEndian(&png, 20, 50000, 4);
+  Spit(dir.File("big.png"), png);
+  // JPEG: the frame header patched (height, then width, after the length and precision).
+  WriteImage(dir.File("big.jpg"), small);
+  std::string jpeg = Slurp(dir.File("big.jpg"));
+  const size_t sof = JpegFrameOffset(jpeg);
+  ASSERT_NE(sof, std::string::npos);
+  SetBigEndian(&jpeg, sof + 5, 50000, 2);
+  SetBigEndian(&jpeg, sof + 7, 60000, 2);
+  Spit(dir.File("big.jpg"), jpeg);
+  // TIFF: a real header of that size (libtiff writes nothing but the directory and one strip).
+  {
+    TiffPtr tif(TIFFOpen(dir.File("big.tiff").c_str(), "w"));
+    ASSERT_TRUE(tif);
+    TIFFSetField(tif.get(), TIFFTAG_IMAGEWIDTH, 60000u);
+    TIFFSetField(tif.get(), TIFFTAG_IMAGELENGTH, 50000u);
+    TIFFSetField(tif.get(), TIFFTAG_BITSPERSAMPLE, 8);
+    TIFFSetField(tif.get(), TIFFTAG_SAMPLESPERPIXEL, 1);
+    TIFFSetField(tif.get(), TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+    TIFFSetField(tif.get(), TIFFTAG_COMPRESSION, COMPRESSION_ADOBE_DEFLATE);
+    TIFFSetField(tif.get(), TIFFTAG_ROWSPERSTRIP, 50000u);
+    std::vector<uint8_t> row(16, 0);
+    ASSERT_GT(TIFFWriteRawStrip(tif.get(), 0, row.data(), 16), 0);
+    ASSERT_TRUE(TIFFWriteDirectory(tif.get()));
+  }
+  for (const std::string name : {"big.png", "big.jpg", "big.tiff"}) {
+    const std::string path = dir.File(name);
+    EXPECT_TRUE(FailsWith([&] { ReadImageHeader(path); }, path, expected)) << name;
+    EXPECT_TRUE(FailsWith([&] { ReadImage(path); }, path, expected)) << name;
+    EXPECT_TRUE(FailsWith([&] { ReadImage(path + ":green"); }, path, expected)) << name;
+  }
+}
+
+TEST(ImageIoPixelCap, EnvironmentSetsTheCap) {
+  TempDir dir;
+  const std::string path = dir.File("a.tiff");
+  WriteImage(path, SmoothImage(20, 30, CV_16UC1));  // 600 pixels
+  {
+    ScopedMaxPixels unset(nullptr);
+    EXPECT_EQ(MaxImagePixels(), kDefaultMaxPixels);
+  }
+  {
+    ScopedMaxPixels empty("");
+    EXPECT_EQ(MaxImagePixels(), kDefaultMaxPixels);
+  }
+  {
+    ScopedMaxPixels exact("600");
+    EXPECT_EQ(MaxImagePixels(), 600u);
+    EXPECT_EQ(ReadImage(path).total(), 600u);
+  }
+  {
+    ScopedMaxPixels lower("599");
+    EXPECT_TRUE(
+        FailsWith([&] { ReadImage(path); }, path,
+                  "30 x 20 px (600 pixels) exceeds the pixel cap of 599 (FRINGE_MAX_PIXELS)"));
+  }
+  {
+    ScopedMaxPixels largest("1099511627776");
+    EXPECT_EQ(MaxImagePixels(), kMaxPixelsLimit);
+  }
+  for (const char* bad :
+       {"abc", "0", "-5", "1e9", " 600", "600px", "1099511627777", "99999999999999999999999"}) {
+    ScopedMaxPixels set(bad);
+    try {
+      MaxImagePixels();
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const std::runtime_error& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(std::string("FRINGE_MAX_PIXELS = '") + bad + "'", 0),
+                0u)
+          << e.what();
+      EXPECT_NE(std::string(e.what()).find("[1, 1099511627776]"), std::string::npos) << e.what();
+    }
+    EXPECT_TRUE(FailsWith([&] { ReadImage(path); }, path, "FRINGE_MAX_PIXELS = '")) << bad;
   }
 }
 
