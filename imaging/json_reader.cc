@@ -1,8 +1,11 @@
 #include "imaging/json_reader.h"
 
 #include <cmath>
+#include <filesystem>
 #include <sstream>
 #include <stdexcept>
+#include <unordered_set>
+#include <vector>
 
 #include "imaging/atomic_file.h"
 
@@ -39,29 +42,155 @@ std::string Bounds::Describe() const {
   return "finite";
 }
 
-nlohmann::json ParseJson(const std::string& text, const std::string& source) {
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    // Turn the byte offset into line:column for people.
-    size_t line = 1, column = 1;
-    for (size_t i = 0; i + 1 < e.byte && i < text.size(); ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        column = 1;
-      } else {
-        ++column;
-      }
+namespace {
+
+// Turns a byte offset into "line:column" for people.
+std::string LineColumn(const std::string& text, size_t byte) {
+  size_t line = 1, column = 1;
+  for (size_t i = 0; i + 1 < byte && i < text.size(); ++i) {
+    if (text[i] == '\n') {
+      ++line;
+      column = 1;
+    } else {
+      ++column;
+    }
+  }
+  return std::to_string(line) + ":" + std::to_string(column);
+}
+
+// A SAX pass that builds nothing: it checks the bounds, duplicate keys and number overflow
+// before the DOM is built, and knows the JSON pointer of the value it is at, so that every
+// error says where.
+class StrictJsonCheck {
+ public:
+  using json = nlohmann::json;
+
+  StrictJsonCheck(const std::string& text, const std::string& source)
+      : text_(text), source_(source) {}
+
+  bool null() { return Scalar(); }
+  bool boolean(bool) { return Scalar(); }
+  bool number_integer(json::number_integer_t) { return Scalar(); }
+  bool number_unsigned(json::number_unsigned_t) { return Scalar(); }
+  bool number_float(json::number_float_t, const json::string_t&) { return Scalar(); }
+  bool string(json::string_t&) { return Scalar(); }
+  bool binary(json::binary_t&) { return Scalar(); }
+  bool start_object(std::size_t) { return Open(true); }
+  bool start_array(std::size_t) { return Open(false); }
+  bool end_object() { return Close(); }
+  bool end_array() { return Close(); }
+
+  bool key(json::string_t& key) {
+    Frame& f = frames_.back();
+    if (!f.keys.insert(key).second) {
+      ThrowJsonError(source_, Pointer(frames_.size() - 1) + "/" + JsonPointerEscape(key),
+                     "duplicate key \"" + key + "\" (a key may appear once in an object)");
+    }
+    f.key = key;
+    f.has_key = true;
+    return true;
+  }
+
+  bool parse_error(std::size_t byte, const std::string& token, const json::exception& e) {
+    const std::string where = source_ + ":" + LineColumn(text_, byte);
+    if (e.id == 406) {  // out_of_range.406: a number beyond a double
+      throw std::runtime_error(where + ": " + (frames_.empty() ? "/" : Pointer()) + " = " + token +
+                               ": out of the range of a double");
     }
     std::string what = e.what();
     const size_t pos = what.find("syntax error");
     if (pos != std::string::npos) what = what.substr(pos);
-    throw std::runtime_error(source + ":" + std::to_string(line) + ":" + std::to_string(column) +
-                             ": invalid JSON: " + what);
+    throw std::runtime_error(where + ": invalid JSON: " + what);
   }
+
+ private:
+  struct Frame {
+    bool object = false;
+    size_t index = 0;  // arrays: the element being read
+    std::string key;   // objects: the member being read
+    bool has_key = false;
+    std::unordered_set<std::string> keys;
+  };
+
+  // A value begins at the current position.
+  void Enter() {
+    if (++values_ > kMaxJsonValues) {
+      ThrowJsonError(source_, Pointer(),
+                     "more than " + std::to_string(kMaxJsonValues) +
+                         " values: the bound on a JSON document (kMaxJsonValues)");
+    }
+    if (!frames_.empty() && !frames_.back().object && frames_.back().index >= kMaxJsonArraySize) {
+      ThrowJsonError(source_, Pointer(frames_.size() - 1),
+                     "more than " + std::to_string(kMaxJsonArraySize) +
+                         " elements: the bound on a JSON array (kMaxJsonArraySize)");
+    }
+  }
+  // The value at the current position ended.
+  void Leave() {
+    if (!frames_.empty() && !frames_.back().object) ++frames_.back().index;
+  }
+  bool Scalar() {
+    Enter();
+    Leave();
+    return true;
+  }
+  bool Open(bool object) {
+    Enter();
+    if (frames_.size() >= static_cast<size_t>(kMaxJsonDepth)) {
+      std::string at = Pointer();
+      if (at.size() > 40) at = at.substr(0, 40) + "...";
+      throw std::runtime_error(source_ + ": nested deeper than " + std::to_string(kMaxJsonDepth) +
+                               " levels, the bound on JSON nesting (kMaxJsonDepth), at " + at);
+    }
+    frames_.emplace_back();
+    frames_.back().object = object;
+    return true;
+  }
+  bool Close() {
+    frames_.pop_back();
+    Leave();
+    return true;
+  }
+  // The pointer of the current value, from the outermost `depth` frames.
+  std::string Pointer(size_t depth) const {
+    std::string p;
+    for (size_t i = 0; i < depth; ++i) {
+      const Frame& f = frames_[i];
+      if (!f.object) {
+        p += "/" + std::to_string(f.index);
+      } else if (f.has_key) {
+        p += "/" + JsonPointerEscape(f.key);
+      }
+    }
+    return p;
+  }
+  std::string Pointer() const { return Pointer(frames_.size()); }
+
+  const std::string& text_;
+  const std::string& source_;
+  std::vector<Frame> frames_;
+  size_t values_ = 0;
+};
+
+}  // namespace
+
+nlohmann::json ParseJson(const std::string& text, const std::string& source) {
+  StrictJsonCheck check(text, source);
+  nlohmann::json::sax_parse(text, &check);
+  // The text is known good and within the bounds: the parse below cannot fail.
+  return nlohmann::json::parse(text);
 }
 
 nlohmann::json LoadJsonFile(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(path, ec)) {
+    const std::uintmax_t bytes = std::filesystem::file_size(path, ec);
+    if (!ec && bytes > kMaxJsonFileBytes) {
+      throw std::runtime_error(path + ": " + std::to_string(bytes) + " bytes: larger than the " +
+                               std::to_string(kMaxJsonFileBytes) +
+                               "-byte bound on a JSON file (kMaxJsonFileBytes)");
+    }
+  }
   return ParseJson(ReadFileToString(path), path);
 }
 

@@ -4,6 +4,8 @@
 #ifndef FRINGE_IMAGING_JSON_READER_H_
 #define FRINGE_IMAGING_JSON_READER_H_
 
+#include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -30,9 +32,20 @@ struct Bounds {
   std::string Describe() const;  // e.g. "in (0, 1]", "> 0", ">= 3"
 };
 
-// Parses text as JSON; a syntax error throws std::runtime_error naming `source` and the byte.
+// The bounds every JSON document is parsed within, checked before any value is built, so that no
+// file can exhaust the stack (nesting) or the memory (a DOM is ~10x its text) before a reader
+// sees it. Far above any file Fringe writes: a grains.json of 10^4 grains holds ~2 x 10^5 values.
+constexpr int kMaxJsonDepth = 256;                       // nested arrays and objects
+constexpr size_t kMaxJsonArraySize = 1000000;            // elements of one array
+constexpr size_t kMaxJsonValues = 5000000;               // values in the whole document
+constexpr std::uintmax_t kMaxJsonFileBytes = 256 << 20;  // LoadJsonFile: 256 MiB
+
+// Parses text as JSON. Throws std::runtime_error naming `source` on a syntax error (with
+// line:column), a duplicate key in an object (which nlohmann would silently drop), a number out
+// of the range of a double, or a bound above (each with the JSON pointer where it happens).
 nlohmann::json ParseJson(const std::string& text, const std::string& source);
-// Reads and parses a JSON file (errors name the path).
+// Reads and parses a JSON file (errors name the path); a file above kMaxJsonFileBytes is
+// refused before it is read.
 nlohmann::json LoadJsonFile(const std::string& path);
 
 // Reads one JSON object. Each accessor marks its key as used; Finish() throws on any key that

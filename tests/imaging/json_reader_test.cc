@@ -45,6 +45,48 @@ TEST(JsonObjectReader, TypeAndRangeErrors) {
   EXPECT_THROW(JsonObjectReader(nlohmann::json::array(), "/x", "o.json"), std::runtime_error);
 }
 
+// The message ParseJson throws for `text` ("" when it parses).
+std::string ParseError(const std::string& text) {
+  try {
+    ParseJson(text, "d.json");
+  } catch (const std::runtime_error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ParseJson, RefusesDuplicateKeysNamingThePointer) {
+  EXPECT_EQ(ParseError(R"({"a": {"b": 1, "c": [{"k": 1, "k": 2}]}})"),
+            "d.json: /a/c/0/k: duplicate key \"k\" (a key may appear once in an object)");
+  EXPECT_EQ(ParseError(R"({"a": 1, "b": {"a": 2}})"), "");  // the same key in two objects
+}
+
+TEST(ParseJson, NamesTheFieldOfANumberBeyondADouble) {
+  const std::string e = ParseError("{\"x\": [1, -1e400]}");
+  EXPECT_EQ(e.rfind("d.json:1:", 0), 0u) << e;
+  EXPECT_NE(e.find(": /x/1 = -1e400: out of the range of a double"), std::string::npos) << e;
+  EXPECT_EQ(ParseError("{\"x\": 1e308}"), "");
+}
+
+TEST(ParseJson, BoundsTheNestingAndTheArrays) {
+  const std::string deep_ok = std::string(kMaxJsonDepth, '[') + std::string(kMaxJsonDepth, ']');
+  EXPECT_EQ(ParseError(deep_ok), "");
+  const std::string deep = "[" + deep_ok + "]";
+  EXPECT_NE(ParseError(deep).find("d.json: nested deeper than 256 levels"), std::string::npos)
+      << ParseError(deep);
+  std::string wide = "{\"a\": [0";
+  for (size_t i = 1; i <= kMaxJsonArraySize; ++i) wide += ",0";
+  EXPECT_EQ(ParseError(wide + "]}"),
+            "d.json: /a: more than 1000000 elements: the bound on a JSON array "
+            "(kMaxJsonArraySize)");
+}
+
+TEST(ParseJson, SyntaxErrorsGiveLineAndColumn) {
+  EXPECT_NE(ParseError("{\n  \"a\": 1,\n}").find("d.json:3:1: invalid JSON: syntax error"),
+            std::string::npos)
+      << ParseError("{\n  \"a\": 1,\n}");
+}
+
 TEST(JsonObjectReader, EscapesPointerTokens) { EXPECT_EQ(JsonPointerEscape("a/b~c"), "a~1b~0c"); }
 
 }  // namespace
