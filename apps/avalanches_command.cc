@@ -72,9 +72,10 @@ int RunAvalanches(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     const AvalancheCommandConfig config = LoadAvalancheConfig(
         config_path, preset_option->count() ? std::optional<std::string>(preset) : std::nullopt);
-    const Table t = ReadCsv(tracks, TrackColumnsNeeded(config.analysis));
-    const Table c = ReadCsv(contacts, {"step", "grain_a", "grain_b"});
-    const Table s = ReadCsv(steps, {"step", "strain", "strain_accumulated", "reversal", "z"});
+    const size_t rows = static_cast<size_t>(config.max_table_rows);
+    const Table t = ReadCsv(tracks, TrackColumnsNeeded(config.analysis), rows);
+    const Table c = ReadCsv(contacts, {"step", "grain_a", "grain_b"}, rows);
+    const Table s = ReadCsv(steps, {"step", "strain", "strain_accumulated", "reversal", "z"}, rows);
     const AvalancheAnalysis a = AnalyzeRun(t, c, s, config.analysis);
     const json inputs = {{"tracks", tracks}, {"contacts", contacts}, {"steps", steps}};
     WriteAvalancheOutputs(out, a, config, inputs);
@@ -116,7 +117,8 @@ int RunAvalanchesGlobal(int argc, char** argv) {
     if (q->count()) config.analysis.global.threshold_quantile = quantile;
     if (k->count()) config.analysis.global.reversal_exclusion_steps = exclusion;
     config.analysis.criteria.clear();  // a signal has no grains
-    const Table e = ReadCsv(energy, {"strain", "energy", "reversal", "z"});
+    const Table e = ReadCsv(energy, {"strain", "energy", "reversal", "z"},
+                            static_cast<size_t>(config.max_table_rows));
     const AvalancheAnalysis a = AnalyzeSignal(GlobalSignalFromTable(e), config.analysis);
     WriteAvalancheOutputs(out, a, config, json{{"energy", energy}});
     PrintSummary(a, out,

@@ -289,6 +289,7 @@ AvalancheAnalysis AnalyzeRun(const Table& tracks,
                              const Table& steps,
                              const AvalancheConfig& config) {
   config.Check();
+  if (tracks.rows() == 0) throw std::runtime_error(tracks.source() + ": no data rows");
   AvalancheAnalysis a;
   a.preset = config.preset;
   a.have_local = true;

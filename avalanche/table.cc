@@ -1,5 +1,6 @@
 #include "avalanche/table.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -23,21 +24,37 @@ std::string_view Trim(std::string_view s) {
   return s;
 }
 
+// "more than a header and N data rows, ...": the message of the row bound.
+std::string RowBoundMessage(size_t max_rows) {
+  return "more than a header and " + std::to_string(max_rows) + " data rows, the bound on a table" +
+         (max_rows == kMaxCsvRows ? " (kMaxCsvRows; the avalanche config's \"max_table_rows\" "
+                                    "raises it)"
+                                  : " (\"max_table_rows\")");
+}
+
 // Builds a Table from lines, keeping the wanted columns.
 class CsvBuilder {
  public:
-  CsvBuilder(std::string source, const std::vector<std::string>& wanted)
-      : source_(std::move(source)), wanted_(wanted.begin(), wanted.end()) {}
+  CsvBuilder(std::string source, const std::vector<std::string>& wanted, size_t max_rows)
+      : source_(std::move(source)), wanted_(wanted.begin(), wanted.end()), max_rows_(max_rows) {}
 
   void AddLine(std::string_view line) {
     ++line_number_;
+    // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first column's name.
+    if (line_number_ == 1 && line.substr(0, 3) == "\xEF\xBB\xBF") line.remove_prefix(3);
     line = Trim(line);
+    if (line.find('"') != std::string_view::npos) {
+      Fail("line " + std::to_string(line_number_) +
+           ": a quoted field: these tables have no quoting (write plain names and numbers, "
+           "without '\"')");
+    }
     if (line_number_ == 1) {
       Header(line);
       return;
     }
     if (line.empty()) return;
     if (!have_header_) Fail("the header line is empty");
+    if (rows_ >= max_rows_) Fail("line " + std::to_string(line_number_) + ": " + RowBound());
     size_t field = 0, pos = 0;
     while (true) {
       const size_t comma = line.find(',', pos);
@@ -76,6 +93,7 @@ class CsvBuilder {
   }
 
  private:
+  std::string RowBound() const { return RowBoundMessage(max_rows_); }
   [[noreturn]] void Fail(const std::string& what) const {
     throw std::runtime_error(source_ + ": " + what);
   }
@@ -121,6 +139,7 @@ class CsvBuilder {
 
   std::string source_;
   std::unordered_set<std::string> wanted_;
+  size_t max_rows_;
   std::vector<std::string> names_;
   std::vector<int> keep_;  // per header field: index into kept_names_, or -1
   std::vector<std::string> kept_names_;
@@ -185,8 +204,9 @@ std::string Table::Where(size_t row, const std::string& column) const {
 
 Table ParseCsv(const std::string& text,
                const std::string& source,
-               const std::vector<std::string>& wanted) {
-  CsvBuilder builder(source, wanted);
+               const std::vector<std::string>& wanted,
+               size_t max_rows) {
+  CsvBuilder builder(source, wanted, max_rows);
   const std::string_view all(text);
   size_t pos = 0;
   while (pos < all.size()) {
@@ -198,23 +218,37 @@ Table ParseCsv(const std::string& text,
   return builder.Finish();
 }
 
-Table ReadCsv(const std::string& path, const std::vector<std::string>& wanted) {
+Table ReadCsv(const std::string& path, const std::vector<std::string>& wanted, size_t max_rows) {
   if (!std::filesystem::exists(path)) throw std::runtime_error(path + ": file does not exist");
+  if (std::filesystem::is_directory(path)) {
+    throw std::runtime_error(path + ": is a folder, not a file");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open the file");
-  CsvBuilder builder(path, wanted);
-  std::error_code ec;
-  const uintmax_t file_size = std::filesystem::file_size(path, ec);
-  std::string line;
-  size_t lines = 0, bytes = 0;
-  while (std::getline(in, line)) {
-    builder.AddLine(line);
-    bytes += line.size() + 1;
-    if (++lines == 1001 && !ec) {  // estimate the row count from the first 1000 data lines
-      const double per_line = static_cast<double>(bytes) / static_cast<double>(lines);
-      builder.Reserve(static_cast<size_t>(1.02 * static_cast<double>(file_size) / per_line) + 16);
+  // Count the lines first (a fast pass over the bytes): a table above the bound is refused
+  // before any row is held, and the columns are reserved at their exact size.
+  size_t lines = 0;
+  {
+    std::vector<char> buffer(1 << 16);
+    char last = '\n';
+    while (in.read(buffer.data(), static_cast<std::streamsize>(buffer.size())) || in.gcount() > 0) {
+      const auto n = static_cast<size_t>(in.gcount());
+      lines += static_cast<size_t>(std::count(buffer.data(), buffer.data() + n, '\n'));
+      last = buffer[n - 1];
     }
+    if (in.bad()) throw std::runtime_error(path + ": read error");
+    if (last != '\n') ++lines;
+    in.clear();
+    in.seekg(0);
   }
+  if (lines > max_rows + 1) {
+    throw std::runtime_error(path + ": " + std::to_string(lines) +
+                             " lines: " + RowBoundMessage(max_rows));
+  }
+  CsvBuilder builder(path, wanted, max_rows);
+  builder.Reserve(lines > 0 ? lines - 1 : 0);
+  std::string line;
+  while (std::getline(in, line)) builder.AddLine(line);
   if (in.bad()) throw std::runtime_error(path + ": read error");
   return builder.Finish();
 }

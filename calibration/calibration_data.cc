@@ -22,11 +22,8 @@ std::string Resolve(const std::string& base_dir, const std::string& reference) {
   return (std::filesystem::path(base_dir) / reference).string();
 }
 
-}  // namespace
-
-std::vector<CalibrationPoint> CalibrationPointsFromCsv(const std::string& text,
-                                                       const std::string& source) {
-  const CsvTable t = CsvTable::Parse(text, source);
+std::vector<CalibrationPoint> PointsFromTable(const CsvTable& t) {
+  const std::string& source = t.source();
   const int g = t.RequiredColumn("g2");
   const int p = t.RequiredColumn("pressure");
   const int s = t.Column("sigma");
@@ -48,8 +45,15 @@ std::vector<CalibrationPoint> CalibrationPointsFromCsv(const std::string& text,
   return points;
 }
 
+}  // namespace
+
+std::vector<CalibrationPoint> CalibrationPointsFromCsv(const std::string& text,
+                                                       const std::string& source) {
+  return PointsFromTable(CsvTable::Parse(text, source));
+}
+
 std::vector<CalibrationPoint> LoadCalibrationPairs(const std::string& path) {
-  return CalibrationPointsFromCsv(ReadFileToString(path), path);
+  return PointsFromTable(CsvTable::Load(path));
 }
 
 double DiametralPressureNPerM(double force_N, double radius_px, double px_per_mm) {

@@ -2,7 +2,9 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <set>
 #include <stdexcept>
 
@@ -10,6 +12,11 @@
 
 namespace fringe {
 namespace {
+
+constexpr char kUtf8Bom[] = "\xEF\xBB\xBF";
+// These tables are small (pairs, walls, contact lists); a bigger file is not one of them, and is
+// refused before it is read.
+constexpr std::uintmax_t kMaxCsvTableBytes = 256 << 20;
 
 std::vector<std::string> SplitFields(const std::string& line) {
   std::vector<std::string> fields;
@@ -32,7 +39,8 @@ std::vector<std::string> SplitFields(const std::string& line) {
 CsvTable CsvTable::Parse(const std::string& text, const std::string& source) {
   CsvTable t;
   t.source_ = source;
-  size_t pos = 0;
+  // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first column's name.
+  size_t pos = text.rfind(kUtf8Bom, 0) == 0 ? sizeof(kUtf8Bom) - 1 : 0;
   int line_number = 0;
   bool have_header = false;
   while (pos <= text.size()) {
@@ -45,6 +53,11 @@ CsvTable CsvTable::Parse(const std::string& text, const std::string& source) {
     if (line.find_first_not_of(" \t") == std::string::npos || line[0] == '#') {
       if (end == text.size()) break;
       continue;
+    }
+    if (line.find('"') != std::string::npos) {
+      throw std::runtime_error(source + ": line " + std::to_string(line_number) +
+                               ": a quoted field: these tables have no quoting (write plain "
+                               "names and numbers, without '\"')");
     }
     std::vector<std::string> fields = SplitFields(line);
     if (!have_header) {
@@ -76,7 +89,17 @@ CsvTable CsvTable::Parse(const std::string& text, const std::string& source) {
   return t;
 }
 
-CsvTable CsvTable::Load(const std::string& path) { return Parse(ReadFileToString(path), path); }
+CsvTable CsvTable::Load(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(path, ec)) {
+    const std::uintmax_t bytes = std::filesystem::file_size(path, ec);
+    if (!ec && bytes > kMaxCsvTableBytes) {
+      throw std::runtime_error(path + ": " + std::to_string(bytes) + " bytes: larger than the " +
+                               std::to_string(kMaxCsvTableBytes) + "-byte bound on this table");
+    }
+  }
+  return Parse(ReadFileToString(path), path);
+}
 
 int CsvTable::Column(const std::string& name) const {
   for (size_t c = 0; c < header_.size(); ++c) {

@@ -1,5 +1,6 @@
-// Plain CSV tables: one header line, comma-separated fields without quoting, an empty field is a
-// missing value. Every error names the file, the line and the column, so a user can fix the row.
+// Plain CSV tables: one header line, comma-separated fields without quoting (a quote is an error
+// naming the line), an empty field is a missing value; a UTF-8 byte-order mark and CRLF line ends
+// are read. Every error names the file, the line and the column, so a user can fix the row.
 #ifndef FRINGE_IMAGING_CSV_TABLE_H_
 #define FRINGE_IMAGING_CSV_TABLE_H_
 
@@ -15,7 +16,8 @@ class CsvTable {
   // duplicate or empty header name, or a row whose field count differs from the header's.
   // Blank lines and lines starting with '#' are skipped; "\r\n" line ends are accepted.
   static CsvTable Parse(const std::string& text, const std::string& source);
-  static CsvTable Load(const std::string& path);  // errors name the path
+  // Errors name the path; a file above 256 MiB (these are small tables) is refused unread.
+  static CsvTable Load(const std::string& path);
 
   const std::vector<std::string>& header() const { return header_; }
   size_t rows() const { return rows_.size(); }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
@@ -109,6 +110,7 @@ json ConfigToJson(const AvalancheCommandConfig& c) {
         {"ny", a.density_ny},
         {"extent", a.density_extent}}},
       {"plots", c.plots},
+      {"max_table_rows", c.max_table_rows},
   };
 }
 
@@ -249,6 +251,8 @@ AvalancheCommandConfig ConfigFromJson(
     d->Finish();
   }
   c.plots = r.Choice("plots", c.plots, {"png", "svg", "none"});
+  c.max_table_rows =
+      r.Integer("max_table_rows", c.max_table_rows, 1, std::numeric_limits<int>::max());
   r.Finish();
   try {
     a.Check();
@@ -749,9 +753,11 @@ AvalancheStageResult RunAvalancheStage(const std::string& tracks_csv,
                                        const std::string& out_dir) {
   const AvalancheCommandConfig config =
       ConfigFromJson(config_json.is_null() ? json::object() : config_json, source);
-  const Table t = ReadCsv(tracks_csv, TrackColumnsNeeded(config.analysis));
-  const Table c = ReadCsv(contacts_csv, {"step", "grain_a", "grain_b"});
-  const Table s = ReadCsv(steps_csv, {"step", "strain", "strain_accumulated", "reversal", "z"});
+  const size_t rows = static_cast<size_t>(config.max_table_rows);
+  const Table t = ReadCsv(tracks_csv, TrackColumnsNeeded(config.analysis), rows);
+  const Table c = ReadCsv(contacts_csv, {"step", "grain_a", "grain_b"}, rows);
+  const Table s =
+      ReadCsv(steps_csv, {"step", "strain", "strain_accumulated", "reversal", "z"}, rows);
   const AvalancheAnalysis a = AnalyzeRun(t, c, s, config.analysis);
   const json inputs = {{"tracks", tracks_csv}, {"contacts", contacts_csv}, {"steps", steps_csv}};
   AvalancheStageResult result;

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "avalanche/analysis.h"
+#include "avalanche/table.h"
 
 namespace fringe {
 
@@ -18,6 +19,9 @@ struct AvalancheCommandConfig {
   // The commands' default is the fringe preset (thresholds relative to the run's own values).
   AvalancheConfig analysis = AvalancheConfig::Preset(AvalanchePreset::kFringe);
   std::string plots = "png";  // "png", "svg" or "none"
+  // Data rows an input table may have, >= 1 (avalanche/table.h, kMaxCsvRows): the analysis holds
+  // its tables in memory, so a run beyond the default raises it where the machine has the memory.
+  int max_table_rows = static_cast<int>(kMaxCsvRows);
 };
 
 // `path` empty: the preset's (or the fringe preset's) defaults. `preset` (--preset) replaces

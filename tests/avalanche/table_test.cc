@@ -62,6 +62,14 @@ TEST(Table, StructuralErrors) {
   EXPECT_NE(ErrorOf("a,b\n1\n").find("line 2 has 1 fields, the header has 2"), std::string::npos);
 }
 
+TEST(Table, ReadsAByteOrderMarkAndRefusesQuotes) {
+  const Table t = ParseCsv("\xEF\xBB\xBFstep,x\r\n0,1\r\n", "t.csv");
+  EXPECT_EQ(t.names(), (std::vector<std::string>{"step", "x"}));
+  EXPECT_EQ(t.Column("x")[0], 1.0);
+  EXPECT_NE(ErrorOf("\"step\",x\n0,1\n").find("t.csv: line 1: a quoted field"), std::string::npos);
+  EXPECT_NE(ErrorOf("step,x\n0,\"1\"\n").find("t.csv: line 2: a quoted field"), std::string::npos);
+}
+
 TEST(Table, CompleteNamesTheFirstEmptyRowAndMissingColumnsAreListed) {
   const Table t = ParseCsv("a,b\n1,2\n3,\n", "t.csv");
   try {
