@@ -298,11 +298,19 @@ bool DumpReader::Next(const std::string& kind,
     for (size_t c = 0; c < ncol; ++c)
       parse_[c] = std::find(wanted->begin(), wanted->end(), out->columns[c]) != wanted->end();
   }
+  if (count > kMaxDumpRows) {
+    Fail("row count " + std::to_string(count) + ": more than " + std::to_string(kMaxDumpRows) +
+         ", the bound on a snapshot (kMaxDumpRows)");
+  }
   out->rows = static_cast<size_t>(count);
-  out->values.resize(out->rows * ncol);
+  // The values grow with the rows actually read: a header that promises more rows than the file
+  // holds costs no memory before the file ends.
+  out->values.clear();
+  out->values.reserve(std::min<size_t>(out->rows, size_t{1} << 16) * ncol);
   out->first_row_line = line_ + 1;
-  double* v = out->values.data();
   for (size_t r = 0; r < out->rows; ++r) {
+    out->values.resize((r + 1) * ncol);
+    double* v = out->values.data() + r * ncol;
     if (!Line(&line)) {
       Fail("file ends after " + std::to_string(r) + " of " + std::to_string(count) +
            " rows (a truncated snapshot)");
@@ -339,7 +347,6 @@ bool DumpReader::Next(const std::string& kind,
       truncated();
       Fail("row has " + std::to_string(c) + " fields, the header names " + std::to_string(ncol));
     }
-    v += ncol;
   }
   ++snapshots_;
   return true;

@@ -20,6 +20,9 @@
 
 namespace fringe {
 
+// The most rows one snapshot may have (a 2D packing of 10^7 grains is far beyond any run).
+constexpr int64_t kMaxDumpRows = 10000000;
+
 struct DumpBox {
   double xlo = 0.0, xhi = 0.0, ylo = 0.0, yhi = 0.0, zlo = 0.0, zhi = 0.0;
   double xy = 0.0, xz = 0.0, yz = 0.0;  // tilt factors (triclinic boxes)
