@@ -44,7 +44,9 @@ DemSceneResult SceneFromDemStep(const std::string& dir, const DemSceneOptions& o
     throw std::runtime_error(dir + ": no import.json (a folder written by fringe import dem)");
   }
   const nlohmann::json meta = LoadJsonFile(import_path);
-  const double import_ppm = meta.at("units").at("px_per_mm").get<double>();
+  JsonObjectReader summary(meta, "", import_path);
+  const double import_ppm = JsonObjectReader(summary.Required("units"), "/units", import_path)
+                                .RequiredNumber("px_per_mm", Bounds::Positive());
   const std::string where = dir + ": step " + std::to_string(o.step);
 
   const Table energy =

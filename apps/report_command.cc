@@ -30,6 +30,30 @@ std::string Number(const json& j, const char* format = "%.4g") {
   return buf;
 }
 
+// import.json (fringe import dem) as the report reads it: its schema and the keys the summary
+// shows, each present (a broken file is refused here, before anything is written, rather than
+// met half-way through the report).
+void CheckImportSummary(const json& meta, const std::string& path) {
+  JsonObjectReader r(meta, "", path);
+  const std::string schema = r.RequiredString("schema");
+  if (schema != "fringe.dem_import/1") {
+    r.Fail("schema", "= \"" + schema + "\": must be \"fringe.dem_import/1\"");
+  }
+  JsonObjectReader inputs(r.Required("inputs"), r.PointerOf("inputs"), path);
+  inputs.RequiredString("atoms");
+  inputs.RequiredString("contacts");
+  for (const char* key : {"snapshots", "grains", "wall_atoms", "pair_contacts", "wall_contacts"}) {
+    r.RequiredNumber(key, Bounds::AtLeast(0.0));
+  }
+  for (const char* key : {"positions", "rotation", "pressure"}) r.Required(key);
+  JsonObjectReader units(r.Required("units"), r.PointerOf("units"), path);
+  for (const char* key : {"length_scale_mm", "force_scale_N", "pressure_scale"}) {
+    units.RequiredNumber(key, Bounds::Positive());
+  }
+  units.RequiredString("pressure");
+  units.RequiredString("energy");
+}
+
 }  // namespace
 
 int RunReport(int argc, char** argv) {
@@ -59,17 +83,14 @@ int RunReport(int argc, char** argv) {
     const json meta = simulation                 ? LoadJsonFile(import_path)
                       : fs::exists(summary_path) ? LoadJsonFile(summary_path)
                                                  : json::object();
+    if (simulation) CheckImportSummary(meta, import_path);
+    if (!meta.is_object()) throw std::runtime_error(summary_path + ": not a JSON object");
     if (out.empty()) out = (fs::path(dir) / "report.html").string();
 
-    AvalancheStageResult aval;
-    std::string error;
-    try {
-      aval =
-          RunAvalancheStage(dir + "/tracks.csv", dir + "/contacts.csv", dir + "/steps.csv", config,
-                            config_path.empty() ? "--preset" : config_path, dir + "/avalanches");
-    } catch (const std::exception& e) {
-      error = e.what();
-    }
+    // A table the analysis refuses refuses the report too, before anything is written.
+    const AvalancheStageResult aval =
+        RunAvalancheStage(dir + "/tracks.csv", dir + "/contacts.csv", dir + "/steps.csv", config,
+                          config_path.empty() ? "--preset" : config_path, dir + "/avalanches");
 
     HtmlReport report(std::string("Fringe report: ") + (simulation ? "simulation " : "") + dir);
     report.Heading("Summary");
@@ -102,16 +123,14 @@ int RunReport(int argc, char** argv) {
       }
     }
     report.Table(rows);
-    AddAvalancheSection(&report, aval, error);
+    AddAvalancheSection(&report, aval, "");
     if (!meta.empty()) {
       report.Heading(simulation ? "Import" : "Tracking summary");
       report.Preformatted(meta.dump(1));
     }
     report.Write(out);
     std::printf("source     %s\n", simulation ? "simulation" : "images");
-    if (!error.empty()) std::printf("avalanches FAILED: %s\n", error.c_str());
     std::printf("wrote      %s, %s/avalanches/\n", out.c_str(), dir.c_str());
-    if (!error.empty()) throw std::runtime_error(dir + ": avalanche analysis: " + error);
   });
 }
 

@@ -244,8 +244,11 @@ std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::s
   if (!json.is_object() || !json.contains("grains") || !json["grains"].is_array()) {
     ThrowJsonError(source, "/grains", "expected a grains table (schema fringe.grains/1)");
   }
-  if (json.value("schema", "") != kSchema) {
-    ThrowJsonError(source, "/schema", "expected \"" + std::string(kSchema) + "\"");
+  const auto schema = json.find("schema");
+  if (schema == json.end() || !schema->is_string() || *schema != kSchema) {
+    ThrowJsonError(source, "/schema",
+                   (schema == json.end() ? std::string("missing") : "= " + schema->dump()) +
+                       ": expected \"" + std::string(kSchema) + "\"");
   }
   std::vector<GrainRecord> out;
   const auto& grains = json["grains"];
