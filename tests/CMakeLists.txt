@@ -9,6 +9,14 @@ target_compile_definitions(fringe_testing PUBLIC
   FRINGE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   FRINGE_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
 
+# The hostile-input corpus (issue 17): broken files generated for the table tests and the fuzzers.
+add_library(fringe_hostile_corpus hostile/text_corpus.cc)
+target_include_directories(fringe_hostile_corpus PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fringe_hostile_corpus PUBLIC fringe::avalanche fringe::calibration
+                      nlohmann_json::nlohmann_json PRIVATE fringe_options)
+target_compile_definitions(fringe_hostile_corpus PRIVATE
+  FRINGE_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
+
 # fringe_test(name source...): one gtest binary, its cases registered with CTest. CTest starts
 # tests of a higher COST first; on a fresh build it has no timings of its own, so the binaries
 # holding the minutes-long end-to-end cases say so (FRINGE_TEST_COST_<name>), and those start
@@ -82,9 +90,9 @@ fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.c
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
   apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc
   apps/dem_cli_test.cc apps/process_shards_test.cc apps/slurm_cli_test.cc apps/slurm_e2e_test.cc
-  apps/avalanche_presets_e2e_test.cc)
+  apps/avalanche_presets_e2e_test.cc apps/hostile_text_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche fringe::tracking)
-target_link_libraries(apps_test PRIVATE fringe_accuracy fringe::pipeline)
+target_link_libraries(apps_test PRIVATE fringe_accuracy fringe::pipeline fringe_hostile_corpus)
 add_dependencies(apps_test fringe)
 target_compile_definitions(apps_test PRIVATE FRINGE_BINARY="$<TARGET_FILE:fringe>"
   FRINGE_LOCAL_SLURM="${PROJECT_SOURCE_DIR}/tests/cluster/local_slurm.sh")
