@@ -13,6 +13,9 @@ option(FRINGE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitiz
 option(FRINGE_WERROR "Treat compiler warnings as errors" OFF)
 option(FRINGE_BENCHMARKS "Build the Google Benchmark kernels in bench/" OFF)
 option(FRINGE_TESTS "Build the test suite" ON)
+# libFuzzer targets for the readers in fuzz/ (issue 17 §2); clang only. Every Fringe source is
+# then compiled with the fuzzer's coverage hooks and ASan + UBSan (cmake/CompilerOptions.cmake).
+option(FRINGE_FUZZ "Build the libFuzzer targets in fuzz/ (clang, ASan + UBSan)" OFF)
 
 include(cmake/Dependencies.cmake)
 include(cmake/CompilerOptions.cmake)
@@ -33,4 +36,7 @@ if(FRINGE_TESTS)
 endif()
 if(FRINGE_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+if(FRINGE_FUZZ)
+  add_subdirectory(fuzz)
 endif()

@@ -10,6 +10,21 @@ if(FRINGE_SANITIZE)
   target_link_options(fringe_options INTERFACE -fsanitize=address,undefined)
 endif()
 
+# FRINGE_FUZZ: every target (the system libraries aside) gets libFuzzer's coverage hooks
+# (fuzzer-no-link: the fuzz executables alone link the fuzzer's main, fuzz/CMakeLists.txt) and
+# ASan + UBSan, so that a bug inside a library is both found and reported where it happens.
+if(FRINGE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FRINGE_FUZZ=ON needs clang (libFuzzer), but the C++ compiler is "
+                        "${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER}: configure a separate "
+                        "build folder with -DCMAKE_CXX_COMPILER=clang++ (CMakePresets.json, "
+                        "preset \"fuzz\")")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # Extra compile flags for the executables only (the fringe command, the test and benchmark
 # binaries), after the build type's. The test preset (CMakePresets.json) sets -O0: that code is
 # mostly CLI11, GoogleTest and JSON templates, slow to optimise under the sanitizers and not where

@@ -134,8 +134,7 @@ class GrainModel {
         f_sigma_(scene.material.fringe_value_N_per_m),
         s_(o.sampling),
         contacts_(static_cast<int>(g0.contacts.size())),
-        tangential_(o.tangential),
-        bin_(bin) {
+        tangential_(o.tangential) {
     double blur = 0.0;
     for (double b : blurs_) blur += b * b;
     cv::Mat binned;
@@ -442,14 +441,13 @@ class GrainModel {
   int pixel_count() const { return w_ * h_; }  // of the model's patch
 
  private:
-  Grain grain_;  // in the model's pixels (binned when bin_ > 1)
+  Grain grain_;  // in the model's pixels (binned when bin > 1)
   PolarizedModel model_;
   std::vector<double> blurs_;
   double f_sigma_;
   int s_;
   int contacts_;
   bool tangential_;
-  int bin_ = 1;
   int ox_ = 0, oy_ = 0;  // full-resolution origin of the binned neighbourhood
   int params_ = 0;
   int c0_ = 0, r0_ = 0, w_ = 0, h_ = 0;

@@ -19,8 +19,6 @@ namespace {
 
 using nlohmann::json;
 
-constexpr double kPi = 3.14159265358979323846;
-
 // ---------------------------------------------------------------------------------------------
 
 json Number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
