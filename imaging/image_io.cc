@@ -37,6 +37,11 @@ constexpr const char* kTiffDepths = "(supported: 8, 16, 32-bit float)";
 constexpr size_t kTargetStripBytes = size_t{1} << 20;
 // Above this many pixel bytes a classic TIFF's 32-bit offsets may overflow: write BigTIFF.
 constexpr uint64_t kBigTiffThresholdBytes = uint64_t{3} << 30;
+// The TIFF reader's caps, checked before anything is allocated (a compressed file, or its tiles,
+// can claim any size in a few bytes): 2^27 pixels (134 MP, 7 x an 18 MP camera frame), and
+// 2^29 bytes (512 MiB) of decoded samples per image and per tile.
+constexpr uint64_t kMaxTiffPixels = uint64_t{1} << 27;
+constexpr uint64_t kMaxTiffDecodedBytes = uint64_t{1} << 29;
 
 [[noreturn]] void Fail(const std::string& path, const std::string& what) {
   throw std::runtime_error(path + ": " + what);
@@ -349,6 +354,18 @@ TiffLayout ReadTiffLayout(TIFF* tif, const std::string& path) {
   layout.separate_planes = planar == PLANARCONFIG_SEPARATE;
   layout.compressed = compression != COMPRESSION_NONE;
   if (samples == 0) Fail(path, corrupt + "0 samples per pixel");
+  const uint64_t pixels = uint64_t{width} * height;
+  if (pixels > kMaxTiffPixels) {
+    Fail(path, unsupported + std::to_string(width) + " x " + std::to_string(height) + " = " +
+                   std::to_string(pixels) + " pixels is above the reader's cap of " +
+                   std::to_string(kMaxTiffPixels) + " pixels");
+  }
+  const uint64_t decoded_bytes = pixels * samples * std::max(1, bits / 8);
+  if (decoded_bytes > kMaxTiffDecodedBytes) {
+    Fail(path, unsupported + std::to_string(decoded_bytes) + " bytes of samples (" +
+                   std::to_string(samples) + " per pixel) is above the reader's cap of " +
+                   std::to_string(kMaxTiffDecodedBytes) + " bytes");
+  }
   if (planar != PLANARCONFIG_CONTIG && planar != PLANARCONFIG_SEPARATE) {
     Fail(path, corrupt + "planar configuration " + std::to_string(planar));
   }
@@ -462,6 +479,14 @@ void ReadTiffTiles(TIFF* tif, const std::string& path, const TiffLayout& l, cv::
       static_cast<size_t>(tile_bytes) != tile_row_bytes * tile_height) {
     Fail(path, "truncated or corrupt TIFF: bad tile size " + std::to_string(tile_width) + " x " +
                    std::to_string(tile_height));
+  }
+  // The tile buffer is allocated before a byte is decoded, and a tile may be far larger than the
+  // image (fuzz/regressions.md: 134217744 x 16 tiles for a 20 x 18 image asked for 2 GiB).
+  if (static_cast<uint64_t>(tile_bytes) > kMaxTiffDecodedBytes) {
+    Fail(path, "unsupported TIFF: tiles of " + std::to_string(tile_width) + " x " +
+                   std::to_string(tile_height) + " pixels (" + std::to_string(tile_bytes) +
+                   " bytes) are above the reader's cap of " + std::to_string(kMaxTiffDecodedBytes) +
+                   " bytes");
   }
   std::vector<uint8_t> tile(static_cast<size_t>(tile_bytes));
   const int planes = l.separate_planes ? l.samples_per_pixel : 1;

@@ -904,6 +904,30 @@ TEST(ImageIoErrors, UnsupportedTiffs) {
   }
 }
 
+// fuzz_tiff found it (fuzz/regressions.md): a 20 x 18 PackBits TIFF whose tiles are 134217744 x
+// 16 pixels. The tile buffer (2 GiB) was allocated before a byte was decoded; now the tile, like
+// the image, is refused by the reader's cap before anything is allocated.
+TEST(ImageIoErrors, HugeTilesAreRefusedBeforeAllocating) {
+  TempDir dir;
+  const std::string path = dir.File("huge_tiles.tif");
+  Spit(path, std::string("\x49\x49\x2a\x00\x08\x00\x00\x00\x0c\x00\x00\x01\x04\x00\x01\x00"
+                         "\x00\x00\x14\x00\x00\x00\x01\x01\x04\x00\x01\x00\x00\x00\x12\x00"
+                         "\x00\x00\x02\x01\x03\x00\x01\x00\x00\x00\x08\x00\x00\x00\x03\x01"
+                         "\x03\x00\x01\x00\x00\x00\x05\x80\x00\x00\x06\x01\x03\x00\x01\x00"
+                         "\x00\x00\x01\x00\x00\x00\x15\x01\x03\x00\x01\x00\x00\x00\x01\x00"
+                         "\x00\x00\x1c\x01\x03\x00\x01\x00\x00\x00\x01\x00\x00\x00\x42\x01"
+                         "\x04\x00\x01\x00\x00\x00\x10\x00\x00\x08\x43\x01\x04\x00\x01\x00"
+                         "\x00\x00\x10\x00\x00\x00\x44\x01\x04\x00\x04\x00\x00\x00\x9e\x00"
+                         "\x00\x00\x45\x01\x04\x00\x04\x00\x00\x00\xae\x00\x00\x00\x53\x01"
+                         "\x03\x00\x01\x00\x00\x00\x01\x00\x00\x00\x00\x00\x00\x00\xbe\x00"
+                         "\x00\x00\xbe\x01\x00\x00\xbe\x02\x00\x00\xbe\x03\x00\x00\x00\x01"
+                         "\x00\x00\x00\x01\x00\x00\x00\x01\x00\x00\x00\x01\x00\x00",
+                         190));
+  EXPECT_TRUE(FailsWith([&] { ReadImage(path); }, path,
+                        "unsupported TIFF: tiles of 134217744 x 16 pixels (2147483904 bytes) are "
+                        "above the reader's cap of 536870912 bytes"));
+}
+
 // ---------------------------------------------------------------------------------------------
 // Write errors.
 
