@@ -39,25 +39,73 @@ std::string Bounds::Describe() const {
   return "finite";
 }
 
+namespace {
+
+// Deeper nesting is refused before parsing: nlohmann's copy and dump recurse once per level, so a
+// document 10^5 levels deep overflowed the stack in the loaders (fuzz/regressions.md). Fringe's
+// own documents are less than 10 levels deep.
+constexpr int kMaxJsonDepth = 512;
+
+// "<source>:<line>:<column>" of the 1-based byte `byte` of `text`.
+std::string Position(const std::string& text, const std::string& source, size_t byte) {
+  size_t line = 1, column = 1;
+  for (size_t i = 0; i + 1 < byte && i < text.size(); ++i) {
+    if (text[i] == '\n') {
+      ++line;
+      column = 1;
+    } else {
+      ++column;
+    }
+  }
+  return source + ":" + std::to_string(line) + ":" + std::to_string(column);
+}
+
+// Throws at the first bracket that opens level kMaxJsonDepth + 1 (outside strings); malformed
+// text is left to the parser.
+void CheckDepth(const std::string& text, const std::string& source) {
+  int depth = 0;
+  bool in_string = false;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\') {
+        ++i;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxJsonDepth) {
+        throw std::runtime_error(Position(text, source, i + 1) +
+                                 ": invalid JSON: nested deeper than " +
+                                 std::to_string(kMaxJsonDepth) + " levels");
+      }
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+}
+
+}  // namespace
+
 nlohmann::json ParseJson(const std::string& text, const std::string& source) {
+  CheckDepth(text, source);
   try {
     return nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
-    // Turn the byte offset into line:column for people.
-    size_t line = 1, column = 1;
-    for (size_t i = 0; i + 1 < e.byte && i < text.size(); ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        column = 1;
-      } else {
-        ++column;
-      }
-    }
+    // The byte offset as line:column for people.
     std::string what = e.what();
     const size_t pos = what.find("syntax error");
     if (pos != std::string::npos) what = what.substr(pos);
-    throw std::runtime_error(source + ":" + std::to_string(line) + ":" + std::to_string(column) +
-                             ": invalid JSON: " + what);
+    throw std::runtime_error(Position(text, source, e.byte) + ": invalid JSON: " + what);
+  } catch (const nlohmann::json::out_of_range& e) {
+    // A number beyond a double (1e400): nlohmann reports it as out_of_range 406, with no offset.
+    std::string what = e.what();
+    const size_t pos = what.find("number overflow");
+    if (pos != std::string::npos) what = what.substr(pos);
+    throw std::runtime_error(source + ": invalid JSON: " + what +
+                             " (beyond the range of a double)");
   }
 }
 

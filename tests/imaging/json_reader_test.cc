@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <stdexcept>
+#include <string>
+
 namespace fringe {
 namespace {
 
@@ -46,6 +49,32 @@ TEST(JsonObjectReader, TypeAndRangeErrors) {
 }
 
 TEST(JsonObjectReader, EscapesPointerTokens) { EXPECT_EQ(JsonPointerEscape("a/b~c"), "a~1b~0c"); }
+
+// fuzz found both (fuzz/regressions.md): a number beyond a double escaped ParseJson as
+// nlohmann's out_of_range instead of an error naming the file, and a document nested 10^5 deep
+// overflowed the stack when a loader copied or printed it.
+TEST(ParseJson, NumberOverflowAndDeepNestingAreClearErrors) {
+  try {
+    ParseJson("{\"width\": 1e400}", "scene.json");
+    FAIL() << "1e400 was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(),
+                 "scene.json: invalid JSON: number overflow parsing '1e400' (beyond the range of a "
+                 "double)");
+  }
+  const std::string deep =
+      "{\"metadata\": " + std::string(100000, '[') + std::string(100000, ']') + "}";
+  try {
+    ParseJson(deep, "experiment.json");
+    FAIL() << "10^5 levels were accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "experiment.json:1:525: invalid JSON: nested deeper than 512 levels");
+  }
+  // Level 513 is the 512th "[" (the object is level 1). 512 levels, and brackets inside
+  // strings, are fine.
+  EXPECT_NO_THROW(ParseJson(std::string(512, '[') + std::string(512, ']'), "ok.json"));
+  EXPECT_NO_THROW(ParseJson("\"" + std::string(1000, '[') + "\\\"\"", "ok.json"));
+}
 
 }  // namespace
 }  // namespace fringe
