@@ -244,7 +244,10 @@ std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::s
   if (!json.is_object() || !json.contains("grains") || !json["grains"].is_array()) {
     ThrowJsonError(source, "/grains", "expected a grains table (schema fringe.grains/1)");
   }
-  if (json.value("schema", "") != kSchema) {
+  // Not json.value("schema", ""): a schema that is not a string would throw nlohmann's
+  // type_error, which names no file.
+  const auto schema = json.find("schema");
+  if (schema == json.end() || !schema->is_string() || schema->get<std::string>() != kSchema) {
     ThrowJsonError(source, "/schema", "expected \"" + std::string(kSchema) + "\"");
   }
   std::vector<GrainRecord> out;
@@ -259,7 +262,9 @@ std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::s
     g.size_class = r.Integer("size_class", 0, 0, 1000);
     g.g2 = r.OptionalNumber("g2", Bounds::Any());
     g.g2_sum = r.OptionalNumber("g2_sum", Bounds::Any());
-    if (auto px = r.OptionalNumber("g2_pixels", Bounds::AtLeast(0))) {
+    // At most 2^53, where a double still counts pixels exactly (and far inside int64_t: a
+    // larger count made the cast undefined, fuzz/regressions.md).
+    if (auto px = r.OptionalNumber("g2_pixels", Bounds::Closed(0, 9007199254740992.0))) {
       g.g2_pixels = static_cast<int64_t>(*px);
     }
     g.theta_rad = r.OptionalNumber("theta", Bounds::Any());

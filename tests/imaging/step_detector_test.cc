@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <stdexcept>
+#include <string>
 
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/packing.h"
@@ -173,6 +175,25 @@ TEST(DetectStep, GrainTableRoundTripsThroughJsonAndCsv) {
 // grains.json names the operator that made its G^2 (a calibration belongs to its operator);
 // a file from before "g2_operator" names it through its options; without G^2 measured there is
 // no "g2_operator".
+// Found by running hand-made inputs through fuzz_grains (fuzz/regressions.md): a g2_pixels of
+// 1e300 was cast to int64_t (undefined: UBSan float-cast-overflow), and a schema that is not a
+// string escaped as nlohmann's type_error, naming no file.
+TEST(DetectStep, GrainsJsonHugePixelCountAndNonStringSchemaAreClearErrors) {
+  const auto message = [](const std::string& text) {
+    try {
+      GrainsFromJson(nlohmann::json::parse(text), "grains.json");
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(message("{\"schema\": \"fringe.grains/1\", \"grains\": [{\"id\": 0, \"x\": 0, "
+                    "\"y\": 0, \"radius\": 1, \"g2_pixels\": 1e300}]}"),
+            "grains.json: /grains/0/g2_pixels = 1e+300: must be in [0, 9.007199255e+15]");
+  EXPECT_EQ(message("{\"schema\": 5, \"grains\": []}"),
+            "grains.json: /schema: expected \"fringe.grains/1\"");
+}
+
 TEST(DetectStep, GrainsJsonNamesTheG2Operator) {
   StepResult step;
   step.g2_summary = G2Summary{};
