@@ -298,11 +298,14 @@ bool DumpReader::Next(const std::string& kind,
     for (size_t c = 0; c < ncol; ++c)
       parse_[c] = std::find(wanted->begin(), wanted->end(), out->columns[c]) != wanted->end();
   }
-  out->rows = static_cast<size_t>(count);
-  out->values.resize(out->rows * ncol);
+  // The header's count does not size the values: a corrupt one allocated what no file holds
+  // (2^40 rows), or, near 2^62, wrapped rows x columns to a small buffer that the rows then
+  // overran (fuzz/regressions.md). The values grow as rows are read (capacity is reused).
+  const size_t rows = static_cast<size_t>(count);
+  out->rows = 0;
+  out->values.clear();
   out->first_row_line = line_ + 1;
-  double* v = out->values.data();
-  for (size_t r = 0; r < out->rows; ++r) {
+  for (size_t r = 0; r < rows; ++r) {
     if (!Line(&line)) {
       Fail("file ends after " + std::to_string(r) + " of " + std::to_string(count) +
            " rows (a truncated snapshot)");
@@ -314,6 +317,8 @@ bool DumpReader::Next(const std::string& kind,
              " (a truncated snapshot)");
       }
     };
+    out->values.resize((r + 1) * ncol);
+    double* v = out->values.data() + r * ncol;
     size_t i = 0, c = 0;
     const size_t n = line.size();
     while (true) {
@@ -339,8 +344,8 @@ bool DumpReader::Next(const std::string& kind,
       truncated();
       Fail("row has " + std::to_string(c) + " fields, the header names " + std::to_string(ncol));
     }
-    v += ncol;
   }
+  out->rows = rows;
   ++snapshots_;
   return true;
 }

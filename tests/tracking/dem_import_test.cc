@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <random>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -499,6 +500,34 @@ TEST(DemImport, ColumnFlagsAreParsedStrictly) {
 
 namespace fringe {
 namespace {
+
+// Found by running hand-made inputs through fuzz_dem_dump (fuzz/regressions.md): the header's
+// row count sized the values before a row was read, so 2^40 rows asked for 16 TiB, and
+// 2^62 + 1 rows of 4 columns wrapped to a 4-value buffer that the next rows overran.
+TEST(DemDump, RowCountBeyondTheFileIsATruncatedSnapshot) {
+  testing::TempDir dir;
+  const std::string header = "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n";
+  const std::string box = "ITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n";
+  const struct {
+    std::string count, rows, expected;
+  } cases[] = {
+      {"1099511627776", "ITEM: ATOMS id x\n1 0\n", "file ends after 1 of 1099511627776 rows"},
+      {"4611686018427387905", "ITEM: ATOMS id x y z\n1 0 0 0\n2 0 0 0\n3 0 0 0\n",
+       "file ends after 3 of 4611686018427387905 rows"},
+  };
+  for (const auto& c : cases) {
+    const std::string path = dir.File("huge.dump");
+    testing::Spit(path, header + c.count + "\n" + box + c.rows);
+    DumpReader reader(path);
+    DumpSnapshot s;
+    try {
+      reader.Next("ATOMS", &s);
+      ADD_FAILURE() << c.count << " rows: accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(c.expected), std::string::npos) << e.what();
+    }
+  }
+}
 
 // The reader's numbers are bit for bit strtod's, in every form LAMMPS writes (%g, %.15g,
 // %.17g, integers, exponents of any size).
