@@ -270,7 +270,9 @@ std::vector<GrainRecord> GrainsFromJson(const nlohmann::json& json, const std::s
     g.size_class = r.Integer("size_class", 0, 0, 1000);
     g.g2 = r.OptionalNumber("g2", Bounds::Any());
     g.g2_sum = r.OptionalNumber("g2_sum", Bounds::Any());
-    if (auto px = r.OptionalNumber("g2_pixels", Bounds::AtLeast(0))) {
+    // At most 2^53, where a double still counts pixels exactly (and far inside int64_t: a
+    // larger count made the cast undefined, fuzz/regressions.md).
+    if (auto px = r.OptionalNumber("g2_pixels", Bounds::Closed(0, 9007199254740992.0))) {
       g.g2_pixels = static_cast<int64_t>(*px);
     }
     g.theta_rad = r.OptionalNumber("theta", Bounds::Any());

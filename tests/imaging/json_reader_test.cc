@@ -100,9 +100,7 @@ TEST(ParseJson, NumberOverflowAndDeepNestingAreClearErrors) {
     ParseJson("{\"width\": 1e400}", "scene.json");
     FAIL() << "1e400 was accepted";
   } catch (const std::runtime_error& e) {
-    EXPECT_STREQ(e.what(),
-                 "scene.json: invalid JSON: number overflow parsing '1e400' (beyond the range of a "
-                 "double)");
+    EXPECT_STREQ(e.what(), "scene.json:1:15: /width = 1e400: out of the range of a double");
   }
   const std::string deep =
       "{\"metadata\": " + std::string(100000, '[') + std::string(100000, ']') + "}";
@@ -110,11 +108,11 @@ TEST(ParseJson, NumberOverflowAndDeepNestingAreClearErrors) {
     ParseJson(deep, "experiment.json");
     FAIL() << "10^5 levels were accepted";
   } catch (const std::runtime_error& e) {
-    EXPECT_STREQ(e.what(), "experiment.json:1:525: invalid JSON: nested deeper than 512 levels");
+    EXPECT_EQ(std::string(e.what()).rfind("experiment.json: nested deeper than 256 levels", 0), 0u)
+        << e.what();
   }
-  // Level 513 is the 512th "[" (the object is level 1). 512 levels, and brackets inside
-  // strings, are fine.
-  EXPECT_NO_THROW(ParseJson(std::string(512, '[') + std::string(512, ']'), "ok.json"));
+  // 256 levels, and brackets inside strings, are fine.
+  EXPECT_NO_THROW(ParseJson(std::string(256, '[') + std::string(256, ']'), "ok.json"));
   EXPECT_NO_THROW(ParseJson("\"" + std::string(1000, '[') + "\\\"\"", "ok.json"));
 }
 

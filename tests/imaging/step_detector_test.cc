@@ -191,7 +191,7 @@ TEST(DetectStep, GrainsJsonHugePixelCountAndNonStringSchemaAreClearErrors) {
                     "\"y\": 0, \"radius\": 1, \"g2_pixels\": 1e300}]}"),
             "grains.json: /grains/0/g2_pixels = 1e+300: must be in [0, 9.007199255e+15]");
   EXPECT_EQ(message("{\"schema\": 5, \"grains\": []}"),
-            "grains.json: /schema: expected \"fringe.grains/1\"");
+            "grains.json: /schema = 5: expected \"fringe.grains/1\"");
 }
 
 TEST(DetectStep, GrainsJsonNamesTheG2Operator) {

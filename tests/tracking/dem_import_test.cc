@@ -511,9 +511,11 @@ TEST(DemDump, RowCountBeyondTheFileIsATruncatedSnapshot) {
   const struct {
     std::string count, rows, expected;
   } cases[] = {
-      {"1099511627776", "ITEM: ATOMS id x\n1 0\n", "file ends after 1 of 1099511627776 rows"},
+      {"1099511627776", "ITEM: ATOMS id x\n1 0\n",
+       "row count 1099511627776: more than 10000000, the bound on a snapshot (kMaxDumpRows)"},
       {"4611686018427387905", "ITEM: ATOMS id x y z\n1 0 0 0\n2 0 0 0\n3 0 0 0\n",
-       "file ends after 3 of 4611686018427387905 rows"},
+       "row count 4611686018427387905: more than 10000000"},
+      {"20", "ITEM: ATOMS id x\n1 0\n2 0\n", "file ends after 2 of 20 rows"},
   };
   for (const auto& c : cases) {
     const std::string path = dir.File("huge.dump");
