@@ -40,10 +40,11 @@ constexpr const char* kTiffDepths = "(supported: 8, 16, 32-bit float)";
 constexpr size_t kTargetStripBytes = size_t{1} << 20;
 // Above this many pixel bytes a classic TIFF's 32-bit offsets may overflow: write BigTIFF.
 constexpr uint64_t kBigTiffThresholdBytes = uint64_t{3} << 30;
-// The TIFF reader's caps, checked before anything is allocated (a compressed file, or its tiles,
-// can claim any size in a few bytes): 2^27 pixels (134 MP, 7 x an 18 MP camera frame), and
-// 2^29 bytes (512 MiB) of decoded samples per image and per tile.
-constexpr uint64_t kMaxTiffPixels = uint64_t{1} << 27;
+// The TIFF reader's caps besides the pixel cap, checked before anything is allocated (a
+// compressed file, or its tiles, can claim any size in a few bytes): an image's decoded samples
+// at most 8 bytes a pixel under the pixel cap (four 16-bit samples), and a tile at most 2^29
+// bytes (512 MiB).
+constexpr uint64_t kMaxTiffBytesPerPixel = 8;
 constexpr uint64_t kMaxTiffDecodedBytes = uint64_t{1} << 29;
 
 [[noreturn]] void Fail(const std::string& path, const std::string& what) {
@@ -531,17 +532,15 @@ TiffLayout ReadTiffLayout(TIFF* tif, const std::string& path) {
   layout.separate_planes = planar == PLANARCONFIG_SEPARATE;
   layout.compressed = compression != COMPRESSION_NONE;
   if (samples == 0) Fail(path, corrupt + "0 samples per pixel");
+  // The pixel count is under the pixel cap (CheckPixelCap above); the samples per pixel are not.
   const uint64_t pixels = uint64_t{width} * height;
-  if (pixels > kMaxTiffPixels) {
-    Fail(path, unsupported + std::to_string(width) + " x " + std::to_string(height) + " = " +
-                   std::to_string(pixels) + " pixels is above the reader's cap of " +
-                   std::to_string(kMaxTiffPixels) + " pixels");
-  }
   const uint64_t decoded_bytes = pixels * samples * std::max(1, bits / 8);
-  if (decoded_bytes > kMaxTiffDecodedBytes) {
+  const uint64_t max_bytes = MaxImagePixels() * kMaxTiffBytesPerPixel;
+  if (decoded_bytes > max_bytes) {
     Fail(path, unsupported + std::to_string(decoded_bytes) + " bytes of samples (" +
                    std::to_string(samples) + " per pixel) is above the reader's cap of " +
-                   std::to_string(kMaxTiffDecodedBytes) + " bytes");
+                   std::to_string(max_bytes) + " bytes (" + std::to_string(kMaxTiffBytesPerPixel) +
+                   " a pixel under the pixel cap)");
   }
   if (planar != PLANARCONFIG_CONTIG && planar != PLANARCONFIG_SEPARATE) {
     Fail(path, corrupt + "planar configuration " + std::to_string(planar));
