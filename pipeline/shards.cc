@@ -25,21 +25,6 @@ using nlohmann::json;
 
 constexpr const char* kRunSchema = "fringe.run/1";
 
-std::string Hex(std::uint64_t h) {
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
-  return hex;
-}
-
-std::uint64_t Fnv1a(const std::string& bytes) {
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
-
 std::string Now() {
   const std::time_t t = std::time(nullptr);
   char buf[32];
@@ -130,15 +115,15 @@ json RunIdentity(const Experiment& experiment,
   return json{{"schema", kRunSchema},
               {"fringe_version", FRINGE_VERSION},
               {"manifest", fs::absolute(manifest_path).lexically_normal().string()},
-              {"manifest_hash", Hex(Fnv1a(ReadFileToString(manifest_path)))},
+              {"manifest_hash", HashHex(ReadFileToString(manifest_path))},
               {"steps",
                {{"count", indices.size()},
                 {"first", indices.empty() ? -1 : indices.front()},
                 {"last", indices.empty() ? -1 : indices.back()},
-                {"hash", Hex(Fnv1a(index_text))}}},
+                {"hash", HashHex(index_text)}}},
               {"detect", StepOptionsToJson(options.detect)},
               {"calibration",
-               options.calibration ? json(Hex(Fnv1a(options.calibration_text))) : json(nullptr)},
+               options.calibration ? json(HashHex(options.calibration_text)) : json(nullptr)},
               {"shards", shards}};
 }
 

@@ -90,7 +90,7 @@ std::string ForcesHash(const Experiment& experiment,
     key += std::to_string(unit[k]) + " " +
            StepInputHash(experiment, experiment.steps[unit[k]], options) + "\n";
   }
-  return Hex(Fnv1a(key));
+  return HashHex(key);
 }
 
 // The forces of a unit's steps, in order, on a tracker and a forces stage of the unit's own:
@@ -307,6 +307,8 @@ std::vector<bool> UnitStepsDone(const Experiment& experiment,
   return done;
 }
 
+std::string HashHex(const std::string& bytes) { return Hex(Fnv1a(bytes)); }
+
 std::string StepDir(const std::string& out_dir, int index) {
   char name[32];
   std::snprintf(name, sizeof name, "step_%05d", index);
@@ -328,9 +330,7 @@ std::string StepInputHash(const Experiment& experiment,
   } else {
     key += "grains " + FileIdentity(ResolveExperimentPath(experiment, step.grains)) + "\n";
   }
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(Fnv1a(key)));
-  return hex;
+  return HashHex(key);
 }
 
 std::vector<StepOutcome> RunSteps(const Experiment& experiment,
