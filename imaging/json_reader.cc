@@ -1,7 +1,12 @@
 #include "imaging/json_reader.h"
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iterator>
 #include <sstream>
 #include <stdexcept>
 #include <unordered_set>
@@ -65,8 +70,9 @@ class StrictJsonCheck {
  public:
   using json = nlohmann::json;
 
-  StrictJsonCheck(const std::string& text, const std::string& source)
-      : text_(text), source_(source) {}
+  // `locate` turns a byte offset of the input into "source:line:column".
+  StrictJsonCheck(std::function<std::string(size_t)> locate, const std::string& source)
+      : locate_(std::move(locate)), source_(source) {}
 
   bool null() { return Scalar(); }
   bool boolean(bool) { return Scalar(); }
@@ -92,7 +98,7 @@ class StrictJsonCheck {
   }
 
   bool parse_error(std::size_t byte, const std::string& token, const json::exception& e) {
-    const std::string where = source_ + ":" + LineColumn(text_, byte);
+    const std::string where = locate_(byte);
     if (e.id == 406) {  // out_of_range.406: a number beyond a double
       throw std::runtime_error(where + ": " + (frames_.empty() ? "/" : Pointer()) + " = " + token +
                                ": out of the range of a double");
@@ -166,32 +172,82 @@ class StrictJsonCheck {
   }
   std::string Pointer() const { return Pointer(frames_.size()); }
 
-  const std::string& text_;
+  std::function<std::string(size_t)> locate_;
   const std::string& source_;
   std::vector<Frame> frames_;
   size_t values_ = 0;
 };
 
+// An input iterator over a stream buffer that keeps every character it steps over, so that the
+// strict pass reads a file once, stops reading where a bound is broken, and hands the text it
+// read to the DOM parse when nothing was.
+class RecordingIterator {
+ public:
+  using iterator_category = std::input_iterator_tag;
+  using value_type = char;
+  using difference_type = std::ptrdiff_t;
+  using pointer = const char*;
+  using reference = char;
+
+  RecordingIterator() = default;  // the end
+  RecordingIterator(std::streambuf* buffer, std::string* text) : buffer_(buffer), text_(text) {}
+
+  char operator*() const { return std::char_traits<char>::to_char_type(buffer_->sgetc()); }
+  RecordingIterator& operator++() {
+    text_->push_back(std::char_traits<char>::to_char_type(buffer_->sbumpc()));
+    return *this;
+  }
+  bool operator==(const RecordingIterator& other) const { return AtEnd() == other.AtEnd(); }
+  bool operator!=(const RecordingIterator& other) const { return !(*this == other); }
+
+ private:
+  bool AtEnd() const {
+    return buffer_ == nullptr ||
+           std::char_traits<char>::eq_int_type(buffer_->sgetc(), std::char_traits<char>::eof());
+  }
+  std::streambuf* buffer_ = nullptr;
+  std::string* text_ = nullptr;
+};
+
 }  // namespace
 
 nlohmann::json ParseJson(const std::string& text, const std::string& source) {
-  StrictJsonCheck check(text, source);
+  StrictJsonCheck check([&](size_t byte) { return source + ":" + LineColumn(text, byte); },
+                        source);
   nlohmann::json::sax_parse(text, &check);
   // The text is known good and within the bounds: the parse below cannot fail.
   return nlohmann::json::parse(text);
 }
 
 nlohmann::json LoadJsonFile(const std::string& path) {
+  namespace fs = std::filesystem;
   std::error_code ec;
-  if (std::filesystem::is_regular_file(path, ec)) {
-    const std::uintmax_t bytes = std::filesystem::file_size(path, ec);
-    if (!ec && bytes > kMaxJsonFileBytes) {
-      throw std::runtime_error(path + ": " + std::to_string(bytes) + " bytes: larger than the " +
-                               std::to_string(kMaxJsonFileBytes) +
-                               "-byte bound on a JSON file (kMaxJsonFileBytes)");
-    }
+  if (!fs::exists(path, ec)) throw std::runtime_error(path + ": file does not exist");
+  if (fs::is_directory(path, ec)) throw std::runtime_error(path + ": is a folder, not a file");
+  const bool regular = fs::is_regular_file(path, ec);
+  const std::uintmax_t bytes = regular ? fs::file_size(path, ec) : 0;
+  if (regular && !ec && bytes > kMaxJsonFileBytes) {
+    throw std::runtime_error(path + ": " + std::to_string(bytes) + " bytes: larger than the " +
+                             std::to_string(kMaxJsonFileBytes) +
+                             "-byte bound on a JSON file (kMaxJsonFileBytes)");
   }
-  return ParseJson(ReadFileToString(path), path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open: " + std::strerror(errno));
+  // The strict pass streams the file: a bound broken early (10^7 grains) stops the reading there.
+  std::string text;
+  if (regular && !ec) text.reserve(bytes);
+  StrictJsonCheck check(
+      [&](size_t byte) {
+        // Only the text read so far is needed: the error is within it.
+        return path + ":" + LineColumn(text, byte);
+      },
+      path);
+  nlohmann::json::sax_parse(RecordingIterator(in.rdbuf(), &text), RecordingIterator(), &check);
+  if (regular && !ec && text.size() != bytes) {
+    throw std::runtime_error(path + ": read failed after " + std::to_string(text.size()) + " of " +
+                             std::to_string(bytes) + " bytes");
+  }
+  return nlohmann::json::parse(text);
 }
 
 void ThrowJsonError(const std::string& source,

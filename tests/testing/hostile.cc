@@ -22,15 +22,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The promise (1 GB, 10 s a case) is the Release build's. Under AddressSanitizer (.ci/run) every
-// allocation carries its redzones and every access its check: the same case takes 3-5x as long
-// and more memory, and the bounds are scaled by this factor there.
-#if defined(__SANITIZE_ADDRESS__)
-constexpr double kSanitizerFactor = 4.0;
-#else
-constexpr double kSanitizerFactor = 1.0;
-#endif
-
 std::uint64_t Fnv1a(const std::string& bytes, std::uint64_t h) {
   for (unsigned char c : bytes) {
     h ^= c;
@@ -131,8 +122,8 @@ HostileRun ExpectRefused(const std::string& fringe_binary, const HostileCase& c)
   if (!c.out_dir.empty()) {
     EXPECT_EQ(TreeDigest(c.out_dir), before) << c.name << ": " << c.out_dir << " changed";
   }
-  EXPECT_LT(r.peak_mb, 1024.0 * kSanitizerFactor) << c.name;
-  EXPECT_LT(r.seconds, 10.0 * kSanitizerFactor) << c.name;
+  EXPECT_LT(r.peak_mb, 1024.0) << c.name;
+  EXPECT_LT(r.seconds, 10.0) << c.name;
   EXPECT_FALSE(r.timed_out) << c.name;
   return r;
 }
