@@ -186,6 +186,19 @@ int RunProcess(int argc, char** argv) {
         shard_text.empty() ? std::nullopt : std::optional<ShardSpec>(ParseShard(shard_text));
     const std::vector<size_t> block = shard ? ShardBlock(which, *shard, run) : which;
     run.Check();
+    // A run refused from here on leaves the folder as it found it: its lock file goes with the
+    // lock, the step folders that got nothing go with their locks, then these if they are empty.
+    struct EmptyFolders {
+      std::vector<std::string> dirs;
+      ~EmptyFolders() {
+        for (const std::string& d : dirs) {
+          std::error_code ec;
+          fs::remove(d, ec);  // only an empty folder goes
+        }
+      }
+    } empty_folders;
+    empty_folders.dirs.push_back(out + "/steps");
+    if (!fs::exists(out)) empty_folders.dirs.push_back(out);
     CreateOutputFolder("--out", out);
     // Shards share the folder; a merge or a single run has it to itself.
     const FileLock dir_lock = FileLock::Try(

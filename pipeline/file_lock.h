@@ -2,6 +2,7 @@
 // same work twice or write the same file at once: a run's folder (fringe process holds it
 // exclusively, its shards hold it shared) and each step's folder (held while the step is read,
 // computed and written). The lock goes with the process: a killed process leaves no stale lock.
+// The lock file goes with its last holder (Release), so a finished or refused run leaves none.
 // On NFS, Linux emulates flock with POSIX byte-range locks (lockd / NFSv4): they hold across
 // machines there; on a file system without locking the lock is per machine (docs/cluster.md).
 #ifndef FRINGE_PIPELINE_FILE_LOCK_H_
@@ -35,6 +36,7 @@ class FileLock {
  private:
   static FileLock Lock(const std::string& path, Mode mode, bool wait);
   int fd_ = -1;
+  std::string path_;
 };
 
 }  // namespace fringe

@@ -140,6 +140,22 @@ void RunUnitForces(const Experiment& experiment,
   }
 }
 
+// A lock on a step's folder that, let go, takes the folder too when nothing was written into it
+// (the step failed): a refused run leaves no empty step folders behind.
+struct StepFolderLock {
+  std::string dir;
+  FileLock lock;
+  StepFolderLock() = default;
+  StepFolderLock(const StepFolderLock&) = delete;
+  StepFolderLock& operator=(const StepFolderLock&) = delete;
+  ~StepFolderLock() {
+    if (dir.empty()) return;
+    lock.Release();
+    std::error_code ec;
+    fs::remove(dir, ec);  // only an empty folder goes
+  }
+};
+
 StepOutcome RunOne(const Experiment& experiment,
                    const ExperimentStep& step,
                    const std::string& out_dir,
@@ -159,9 +175,10 @@ StepOutcome RunOne(const Experiment& experiment,
     outcome.error = dir + ": cannot create: " + ec.message();
     return outcome;
   }
-  FileLock lock;
+  StepFolderLock lock;
+  lock.dir = dir;
   try {
-    lock = FileLock::Wait(dir + "/.lock", FileLock::Mode::kExclusive);
+    lock.lock = FileLock::Wait(dir + "/.lock", FileLock::Mode::kExclusive);
   } catch (const std::exception& e) {
     outcome.status = StepStatus::kFailed;
     outcome.error = e.what();
@@ -375,12 +392,12 @@ std::vector<StepOutcome> RunSteps(const Experiment& experiment,
       std::vector<StepOutcome> done;
       {
         // One process at a time on a chain (its forces are fitted in order).
-        FileLock chain_lock;
+        StepFolderLock chain_lock;
         if (options.forces) {
-          const std::string first = StepDir(out_dir, experiment.steps[unit.front()].index);
+          chain_lock.dir = StepDir(out_dir, experiment.steps[unit.front()].index);
           std::error_code ec;
-          fs::create_directories(first, ec);
-          chain_lock = FileLock::Wait(first + "/.chain.lock", FileLock::Mode::kExclusive);
+          fs::create_directories(chain_lock.dir, ec);
+          chain_lock.lock = FileLock::Wait(chain_lock.dir + "/.chain.lock", FileLock::Mode::kExclusive);
         }
         for (size_t p : unit) {
           done.push_back(RunOne(experiment, experiment.steps[p], out_dir, options, &worker));

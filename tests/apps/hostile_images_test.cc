@@ -157,11 +157,11 @@ TEST_F(HostileImages, PixelCapFollowsTheEnvironment) {
 }
 
 // One-step manifests: a step whose image is refused fails, and a run whose every step failed
-// fails as a whole, its last stderr line naming the file. No result is written (the folder gets
-// only the run's lock, the step's folder and failed_steps.json saying why), and the sentinel of
-// an earlier run is untouched.
+// fails as a whole, its last stderr line naming the file. The folder of an earlier run is left
+// exactly as it was: no result, no lock file, no empty step folder.
 TEST_F(HostileImages, ProcessRefusesAStepOfEachRefusedCase) {
   testing::TempDir tmp;
+  bool fresh_checked = false;
   for (const ImageCase& c : *cases_) {
     if (c.read || c.needs_unprivileged) continue;
     SCOPED_TRACE(c.name + ": " + c.what);
@@ -176,6 +176,7 @@ TEST_F(HostileImages, ProcessRefusesAStepOfEachRefusedCase) {
     experiment["steps"].push_back(step);
     testing::Spit(manifest, experiment.dump());
     const std::string out = OutputFolder(tmp, c.name);
+    const std::string before = testing::TreeDigest(out);
     const HostileRun r = testing::RunHostile(Fringe() + " process " + Quote(manifest) +
                                              " --threads 1 --no-report --out " + Quote(out));
     EXPECT_EQ(r.exit_code, 1) << r.err;
@@ -187,12 +188,19 @@ TEST_F(HostileImages, ProcessRefusesAStepOfEachRefusedCase) {
     EXPECT_NE(last.find("every step failed"), std::string::npos) << r.err;
     EXPECT_NE(last.find(c.reference), std::string::npos) << r.err;
     for (const std::string& n : c.names) EXPECT_NE(last.find(n), std::string::npos) << r.err;
+    EXPECT_EQ(testing::TreeDigest(out), before) << out << " changed";
     EXPECT_EQ(testing::Slurp(out + "/sentinel.txt"), "a result of an earlier run\n");
-    for (const char* result : {"steps/step_00000/grains.json", "tracks.csv", "steps.csv",
-                               "summary.json", "process.json", "report.html"}) {
-      EXPECT_FALSE(fs::exists(out + "/" + result)) << result;
+    // A folder the refused run had to make is not left behind either (once is enough).
+    if (!fresh_checked) {
+      fresh_checked = true;
+      const std::string fresh = tmp.File("fresh_" + c.name);
+      const HostileRun f = testing::RunHostile(Fringe() + " process " + Quote(manifest) +
+                                               " --threads 1 --no-report --out " + Quote(fresh));
+      EXPECT_EQ(f.exit_code, 1) << f.err;
+      EXPECT_FALSE(fs::exists(fresh)) << fresh << ": left behind by a refused run";
     }
   }
+  EXPECT_TRUE(fresh_checked);
 }
 
 }  // namespace
