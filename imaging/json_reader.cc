@@ -212,8 +212,7 @@ class RecordingIterator {
 }  // namespace
 
 nlohmann::json ParseJson(const std::string& text, const std::string& source) {
-  StrictJsonCheck check([&](size_t byte) { return source + ":" + LineColumn(text, byte); },
-                        source);
+  StrictJsonCheck check([&](size_t byte) { return source + ":" + LineColumn(text, byte); }, source);
   nlohmann::json::sax_parse(text, &check);
   // The text is known good and within the bounds: the parse below cannot fail.
   return nlohmann::json::parse(text);

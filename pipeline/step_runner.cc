@@ -397,7 +397,8 @@ std::vector<StepOutcome> RunSteps(const Experiment& experiment,
           chain_lock.dir = StepDir(out_dir, experiment.steps[unit.front()].index);
           std::error_code ec;
           fs::create_directories(chain_lock.dir, ec);
-          chain_lock.lock = FileLock::Wait(chain_lock.dir + "/.chain.lock", FileLock::Mode::kExclusive);
+          chain_lock.lock =
+              FileLock::Wait(chain_lock.dir + "/.chain.lock", FileLock::Mode::kExclusive);
         }
         for (size_t p : unit) {
           done.push_back(RunOne(experiment, experiment.steps[p], out_dir, options, &worker));
