@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "imaging/atomic_file.h"
+#include "imaging/content_hash.h"
 #include "imaging/json_reader.h"
 
 #ifndef FRINGE_VERSION

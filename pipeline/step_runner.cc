@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "imaging/atomic_file.h"
+#include "imaging/content_hash.h"
 #include "imaging/image_io.h"
 #include "imaging/json_reader.h"
 #include "imaging/option_util.h"
@@ -25,14 +26,6 @@ namespace fringe {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::uint64_t Fnv1a(const std::string& bytes, std::uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
 
 // "path size mtime" of the file behind an image reference or grains path.
 std::string FileIdentity(const std::string& reference) {
@@ -70,12 +63,6 @@ struct Worker {
 
 bool HasPolarized(const ExperimentStep& step) {
   return step.images && !step.images->polarized.empty();
-}
-
-std::string Hex(std::uint64_t h) {
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
-  return hex;
 }
 
 // The hash forces.json of unit[i] must carry: the forces options and every step of the chain up
@@ -323,8 +310,6 @@ std::vector<bool> UnitStepsDone(const Experiment& experiment,
   }
   return done;
 }
-
-std::string HashHex(const std::string& bytes) { return Hex(Fnv1a(bytes)); }
 
 std::string StepDir(const std::string& out_dir, int index) {
   char name[32];

@@ -107,9 +107,6 @@ std::vector<bool> UnitStepsDone(const Experiment& experiment,
                                 const std::string& out_dir,
                                 const StepRunOptions& options);
 
-// FNV-1a (64 bit) of `bytes` as 16 hex digits: the hash of every input and option the runs keep.
-std::string HashHex(const std::string& bytes);
-
 // out_dir/steps/step_NNNNN (index zero-padded to 5 digits).
 std::string StepDir(const std::string& out_dir, int index);
 

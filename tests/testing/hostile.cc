@@ -14,23 +14,13 @@
 #include <fstream>
 #include <thread>
 
+#include "imaging/content_hash.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {
 namespace testing {
-namespace {
 
 namespace fs = std::filesystem;
-
-std::uint64_t Fnv1a(const std::string& bytes, std::uint64_t h) {
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
-
-}  // namespace
 
 HostileRun RunHostile(const std::string& command_line, double timeout_s) {
   TempDir tmp;
@@ -89,7 +79,7 @@ std::string TreeDigest(const std::string& dir) {
   if (!fs::exists(fs::symlink_status(dir, ec))) return "";
   std::vector<std::string> entries;
   if (!fs::is_directory(dir, ec)) {
-    entries.push_back("file " + std::to_string(Fnv1a(Slurp(dir), 1469598103934665603ull)));
+    entries.push_back("file " + std::to_string(Fnv1a(Slurp(dir))));
   } else {
     for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::end(it);
          it.increment(ec)) {
@@ -98,7 +88,7 @@ std::string TreeDigest(const std::string& dir) {
       std::string e = rel.string() + " " + std::to_string(static_cast<int>(st.type()));
       if (fs::is_regular_file(st)) {
         e += " " + std::to_string(fs::file_size(it->path(), ec)) + " " +
-             std::to_string(Fnv1a(Slurp(it->path().string()), 1469598103934665603ull));
+             std::to_string(Fnv1a(Slurp(it->path().string())));
       }
       entries.push_back(e);
     }
@@ -106,8 +96,7 @@ std::string TreeDigest(const std::string& dir) {
   std::sort(entries.begin(), entries.end());
   std::string all;
   for (const std::string& e : entries) all += e + "\n";
-  return std::to_string(Fnv1a(all, 1469598103934665603ull)) + " (" +
-         std::to_string(entries.size()) + " entries)";
+  return std::to_string(Fnv1a(all)) + " (" + std::to_string(entries.size()) + " entries)";
 }
 
 HostileRun ExpectRefused(const std::string& fringe_binary, const HostileCase& c) {
