@@ -8,6 +8,8 @@ target_link_libraries(fringe_testing PUBLIC fringe::synthetic fringe::imaging GT
 target_compile_definitions(fringe_testing PUBLIC
   FRINGE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   FRINGE_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
+target_compile_definitions(fringe_testing PRIVATE
+  FRINGE_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/cache")
 
 # The hostile-input corpus (issue 17): a library that writes it (images, JSON, CSV), and
 # fringe_hostile_corpus DIR that writes it for fuzzers and people. No GoogleTest in either.

@@ -84,14 +84,7 @@ class FailingDisk : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    const std::string scene = std::string(FRINGE_SAMPLES_DIR) + "/scene_small.json";
-    auto r = Fringe("synth sequence --scene " + scene +
-                    " --cycles 1 --amplitude 0.01 --strain-step 0.0025 --quiet --out " +
-                    dir_->File("seq"));
-    ASSERT_EQ(r.exit_code, 0) << r.err;
-    r = Fringe("synth render-sequence " + dir_->File("seq") +
-               "/experiment.json --blur 0.7 --noise 0.01 --out " + dir_->File("images"));
-    ASSERT_EQ(r.exit_code, 0) << r.err;
+    ASSERT_EQ(testing::RenderSmallSequence(FRINGE_BINARY, dir_->path()), "");
   }
   static void TearDownTestSuite() {
     delete dir_;

@@ -40,13 +40,7 @@ class ProcessCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    const std::string scene = std::string(FRINGE_SAMPLES_DIR) + "/scene_small.json";
-    auto r = Fringe("synth sequence --scene " + scene +
-                    " --cycles 1 --amplitude 0.01 --strain-step 0.0025 --quiet --out " + Seq());
-    ASSERT_EQ(r.exit_code, 0) << r.err;
-    r = Fringe("synth render-sequence " + Seq() +
-               "/experiment.json --blur 0.7 --noise 0.01 --out " + Images());
-    ASSERT_EQ(r.exit_code, 0) << r.err;
+    ASSERT_EQ(testing::RenderSmallSequence(FRINGE_BINARY, dir_->path()), "");
   }
   static void TearDownTestSuite() {
     delete dir_;

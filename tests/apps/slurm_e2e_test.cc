@@ -80,15 +80,8 @@ class SlurmEndToEnd : public ::testing::Test {
     started_ = true;
     setenv("SLURM_CONF", (cluster + "/slurm.conf").c_str(), 1);
     // The experiment and the single-process run every sharded one must reproduce.
-    const std::string scene = std::string(FRINGE_SAMPLES_DIR) + "/scene_small.json";
-    auto f = Fringe("synth sequence --scene " + scene +
-                    " --cycles 1 --amplitude 0.01 --strain-step 0.0025 --quiet --out " +
-                    dir_->File("seq"));
-    ASSERT_EQ(f.exit_code, 0) << f.err;
-    f = Fringe("synth render-sequence " + dir_->File("seq") +
-               "/experiment.json --blur 0.7 --noise 0.01 --out " + dir_->File("images"));
-    ASSERT_EQ(f.exit_code, 0) << f.err;
-    f = Fringe("process " + Manifest() + " --threads 2 --out " + dir_->File("single"));
+    ASSERT_EQ(testing::RenderSmallSequence(FRINGE_BINARY, dir_->path()), "");
+    const auto f = Fringe("process " + Manifest() + " --threads 2 --out " + dir_->File("single"));
     ASSERT_EQ(f.exit_code, 0) << f.err;
   }
   static void TearDownTestSuite() {

@@ -1,5 +1,8 @@
 #include "tests/testing/test_util.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -10,6 +13,8 @@
 #include <random>
 #include <sstream>
 #include <stdexcept>
+
+#include "imaging/content_hash.h"
 
 namespace fringe {
 namespace testing {
@@ -54,6 +59,62 @@ CommandResult RunCommandLine(const std::string& command_line) {
   r.out = Slurp(out);
   r.err = Slurp(err);
   return r;
+}
+
+std::string RenderSmallSequence(const std::string& fringe_binary, const std::string& dir) {
+  namespace fs = std::filesystem;
+  const std::string scene = std::string(FRINGE_SAMPLES_DIR) + "/scene_small.json";
+  // Paths inside the cache are relative (the commands run there), so the copies hold no trace of
+  // where they were made.
+  const std::string commands =
+      fringe_binary + " synth sequence --scene " + scene +
+      " --cycles 1 --amplitude 0.01 --strain-step 0.0025 --quiet --out seq && " + fringe_binary +
+      " synth render-sequence seq/experiment.json --blur 0.7 --noise 0.01 --out images";
+  struct stat binary {};
+  if (::stat(fringe_binary.c_str(), &binary) != 0) return fringe_binary + ": not found";
+  const std::string key =
+      HashHex(commands + " " + std::to_string(binary.st_size) + " " +
+              std::to_string(binary.st_mtim.tv_sec) + "." + std::to_string(binary.st_mtim.tv_nsec));
+  const fs::path cache = fs::path(FRINGE_TEST_CACHE_DIR) / ("small_sequence_" + key);
+  std::error_code ec;
+  fs::create_directories(FRINGE_TEST_CACHE_DIR, ec);
+  // One process renders; the others wait for it on the lock, then copy.
+  const std::string lock_path = cache.string() + ".lock";
+  const int lock = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock < 0 || ::flock(lock, LOCK_EX) != 0) {
+    if (lock >= 0) ::close(lock);
+    return lock_path + ": cannot lock";
+  }
+  std::string error;
+  if (!fs::exists(cache / "images" / "experiment.json")) {
+    // What an earlier binary rendered is stale now.
+    for (const auto& entry : fs::directory_iterator(FRINGE_TEST_CACHE_DIR, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (name.rfind("small_sequence_", 0) == 0 && entry.is_directory() && entry.path() != cache) {
+        fs::remove_all(entry.path(), ec);
+      }
+    }
+    const fs::path building = cache.string() + ".building";
+    fs::remove_all(building, ec);
+    fs::create_directories(building, ec);
+    const CommandResult r = RunCommandLine("cd '" + building.string() + "' && " + commands);
+    if (r.exit_code != 0) {
+      error = "rendering the small sequence failed (exit " + std::to_string(r.exit_code) +
+              "): " + r.err;
+    } else {
+      fs::rename(building, cache, ec);
+      if (ec) error = cache.string() + ": " + ec.message();
+    }
+  }
+  ::close(lock);
+  if (!error.empty()) return error;
+  fs::create_directories(dir, ec);
+  for (const char* part : {"seq", "images"}) {
+    fs::copy(cache / part, fs::path(dir) / part, fs::copy_options::recursive, ec);
+    if (ec)
+      return (fs::path(dir) / part).string() + ": cannot copy the cached sequence: " + ec.message();
+  }
+  return "";
 }
 
 double MeanInDisk(const cv::Mat& image, double cx, double cy, double radius) {

@@ -48,6 +48,14 @@ struct CommandResult {
 };
 CommandResult RunCommandLine(const std::string& command_line);
 
+// The small rendered sequence several end-to-end suites run on: samples/scene_small.json sheared
+// one cycle (amplitude 0.01, steps of 0.0025: 9 steps), rendered with blur 0.7 and noise 0.01,
+// all seeded. Writes dir/seq (`fringe synth sequence`: the truth) and dir/images (`fringe synth
+// render-sequence`: dir/images/experiment.json and the step images). Rendered once per fringe
+// binary into a cache in the build folder (a suite's every test process would otherwise render
+// it again), then copied, so a test may change its copy. Returns "" or what failed.
+std::string RenderSmallSequence(const std::string& fringe_binary, const std::string& dir);
+
 // Path of a file under ../shared/data beside the repository.
 std::string SharedDataPath(const std::string& relative);
 
