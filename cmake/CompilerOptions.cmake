@@ -8,6 +8,12 @@ if(FRINGE_SANITIZE)
   target_compile_options(fringe_options INTERFACE -fsanitize=address,undefined
                                                   -fno-omit-frame-pointer -fno-sanitize-recover=all)
   target_link_options(fringe_options INTERFACE -fsanitize=address,undefined)
+  # Position-dependent executables: a sanitized binary carries ~10^6 relative relocations (its
+  # instrumented globals and vtables), which a PIE resolves at every start. The suite starts the
+  # fringe command hundreds of times and a test binary once a test: a start fell from 0.54 to
+  # 0.38 s here.
+  target_compile_options(fringe_options INTERFACE -fno-pie)
+  target_link_options(fringe_options INTERFACE -no-pie)
 endif()
 
 # FRINGE_FUZZ: every target (the system libraries aside) gets libFuzzer's coverage hooks
