@@ -1,6 +1,6 @@
 # Every external dependency is found here, once, with its minimum version, and exposed as the
 # imported targets the rest of the build links: opencv_core, opencv_imgproc, opencv_imgcodecs,
-# Eigen3::Eigen, TIFF::TIFF, PkgConfig::LIBRAW, nlohmann_json::nlohmann_json, CLI11::CLI11,
+# Eigen3::Eigen, TIFF::TIFF, JPEG::JPEG, PkgConfig::LIBRAW, nlohmann_json::nlohmann_json, CLI11::CLI11,
 # GTest::gtest_main, benchmark::benchmark. All come from Debian packages (.ci/install-deps lists
 # them).
 
@@ -31,6 +31,11 @@ endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TIFF 4.0 REQUIRED)
+# libjpeg decodes JPEG for imaging/image_io.cc directly (not through cv::imdecode), so that a
+# warning about corrupt data refuses the file instead of being printed. Debian's libjpeg-dev is
+# libjpeg-turbo (62 API), the library OpenCV's own JPEG codec links; image_io.cc needs its
+# JCS_EXT_BGR output and checks for it.
+find_package(JPEG 62 REQUIRED)
 # zlib reads gzip-compressed DEM dumps (tracking/dem_dump.cc); libtiff links it already.
 find_package(ZLIB REQUIRED)
 # LibRaw decodes camera raw files and DNG for imaging/image_io.cc: dozens of vendor formats,

@@ -16,7 +16,8 @@ fringe_library(imaging
     orientation.cc
   LINKS
     opencv_core opencv_imgproc opencv_imgcodecs TIFF::TIFF nlohmann_json::nlohmann_json)
-# Camera raw decoding is an implementation detail of image_io.cc: no header exposes LibRaw.
-target_link_libraries(fringe_imaging PRIVATE PkgConfig::LIBRAW)
+# Camera raw and JPEG decoding are implementation details of image_io.cc: no header exposes
+# LibRaw or libjpeg.
+target_link_libraries(fringe_imaging PRIVATE PkgConfig::LIBRAW JPEG::JPEG)
 
 add_subdirectory(synthetic)

@@ -10,6 +10,7 @@
 #include <cctype>
 #include <cerrno>
 #include <climits>
+#include <csetjmp>
 #include <cstdarg>
 #include <cstdint>
 #include <cstdio>
@@ -17,6 +18,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -26,6 +28,13 @@
 #include <vector>
 
 #include "imaging/atomic_file.h"
+
+// After <cstdio>: jpeglib.h uses FILE and size_t without declaring them. libjpeg-turbo's, for
+// its JCS_EXT_BGR output.
+#include <jpeglib.h>
+#ifndef JCS_EXTENSIONS
+#error "imaging/image_io.cc needs libjpeg-turbo's jpeglib.h (JCS_EXT_BGR)"
+#endif
 
 namespace fringe {
 namespace {
@@ -81,7 +90,7 @@ void CheckPixelCap(const std::string& path, uint64_t width, uint64_t height) {
 }
 
 // The formats told apart by their first bytes.
-enum class Format { kTiff, kPng, kJpeg, kRaw, kOther };
+enum class Format { kTiff, kPng, kJpeg, kBmp, kRaw, kOther };
 
 // Files larger than this are not read into memory for OpenCV (cv::imdecode takes an int size).
 constexpr uintmax_t kMaxEncodedBytes = INT_MAX;
@@ -228,6 +237,267 @@ void ReadJpegHeader(const std::string& path, const std::string& bytes, ImageHead
       return;
     }
     pos += length;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// BMP: the headers checked here the way OpenCV's decoder reads them (it throws, and prints on
+// stderr, when a read runs past the end of the file), the pixel data decoded by OpenCV.
+
+// BMP compression codes (the DIB header's biCompression).
+constexpr uint32_t kBmpRgb = 0;  // uncompressed
+constexpr uint32_t kBmpRle8 = 1;
+constexpr uint32_t kBmpRle4 = 2;
+constexpr uint32_t kBmpBitfields = 3;  // uncompressed, channels given by bit masks
+
+// A BMP as OpenCV will read it: the file header (14 bytes), then a DIB header of 12 bytes (OS/2
+// BITMAPCOREHEADER) or of 36 bytes and more (BITMAPINFOHEADER, 40, and its later extensions),
+// then the palette or bit masks, then the pixel rows from bfOffBits.
+struct BmpLayout {
+  uint64_t pixel_offset = 0;       // bfOffBits: where the pixel data starts
+  int64_t width = 0;               // px, at least 1
+  int64_t height = 0;              // px, at least 1 (a top-down BMP stores it negated)
+  int bits = 0;                    // per pixel
+  uint32_t compression = kBmpRgb;  // one of the four above
+};
+
+uint32_t LittleEndian(const std::string& bytes, size_t at, int n) {
+  uint32_t value = 0;
+  for (int i = n - 1; i >= 0; --i) {
+    value = (value << 8) | static_cast<unsigned char>(bytes[at + static_cast<size_t>(i)]);
+  }
+  return value;
+}
+
+std::string BmpCompressionName(uint32_t compression) {
+  switch (compression) {
+    case kBmpRgb:
+      return "none";
+    case kBmpRle8:
+      return "RLE8";
+    case kBmpRle4:
+      return "RLE4";
+    case kBmpBitfields:
+      return "bit fields";
+    case 4:
+      return "JPEG";
+    case 5:
+      return "PNG";
+    case 6:
+      return "alpha bit fields";
+    case 11:
+    case 12:
+    case 13:
+      return "CMYK";
+  }
+  return std::to_string(compression);
+}
+
+// Reads and checks a BMP's headers (`bytes` is the whole file): refuses a DIB header, size, bit
+// count or compression that OpenCV cannot decode, by name; an image over the pixel cap; and a
+// file that ends before the headers, palette and bit masks OpenCV reads.
+BmpLayout ReadBmpHeader(const std::string& path, const std::string& bytes, ImageHeader* header) {
+  const uint64_t n = bytes.size();
+  const auto truncated = [&](uint64_t needed) {
+    Fail(path, "truncated BMP: " + std::to_string(n) + " bytes, its header needs " +
+                   std::to_string(needed));
+  };
+  if (n < 18) truncated(18);  // the file header and the DIB header's size
+  BmpLayout l;
+  l.pixel_offset = LittleEndian(bytes, 10, 4);
+  const uint64_t dib_bytes = LittleEndian(bytes, 14, 4);
+  const bool core = dib_bytes == 12;
+  if (!core && (dib_bytes < 36 || dib_bytes > INT32_MAX)) {
+    Fail(path, "corrupt BMP: a DIB header of " + std::to_string(dib_bytes) +
+                   " bytes (12 for OS/2, 40 or more for Windows bitmaps)");
+  }
+  if (n < 14 + dib_bytes) truncated(14 + dib_bytes);
+  uint32_t planes = 0;
+  uint64_t colours_used = 0;
+  int64_t height = 0;
+  if (core) {
+    l.width = LittleEndian(bytes, 18, 2);
+    height = LittleEndian(bytes, 20, 2);
+    planes = LittleEndian(bytes, 22, 2);
+    l.bits = static_cast<int>(LittleEndian(bytes, 24, 2));
+  } else {
+    l.width = static_cast<int32_t>(LittleEndian(bytes, 18, 4));
+    height = static_cast<int32_t>(LittleEndian(bytes, 22, 4));
+    planes = LittleEndian(bytes, 26, 2);
+    l.bits = static_cast<int>(LittleEndian(bytes, 28, 2));
+    l.compression = LittleEndian(bytes, 30, 4);
+    colours_used = LittleEndian(bytes, 46, 4);
+  }
+  if (l.width <= 0) {
+    Fail(path, "corrupt BMP: a width of " + std::to_string(l.width) + " px (must be at least 1)");
+  }
+  if (height == 0 || height == INT32_MIN) {
+    Fail(path, "corrupt BMP: a height of " + std::to_string(height) +
+                   " px (must be at least 1, or negative for a top-down bitmap)");
+  }
+  l.height = height < 0 ? -height : height;
+  if (planes != 1) {
+    Fail(path, "corrupt BMP: " + std::to_string(planes) + " colour planes (must be 1)");
+  }
+  if (l.compression > kBmpBitfields) {
+    Fail(path, "unsupported BMP: compression " + BmpCompressionName(l.compression) +
+                   " (supported: none, bit fields, RLE8, RLE4)");
+  }
+  const auto one_of = [&](std::initializer_list<int> bit_counts) {
+    return std::find(bit_counts.begin(), bit_counts.end(), l.bits) != bit_counts.end();
+  };
+  bool readable = false;
+  if (core) {
+    readable = one_of({1, 4, 8, 24, 32});
+  } else if (l.compression == kBmpRgb) {
+    readable = one_of({1, 4, 8, 16, 24, 32});
+  } else if (l.compression == kBmpBitfields) {
+    readable = one_of({16, 32});
+  } else {
+    readable = l.bits == (l.compression == kBmpRle8 ? 8 : 4);
+  }
+  if (!readable) {
+    Fail(path, "unsupported BMP: " + std::to_string(l.bits) + " bits per pixel with compression " +
+                   BmpCompressionName(l.compression) +
+                   " (supported: 1, 4, 8, 16, 24 or 32 bits uncompressed, 16 or 32 with bit "
+                   "fields, 8 with RLE8, 4 with RLE4)");
+  }
+  CheckPixelCap(path, static_cast<uint64_t>(l.width), static_cast<uint64_t>(l.height));
+  uint64_t header_end = 14 + dib_bytes;
+  if (l.bits <= 8) {
+    if (colours_used > 256) {
+      Fail(path,
+           "corrupt BMP: a palette of " + std::to_string(colours_used) + " colours (at most 256)");
+    }
+    const uint64_t entries = colours_used == 0 ? uint64_t{1} << l.bits : colours_used;
+    header_end += entries * (core ? 3 : 4);
+  } else if (l.bits == 16 && l.compression == kBmpBitfields) {
+    if (n < header_end + 12) truncated(header_end + 12);
+    const uint32_t red = LittleEndian(bytes, header_end, 4);
+    const uint32_t green = LittleEndian(bytes, header_end + 4, 4);
+    const uint32_t blue = LittleEndian(bytes, header_end + 8, 4);
+    if (blue != 0x1f || !((green == 0x3e0 && red == 0x7c00) || (green == 0x7e0 && red == 0xf800))) {
+      char masks[96];
+      std::snprintf(masks, sizeof masks, "red %#x, green %#x, blue %#x", red, green, blue);
+      Fail(path, std::string("unsupported BMP: 16-bit bit fields with masks ") + masks +
+                     " (supported: 5-5-5 and 5-6-5)");
+    }
+    header_end += 12;
+  }
+  if (n < header_end) truncated(header_end);
+  header->width = static_cast<int>(l.width);
+  header->height = static_cast<int>(l.height);
+  return l;
+}
+
+// The run-length coded pixel data of an RLE8 or RLE4 BMP, walked code by code as OpenCV's decoder
+// walks it (its position in the row and its row count, not its pixels): refuses a file that ends
+// before the decoder has filled its rows (it would read past the end and print its error) and a
+// run that overflows its row (which the decoder refuses with no reason given).
+void CheckBmpRle(const std::string& path, const std::string& bytes, const BmpLayout& l) {
+  const bool rle8 = l.compression == kBmpRle8;
+  const char* kind = rle8 ? "RLE8" : "RLE4";
+  const uint64_t n = bytes.size();
+  const int64_t width = l.width;
+  const int64_t height = l.height;
+  const auto at = [&](uint64_t i) {
+    return static_cast<int64_t>(static_cast<unsigned char>(bytes[i]));
+  };
+  uint64_t pos = l.pixel_offset;
+  int64_t x = 0;  // in the current row, [0, width]
+  int64_t y = 0;  // rows finished
+  // OpenCV's FillUniColor: `count` pixels from x on, wrapping to the next row at its end.
+  const auto fill = [&](int64_t count) {
+    do {
+      const int64_t end = std::min(x + count, width);
+      count -= end - x;
+      x = end;
+      if (x >= width) {
+        x = 0;
+        if (++y >= height) break;
+      }
+    } while (count > 0);
+  };
+  const auto need = [&](uint64_t bytes_needed) {
+    if (pos + bytes_needed <= n) return;
+    Fail(path, "truncated BMP: " + std::to_string(n) + " bytes, its " + kind + " data ends after " +
+                   std::to_string(y) + " of its " + std::to_string(height) + " rows");
+  };
+  const auto overflow = [&](int64_t pixels) {
+    Fail(path, std::string("corrupt BMP: its ") + kind + " data at byte " +
+                   std::to_string(pos - 2) + " puts " + std::to_string(pixels) +
+                   " pixels from column " + std::to_string(x) + " into a row of " +
+                   std::to_string(width));
+  };
+  bool row_just_ended = false;  // RLE8: the last run ended a row, so an end-of-line code is void
+  while (true) {
+    need(2);
+    const int64_t count = at(pos);
+    const int64_t code = at(pos + 1);
+    pos += 2;
+    if (count != 0) {  // a run of `count` pixels of one colour (or, RLE4, two alternating)
+      if (x + count > width) overflow(count);
+      if (rle8) {
+        const int64_t y_before = y;
+        fill(count);
+        row_just_ended = y != y_before;
+        if (y >= height) return;
+      } else {
+        x += count;
+      }
+    } else if (code > 2) {  // `code` literal pixels, padded to a whole number of 16-bit words
+      if (x + code > width) overflow(code);
+      const uint64_t literal_bytes = rle8 ? static_cast<uint64_t>((code + 1) & ~1)
+                                          : static_cast<uint64_t>(((code + 1) / 2 + 1) & ~1);
+      need(literal_bytes);
+      pos += literal_bytes;
+      x += code;
+      row_just_ended = false;
+    } else {  // 0: end of line, 1: end of bitmap, 2: delta (dx, dy)
+      int64_t skip = width - x;
+      if (rle8) {
+        int64_t rows = height - y;
+        if (code != 0 || !row_just_ended || skip < width) {
+          if (code == 2) {
+            need(2);
+            skip = at(pos);
+            rows = at(pos + 1);
+            pos += 2;
+          }
+          if (code != 0) skip += rows * width;
+          if (y >= height) return;
+          fill(skip);
+          if (y >= height) return;
+        }
+        row_just_ended = false;
+        if (y >= height) return;
+      } else {
+        if (code == 2) {
+          need(2);
+          skip = at(pos);  // OpenCV's RLE4 decoder ignores the delta's rows
+          pos += 2;
+        }
+        fill(skip);
+        if (y >= height) return;
+      }
+    }
+  }
+}
+
+// Refuses a BMP whose data ends before what its header promises: for uncompressed pixels, the
+// rows (each padded to 4 bytes) from bfOffBits; for RLE, see CheckBmpRle.
+void CheckBmpComplete(const std::string& path, const std::string& bytes, const BmpLayout& l) {
+  if (l.compression == kBmpRle8 || l.compression == kBmpRle4) {
+    CheckBmpRle(path, bytes, l);
+    return;
+  }
+  const uint64_t row_bytes = (static_cast<uint64_t>(l.width) * l.bits + 31) / 32 * 4;
+  const uint64_t needed = l.pixel_offset + row_bytes * static_cast<uint64_t>(l.height);
+  if (bytes.size() < needed) {
+    Fail(path, "truncated BMP: " + std::to_string(bytes.size()) + " bytes, its header needs " +
+                   std::to_string(needed) + " (" + std::to_string(l.height) + " rows of " +
+                   std::to_string(row_bytes) + " bytes from byte " +
+                   std::to_string(l.pixel_offset) + ")");
   }
 }
 
@@ -758,27 +1028,179 @@ bool IsTruncatedJpeg(const std::string& bytes) {
   }
 }
 
-// Decodes a PNG, JPEG or any other format with OpenCV: PNG and JPEG headers are checked here
-// first (the cap, truncation), the rest is left to OpenCV and its own size limit.
+// ---------------------------------------------------------------------------------------------
+// JPEG: libjpeg directly. Through cv::imdecode, libjpeg's default error manager printed its
+// warnings about corrupt data on stderr and OpenCV returned the image decoded with garbage; here
+// a warning refuses the file like an error does, and nothing is printed. The decode is the one
+// OpenCV makes (the same libjpeg, its default DCT and fancy upsampling), so a sound JPEG reads
+// bit for bit as it did (tests/imaging/image_io_test.cc compares the two).
+
+// libjpeg's error manager, keeping the message instead of printing it. An error, or the first
+// warning, long-jumps back to the setjmp of the phase that called libjpeg (JpegReadHeader,
+// JpegDecodeRows): the documented way out of libjpeg. Those phases hold no object with a
+// destructor, so the jump skips none.
+struct JpegErrorManager {
+  jpeg_error_mgr pub;  // first: libjpeg reaches the rest through cinfo->err
+  std::jmp_buf jump;
+  bool warning = false;  // the message is a warning (corrupt data), not an error
+  char message[JMSG_LENGTH_MAX] = {};
+};
+
+void JpegErrorExit(j_common_ptr cinfo) {
+  auto* errors = reinterpret_cast<JpegErrorManager*>(cinfo->err);
+  (*cinfo->err->format_message)(cinfo, errors->message);
+  std::longjmp(errors->jump, 1);
+}
+
+// Trace messages (msg_level >= 0) are dropped; a warning (msg_level < 0: corrupt data that libjpeg
+// would paper over) ends the decode.
+void JpegEmitMessage(j_common_ptr cinfo, int msg_level) {
+  if (msg_level >= 0) return;
+  auto* errors = reinterpret_cast<JpegErrorManager*>(cinfo->err);
+  errors->warning = true;
+  ++cinfo->err->num_warnings;
+  (*cinfo->err->format_message)(cinfo, errors->message);
+  std::longjmp(errors->jump, 1);
+}
+
+void JpegOutputMessage(j_common_ptr /*cinfo*/) {}  // never prints
+
+// A decompressor destroyed however the decode ends (jpeg_destroy_decompress is a no-op on one
+// that jpeg_create_decompress never set up).
+struct JpegDecompressor {
+  jpeg_decompress_struct cinfo{};
+  JpegErrorManager errors;
+  JpegDecompressor() {
+    cinfo.err = jpeg_std_error(&errors.pub);
+    errors.pub.error_exit = JpegErrorExit;
+    errors.pub.emit_message = JpegEmitMessage;
+    errors.pub.output_message = JpegOutputMessage;
+  }
+  ~JpegDecompressor() { jpeg_destroy_decompress(&cinfo); }
+  JpegDecompressor(const JpegDecompressor&) = delete;
+  JpegDecompressor& operator=(const JpegDecompressor&) = delete;
+};
+
+// The one-line reason for a refusal, from what libjpeg said.
+std::string JpegFailure(const JpegErrorManager& errors) {
+  std::string message = errors.message;
+  const std::string libjpeg_prefix = "Corrupt JPEG data: ";
+  if (message.rfind(libjpeg_prefix, 0) == 0) message.erase(0, libjpeg_prefix.size());
+  return (errors.warning ? "corrupt JPEG data: " : "corrupt or unsupported JPEG: ") + message;
+}
+
+// Sets up `d` on the encoded `bytes` and reads the headers up to the first scan. False when
+// libjpeg refused (d->errors says why).
+bool JpegReadHeader(JpegDecompressor* d, const std::string& bytes) {
+  if (setjmp(d->errors.jump) != 0) return false;
+  jpeg_create_decompress(&d->cinfo);
+  jpeg_mem_src(&d->cinfo, reinterpret_cast<const unsigned char*>(bytes.data()),
+               static_cast<unsigned long>(bytes.size()));
+  jpeg_read_header(&d->cinfo, TRUE);
+  return true;
+}
+
+// CMYK to BGR as OpenCV's JPEG decoder converts it (Adobe's inverted CMYK, which is what libjpeg
+// gives for CMYK and YCCK files): each of red, green, blue is k - (255 - c) k / 256, c its cyan,
+// magenta or yellow, in integers.
+void CmykRowToBgr(const uint8_t* cmyk, int pixels, uint8_t* bgr) {
+  for (int x = 0; x < pixels; ++x, cmyk += 4, bgr += 3) {
+    const int k = cmyk[3];
+    bgr[0] = static_cast<uint8_t>(k - (((255 - cmyk[2]) * k) >> 8));
+    bgr[1] = static_cast<uint8_t>(k - (((255 - cmyk[1]) * k) >> 8));
+    bgr[2] = static_cast<uint8_t>(k - (((255 - cmyk[0]) * k) >> 8));
+  }
+}
+
+// Decodes every row into `out` (allocated to the image's size and type; out_color_space set),
+// through `cmyk_row` (one row of 4 samples a pixel) for CMYK, straight into `out` otherwise. False
+// when libjpeg refused (d->errors says why).
+bool JpegDecodeRows(JpegDecompressor* d, cv::Mat* out, uint8_t* cmyk_row) {
+  if (setjmp(d->errors.jump) != 0) return false;
+  jpeg_decompress_struct* cinfo = &d->cinfo;
+  jpeg_start_decompress(cinfo);
+  while (cinfo->output_scanline < cinfo->output_height) {
+    uint8_t* row = out->ptr(static_cast<int>(cinfo->output_scanline));
+    JSAMPROW target = cmyk_row != nullptr ? cmyk_row : row;
+    if (jpeg_read_scanlines(cinfo, &target, 1) != 1) {  // cannot happen with a memory source
+      std::snprintf(d->errors.message, sizeof d->errors.message, "libjpeg returned no row");
+      return false;
+    }
+    if (cmyk_row != nullptr) CmykRowToBgr(cmyk_row, out->cols, row);
+  }
+  jpeg_finish_decompress(cinfo);
+  return true;
+}
+
+// Decodes the JPEG `bytes` (the whole file at `path`) into `*out`: gray CV_8UC1; YCbCr or RGB
+// CV_8UC3 in BGR order; CMYK and YCCK CV_8UC3 in BGR order as OpenCV converts them. The pixel cap
+// is checked from the frame header before anything is allocated.
+void ReadJpegInto(const std::string& path, const std::string& bytes, cv::Mat* out) {
+  ImageHeader header;
+  ReadJpegHeader(path, bytes, &header);
+  if (IsTruncatedJpeg(bytes)) Fail(path, "truncated JPEG: the file ends before its last marker");
+  JpegDecompressor d;
+  if (!JpegReadHeader(&d, bytes)) Fail(path, JpegFailure(d.errors));
+  jpeg_decompress_struct& cinfo = d.cinfo;
+  CheckPixelCap(path, cinfo.image_width, cinfo.image_height);
+  int type = CV_8UC1;
+  switch (cinfo.num_components) {
+    case 1:
+      cinfo.out_color_space = JCS_GRAYSCALE;
+      break;
+    case 3:
+      cinfo.out_color_space = JCS_EXT_BGR;
+      type = CV_8UC3;
+      break;
+    case 4:
+      cinfo.out_color_space = JCS_CMYK;
+      type = CV_8UC3;
+      break;
+    default:
+      Fail(path, "unsupported JPEG: " + std::to_string(cinfo.num_components) +
+                     " colour components (supported: 1 gray, 3 colour, 4 CMYK or YCCK)");
+  }
+  const int width = static_cast<int>(cinfo.image_width);
+  const int height = static_cast<int>(cinfo.image_height);
+  std::vector<uint8_t> cmyk_row;
+  try {
+    out->create(height, width, type);
+    if (cinfo.num_components == 4) cmyk_row.resize(static_cast<size_t>(width) * 4);
+  } catch (const cv::Exception& e) {
+    Fail(path, "cannot allocate a " + std::to_string(width) + " x " + std::to_string(height) +
+                   " image: " + e.err);
+  }
+  if (!JpegDecodeRows(&d, out, cmyk_row.empty() ? nullptr : cmyk_row.data())) {
+    Fail(path, JpegFailure(d.errors));
+  }
+}
+
+// The whole encoded file at `path` (of `file_bytes`), for the readers that decode from memory.
+std::string ReadEncodedFile(const std::string& path, uintmax_t file_bytes) {
+  if (file_bytes > kMaxEncodedBytes) {
+    Fail(path, "file too large to decode: " + std::to_string(file_bytes) + " bytes (at most " +
+                   std::to_string(kMaxEncodedBytes) + " for formats other than TIFF)");
+  }
+  return ReadFileToString(path);
+}
+
+// Decodes a PNG, BMP or any other format but TIFF and JPEG with OpenCV: PNG and BMP headers are
+// checked here first (the cap, truncation, BMP layouts OpenCV cannot read), the rest is left to
+// OpenCV and its own size limit.
 void ReadWithOpenCvInto(const std::string& path,
                         uintmax_t file_bytes,
                         Format format,
                         const char* head,
                         size_t head_bytes,
                         cv::Mat* out) {
-  if (file_bytes > kMaxEncodedBytes) {
-    Fail(path, "file too large to decode: " + std::to_string(file_bytes) + " bytes (at most " +
-                   std::to_string(kMaxEncodedBytes) + " for formats other than TIFF)");
-  }
-  std::string bytes = ReadFileToString(path);
+  std::string bytes = ReadEncodedFile(path, file_bytes);
   ImageHeader header;
   if (format == Format::kPng) {
     ReadPngHeader(path, bytes, &header);
     CheckPngComplete(path, bytes);
-  } else if (format == Format::kJpeg) {
-    ReadJpegHeader(path, bytes, &header);
+  } else if (format == Format::kBmp) {
+    CheckBmpComplete(path, bytes, ReadBmpHeader(path, bytes, &header));
   }
-  if (IsTruncatedJpeg(bytes)) Fail(path, "truncated JPEG: the file ends before its last marker");
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, bytes.data());
   try {
     cv::imdecode(buffer, cv::IMREAD_UNCHANGED, out);
@@ -788,8 +1210,8 @@ void ReadWithOpenCvInto(const std::string& path,
   if (out->empty()) {
     const std::string ext = LowerExtension(path);
     const std::string first = "first bytes " + HexBytes(head, head_bytes);
-    if (format == Format::kPng || format == Format::kJpeg) {
-      Fail(path, std::string("corrupt ") + (format == Format::kPng ? "PNG" : "JPEG") +
+    if (format == Format::kPng || format == Format::kBmp) {
+      Fail(path, std::string("corrupt ") + (format == Format::kPng ? "PNG" : "BMP") +
                      ": OpenCV cannot decode it (its header is sound, its data is not)");
     }
     if (IsTiffExtension(ext)) {
@@ -798,6 +1220,7 @@ void ReadWithOpenCvInto(const std::string& path,
     }
     const std::string expected = ext == ".png"                     ? ", a PNG starts 89 50 4e 47"
                                  : ext == ".jpg" || ext == ".jpeg" ? ", a JPEG starts ff d8 ff"
+                                 : ext == ".bmp"                   ? ", a BMP starts 42 4d"
                                                                    : "";
     Fail(path, "not an image OpenCV can decode (unknown format, truncated or corrupt: " + first +
                    expected + ")");
@@ -837,6 +1260,7 @@ Format SniffFormat(const std::string& path, const char* head, size_t size) {
   }
   if (starts("\x89PNG\r\n\x1a\n", 8)) return Format::kPng;
   if (starts("\xff\xd8\xff", 3)) return Format::kJpeg;
+  if (starts("BM", 2)) return Format::kBmp;  // OpenCV's BMP decoder takes any file starting so
   return Format::kOther;
 }
 
@@ -869,8 +1293,11 @@ void ReadFileInto(const std::string& path, cv::Mat* out) {
     case Format::kTiff:
       ReadTiffInto(path, f.bytes, out);
       return;
-    case Format::kPng:
     case Format::kJpeg:
+      ReadJpegInto(path, ReadEncodedFile(path, f.bytes), out);
+      return;
+    case Format::kPng:
+    case Format::kBmp:
     case Format::kOther:
       ReadWithOpenCvInto(path, f.bytes, f.format, f.head, f.head_bytes, out);
       return;
@@ -1008,8 +1435,11 @@ ImageHeader ReadImageHeader(const std::string& path) {
     }
     case Format::kJpeg:
       header.format = "JPEG";
-      if (f.bytes > kMaxEncodedBytes) Fail(path, "file too large to decode");
-      ReadJpegHeader(path, ReadFileToString(path), &header);
+      ReadJpegHeader(path, ReadEncodedFile(path, f.bytes), &header);
+      return header;
+    case Format::kBmp:
+      header.format = "BMP";
+      ReadBmpHeader(path, ReadEncodedFile(path, f.bytes), &header);
       return header;
     case Format::kOther:
       break;

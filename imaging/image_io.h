@@ -1,6 +1,17 @@
 // Image I/O: TIFF through libtiff (8/16-bit gray and RGB, 32-bit float gray, bit depth kept),
-// camera raw and DNG through LibRaw (linear 16-bit, below), everything else OpenCV decodes
-// through cv::imdecode, and image references with a channel ("frame.jpg:red", "shot.nef:green").
+// camera raw and DNG through LibRaw (linear 16-bit, below), JPEG through libjpeg (below),
+// everything else OpenCV decodes through cv::imdecode (BMP after Fringe's own header checks), and
+// image references with a channel ("frame.jpg:red", "shot.nef:green").
+//
+// JPEG. Decoded with libjpeg exactly as cv::imdecode(IMREAD_UNCHANGED) decodes it (the same
+// libjpeg-turbo, its default DCT and fancy upsampling; the result is bit-identical): gray is
+// CV_8UC1, YCbCr and RGB CV_8UC3 in BGR order, CMYK and YCCK CV_8UC3 in BGR order through
+// OpenCV's conversion (each channel k - (255 - c) k / 256 of Adobe's inverted CMYK). Other
+// component counts are refused by name. Any libjpeg warning is a refusal, "corrupt JPEG data:"
+// and libjpeg's message (damaged entropy-coded data, extraneous bytes, an unknown Adobe transform,
+// ...), as is any libjpeg error ("corrupt or unsupported JPEG:", e.g. 12-bit samples): libjpeg
+// would decode past such damage and print the warning itself. Damage that still decodes to valid
+// codes cannot be seen by any decoder and reads as what it decodes to.
 //
 // Camera raw. A file goes to LibRaw when its extension is a raw one (.nef .cr2 .cr3 .arw .raf
 // .orf .rw2 .dng .pef .srw, any case), when its first bytes are a RAF, ORF, RW2 or CR3 signature,
@@ -24,12 +35,22 @@
 // Hostile input (issue 17). Before opening a file the reader stats it and refuses anything but a
 // regular, non-empty file (a folder, a FIFO that would block the read, a device). Before
 // allocating pixels it reads the image size from the header (libtiff for TIFF, Fringe's own
-// bounds-checked parsers for PNG's IHDR and JPEG's SOF) and refuses an image of more pixels than
-// the pixel cap (MaxImagePixels), naming the size and the cap; a PNG or JPEG that ends before its
-// last chunk or marker is refused as truncated instead of decoded with missing rows. Camera raw
-// files are checked against the cap once LibRaw has read their header; other formats OpenCV
-// decodes are bounded by OpenCV's own limit (OPENCV_IO_MAX_IMAGE_PIXELS, 2^30 by default), its
-// refusal reported with the file's name like any other.
+// bounds-checked parsers for PNG's IHDR, JPEG's SOF and the BMP headers) and refuses an image of
+// more pixels than the pixel cap (MaxImagePixels), naming the size and the cap; a PNG or JPEG that
+// ends before its last chunk or marker is refused as truncated instead of decoded with missing
+// rows. A BMP (any file starting "BM", as for OpenCV) is checked as OpenCV's decoder will read it:
+// a DIB header of 12 bytes (OS/2) or of 36 and more, a positive width, a non-zero height (negative
+// for top-down), 1 plane, a bit count and compression OpenCV decodes (1, 4, 8, 16, 24, 32 bits
+// uncompressed; 16 (5-5-5, 5-6-5) and 32 with bit fields; RLE8; RLE4), a palette of at most 256
+// colours, and a file holding the headers, palette and bit masks and then, from bfOffBits, every
+// row its header promises (padded to 4 bytes; for RLE, the codes walked as OpenCV's decoder walks
+// them): else "truncated BMP: N bytes, its header needs M", "corrupt BMP: ..." or "unsupported
+// BMP: ...". Camera raw files are checked against the cap once LibRaw has read their header;
+// other formats OpenCV decodes are bounded by OpenCV's own limit (OPENCV_IO_MAX_IMAGE_PIXELS,
+// 2^30 by default), its refusal reported with the file's name like any other. For those formats
+// (PxM, PFM, Sun raster, Radiance HDR, WebP, JPEG 2000, OpenEXR, DICOM) a file OpenCV's decoder
+// fails on can still make OpenCV 4.6 print its own line on stderr (cv::imdecode catches the
+// decoder's exception and writes it to std::cerr) before Fringe's error.
 #ifndef FRINGE_IMAGING_IMAGE_IO_H_
 #define FRINGE_IMAGING_IMAGE_IO_H_
 
@@ -83,14 +104,14 @@ uint64_t MaxImagePixels();
 
 // What an image file's header says, read without decoding a pixel.
 struct ImageHeader {
-  std::string format;  // "TIFF", "PNG", "JPEG", "camera raw" or "other" (left to OpenCV)
+  std::string format;  // "TIFF", "PNG", "JPEG", "BMP", "camera raw" or "other" (left to OpenCV)
   int width = 0;       // px; 0 when the header was not read (camera raw and "other")
   int height = 0;      // px; 0 likewise
 };
 
 // Reads only the header of the file at `path` (a path, not a reference with a channel): the
-// checks ReadImage makes before it allocates (a regular, readable, non-empty file; a TIFF, PNG
-// or JPEG signature and a consistent header; a size within MaxImagePixels()). Throws
+// checks ReadImage makes before it allocates (a regular, readable, non-empty file; a TIFF, PNG,
+// JPEG or BMP signature and a consistent header; a size within MaxImagePixels()). Throws
 // std::runtime_error like ReadImage.
 ImageHeader ReadImageHeader(const std::string& path);
 
@@ -101,7 +122,8 @@ cv::Mat ReadImage(const std::string& reference);
 // semantics), for batch reads. The format is taken from the file's contents (and a raw
 // extension, see above): camera raw and DNG via LibRaw, other TIFF via libtiff
 // (strips or tiles, contiguous or separate planes, min-is-black, min-is-white (inverted),
-// RGB; extra samples such as alpha dropped; first page only), anything else via
+// RGB; extra samples such as alpha dropped; first page only), JPEG via libjpeg (as
+// cv::imdecode(IMREAD_UNCHANGED) decodes it, see above), anything else via
 // cv::imdecode(IMREAD_UNCHANGED), alpha dropped, EXIF orientation ignored. On failure `*out`
 // holds unspecified contents.
 void ReadImageInto(const std::string& reference, cv::Mat* out);

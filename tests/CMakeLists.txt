@@ -53,6 +53,9 @@ fringe_test(imaging_test
   imaging/gradient_squared_test.cc
   imaging/grain_g2_test.cc
   imaging/orientation_test.cc)
+# image_io_test.cc encodes JPEG layouts cv::imencode does not make (CMYK, YCCK, 4:4:4, ...) with
+# libjpeg, and damages files with the hostile corpus's byte surgery.
+target_link_libraries(imaging_test PRIVATE JPEG::JPEG fringe_hostile_corpus_lib)
 
 fringe_test(synthetic_test
   imaging/synthetic/scene_test.cc

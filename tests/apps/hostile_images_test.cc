@@ -97,6 +97,12 @@ TEST_F(HostileImages, DetectReadsOrRefusesEveryCase) {
         "folder",     "fifo",         "unreadable"}) {
     EXPECT_NO_THROW(Case(name)) << name;
   }
+  // And the BMP and JPEG damage that OpenCV and libjpeg reported on stderr themselves.
+  for (const char* name :
+       {"bmp_gray", "bmp_rgb", "bmp_cut_50", "bmp_rle8", "bmp_rle8_cut_50", "bmp_huge", "jpeg_gray",
+        "jpeg_rgb", "jpeg_corrupt_body", "jpeg_cut_50"}) {
+    EXPECT_NO_THROW(Case(name)) << name;
+  }
   testing::TempDir tmp;
   for (const ImageCase& c : *cases_) {
     if (c.needs_unprivileged) continue;  // UnreadableFile below

@@ -215,6 +215,63 @@ std::string Cut(const std::string& bytes, double fraction) {
 
 std::string CorpusWhiteImage(const std::string& dir) { return dir + "/images/gray.png"; }
 
+std::string CorruptJpegEntropyData(const std::string& jpeg) {
+  const auto at = [&](size_t i) { return static_cast<unsigned char>(jpeg[i]); };
+  const auto length_at = [&](size_t i) { return (static_cast<size_t>(at(i)) << 8) | at(i + 1); };
+  size_t pos = 2;  // after the start-of-image marker: walk the marker segments to the scan
+  while (pos + 4 <= jpeg.size() && at(pos) == 0xff && at(pos + 1) != 0xda) {
+    pos += 2 + length_at(pos + 2);
+  }
+  if (pos + 4 > jpeg.size() || at(pos) != 0xff) {
+    throw std::logic_error("CorruptJpegEntropyData: no start-of-scan marker");
+  }
+  const size_t begin = pos + 2 + length_at(pos + 2);  // the entropy-coded data
+  const size_t end = jpeg.rfind(std::string("\xff\xd9", 2));
+  if (end == std::string::npos || end <= begin) {
+    throw std::logic_error("CorruptJpegEntropyData: no end-of-image marker after the scan");
+  }
+  std::string damaged = jpeg;
+  for (size_t i = begin + (end - begin) / 3; i < end; ++i) {
+    const unsigned char flipped = at(i) ^ 0x5a;
+    if (at(i) == 0xff || at(i - 1) == 0xff || flipped == 0xff) continue;
+    damaged[i] = static_cast<char>(flipped);
+  }
+  return damaged;
+}
+
+std::string EncodeRle8Bmp(const cv::Mat& gray) {
+  if (gray.type() != CV_8UC1) throw std::logic_error("EncodeRle8Bmp: not CV_8UC1");
+  std::string data;
+  for (int y = gray.rows - 1; y >= 0; --y) {  // bottom-up
+    const uint8_t* row = gray.ptr<uint8_t>(y);
+    for (int x = 0; x < gray.cols;) {
+      int run = 1;
+      while (x + run < gray.cols && run < 255 && row[x + run] == row[x]) ++run;
+      data += static_cast<char>(run);
+      data += static_cast<char>(row[x]);
+      x += run;
+    }
+    data += std::string("\0\0", 2);  // end of line
+  }
+  data += std::string("\0\1", 2);                  // end of bitmap
+  constexpr uint32_t kOffset = 14 + 40 + 256 * 4;  // file header, BITMAPINFOHEADER, palette
+  std::string bmp(kOffset, '\0');
+  bmp[0] = 'B';
+  bmp[1] = 'M';
+  SetLe(&bmp, 2, kOffset + static_cast<uint32_t>(data.size()), 4);  // file size
+  SetLe(&bmp, 10, kOffset, 4);                                      // bfOffBits
+  SetLe(&bmp, 14, 40, 4);                                           // DIB header size
+  SetLe(&bmp, 18, static_cast<uint32_t>(gray.cols), 4);
+  SetLe(&bmp, 22, static_cast<uint32_t>(gray.rows), 4);
+  SetLe(&bmp, 26, 1, 2);  // planes
+  SetLe(&bmp, 28, 8, 2);  // bits per pixel
+  SetLe(&bmp, 30, 1, 4);  // BI_RLE8
+  SetLe(&bmp, 34, static_cast<uint32_t>(data.size()), 4);
+  SetLe(&bmp, 46, 256, 4);                                                       // colours used
+  for (uint32_t i = 0; i < 256; ++i) SetLe(&bmp, 54 + 4 * i, i * 0x010101u, 4);  // gray
+  return bmp + data;
+}
+
 std::vector<ImageCase> WriteImageCorpus(const std::string& dir_in) {
   const std::string dir = fs::absolute(dir_in).lexically_normal().string();
   const std::string images = dir + "/images";
@@ -292,6 +349,45 @@ std::vector<ImageCase> WriteImageCorpus(const std::string& dir_in) {
   refused("png_bad_crc", images + "/bad_crc.png", "the gray PNG with one byte of its data changed",
           {"corrupt PNG", "fails its CRC"});
 
+  // BMP: the header's promise of pixel rows is checked before OpenCV decodes (which, short of
+  // data, printed its own error on stderr before ours). RLE data is walked as OpenCV reads it.
+  const std::string gray_bmp = Encode(".bmp", gray);
+  Put(images + "/gray.bmp", gray_bmp);
+  read("bmp_gray", images + "/gray.bmp", "a sound 8-bit gray BMP (with a palette)", 1);
+  Put(images + "/rgb.bmp", Encode(".bmp", bgr));
+  read("bmp_rgb", images + "/rgb.bmp", "a sound 24-bit colour BMP", 3);
+  {
+    const size_t offset = Le32(gray_bmp, 10);
+    const size_t cut = offset + (gray_bmp.size() - offset) / 2;
+    Put(images + "/cut_pixels_50.bmp", gray_bmp.substr(0, cut));
+    refused("bmp_cut_50", images + "/cut_pixels_50.bmp",
+            "the gray BMP cut at 50 % of its pixel data",
+            {"truncated BMP",
+             std::to_string(cut) + " bytes, its header needs " + std::to_string(gray_bmp.size())});
+  }
+  const std::string rle_bmp = EncodeRle8Bmp(gray);
+  Put(images + "/rle8.bmp", rle_bmp);
+  read("bmp_rle8", images + "/rle8.bmp", "a sound RLE8-compressed gray BMP", 1);
+  Put(images + "/rle8_cut_50.bmp", Cut(rle_bmp, 0.5));
+  refused("bmp_rle8_cut_50", images + "/rle8_cut_50.bmp", "the RLE8 BMP cut to 50 % of its bytes",
+          {"truncated BMP", "RLE8 data ends after"});
+
+  // JPEG: decoded with libjpeg, whose warnings about corrupt data refuse the file (through
+  // OpenCV they were printed on stderr and the damaged image was used).
+  const std::string rgb_jpeg = Encode(".jpg", bgr);
+  Put(images + "/gray.jpg", Encode(".jpg", gray));
+  read("jpeg_gray", images + "/gray.jpg", "a sound gray JPEG", 1);
+  Put(images + "/rgb.jpg", rgb_jpeg);
+  read("jpeg_rgb", images + "/rgb.jpg", "a sound colour JPEG", 3);
+  Put(images + "/corrupt_body.jpg", CorruptJpegEntropyData(rgb_jpeg));
+  refused("jpeg_corrupt_body", images + "/corrupt_body.jpg",
+          "the colour JPEG with the last two thirds of its entropy-coded data changed, markers "
+          "intact",
+          {"corrupt JPEG data"});
+  Put(images + "/cut_50.jpg", Cut(rgb_jpeg, 0.5));
+  refused("jpeg_cut_50", images + "/cut_50.jpg", "the colour JPEG cut to 50 % of its bytes",
+          {"truncated JPEG"});
+
   // Wrong magic: the first bytes of a sound file overwritten.
   std::string bad_tiff = gray_tiff;
   bad_tiff.replace(0, 4, "XY*\x01", 4);
@@ -330,6 +426,12 @@ std::vector<ImageCase> WriteImageCorpus(const std::string& dir_in) {
             "a deflate TIFF of 16 x 16 px whose header claims 100000 x 100000", cap);
     refused("png_huge", images + "/huge.png",
             "a PNG of 16 x 16 px whose IHDR claims 100000 x 100000 (CRC fixed)", cap);
+    std::string bmp = Encode(".bmp", small);
+    SetLe(&bmp, 18, kHugeSidePx, 4);  // width
+    SetLe(&bmp, 22, kHugeSidePx, 4);  // height
+    Put(images + "/huge.bmp", bmp);
+    refused("bmp_huge", images + "/huge.bmp",
+            "a BMP of 16 x 16 px whose header claims 100000 x 100000", cap);
   }
 
   // TIFF layouts: bilevel and 32-bit integer samples are refused by name (no camera frame is

@@ -9,6 +9,7 @@
 #ifndef FRINGE_TESTS_HOSTILE_IMAGE_CORPUS_H_
 #define FRINGE_TESTS_HOSTILE_IMAGE_CORPUS_H_
 
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,18 @@ std::vector<ImageCase> WriteImageCorpus(const std::string& dir);
 
 // The sound white image every case that is not itself the white one is paired with.
 std::string CorpusWhiteImage(const std::string& dir);
+
+// `jpeg` (a baseline JPEG) with its entropy-coded data damaged and its markers intact: every byte
+// from a third of the way into the first scan to its end XORed with 0x5a, except each 0xff byte,
+// the byte after it (a stuffed 0x00 or a restart marker's code) and any that would become 0xff.
+// Damage that reaches the end of the scan leaves libjpeg's Huffman decoder out of step where the
+// scan ends, which it reports; a few bytes changed mid-scan it often decodes without noticing.
+// Throws std::logic_error when `jpeg` has no scan.
+std::string CorruptJpegEntropyData(const std::string& jpeg);
+
+// `gray` (CV_8UC1) as an 8-bit RLE8-compressed BMP with a gray palette: each row (bottom-up) as
+// runs of equal pixels, an end-of-line code after each, an end-of-bitmap code last.
+std::string EncodeRle8Bmp(const cv::Mat& gray);
 
 }  // namespace testing
 }  // namespace fringe

@@ -4,13 +4,17 @@
 #include <tiffio.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <initializer_list>
 #include <limits>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
@@ -22,7 +26,11 @@
 #include <string>
 #include <vector>
 
+#include "tests/hostile/image_corpus.h"
 #include "tests/testing/test_util.h"
+
+// After <cstdio>: jpeglib.h uses FILE and size_t without declaring them.
+#include <jpeglib.h>
 
 namespace fringe {
 namespace {
@@ -990,10 +998,14 @@ TEST(ImageIoPixelCap, HeaderGivesTheSizeWithoutDecoding) {
   EXPECT_EQ(ReadImageHeader(dir.File("head.png")).width, 50);
   EXPECT_TRUE(
       FailsWith([&] { ReadImage(dir.File("head.png")); }, dir.File("head.png"), "truncated PNG"));
-  // A BMP is left to OpenCV: no size from the header.
+  // A BMP's size comes from its own header too; other formats are left to OpenCV.
   WriteImage(dir.File("a.bmp"), image);
-  EXPECT_EQ(ReadImageHeader(dir.File("a.bmp")).format, "other");
-  EXPECT_EQ(ReadImageHeader(dir.File("a.bmp")).width, 0);
+  EXPECT_EQ(ReadImageHeader(dir.File("a.bmp")).format, "BMP");
+  EXPECT_EQ(ReadImageHeader(dir.File("a.bmp")).width, 50);
+  EXPECT_EQ(ReadImageHeader(dir.File("a.bmp")).height, 37);
+  Spit(dir.File("a.pgm"), "P5 4 3 255\n" + std::string(12, '\x80'));
+  EXPECT_EQ(ReadImageHeader(dir.File("a.pgm")).format, "other");
+  EXPECT_EQ(ReadImageHeader(dir.File("a.pgm")).width, 0);
 }
 
 TEST(ImageIoPixelCap, OversizedHeadersAreRefusedNamingSizeAndCap) {
@@ -1080,6 +1092,562 @@ TEST(ImageIoPixelCap, EnvironmentSetsTheCap) {
     }
     EXPECT_TRUE(FailsWith([&] { ReadImage(path); }, path, "FRINGE_MAX_PIXELS = '")) << bad;
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// JPEG (decoded with libjpeg) and BMP (checked before OpenCV decodes): damaged files are refused
+// with the reason in the exception and nothing printed on stderr, sound ones read exactly as
+// cv::imdecode(IMREAD_UNCHANGED) read them before.
+
+// FailsWith, and nothing printed on stderr meanwhile (by OpenCV, libjpeg or anything else).
+template <typename F>
+::testing::AssertionResult FailsQuietlyWith(F read,
+                                            const std::string& path,
+                                            const std::string& reason) {
+  ::testing::internal::CaptureStderr();
+  ::testing::AssertionResult result = FailsWith(read, path, reason);
+  const std::string printed = ::testing::internal::GetCapturedStderr();
+  if (result && !printed.empty()) {
+    return ::testing::AssertionFailure() << "printed on stderr: " << printed;
+  }
+  return result;
+}
+
+// What ReadImage gave when it handed the file to cv::imdecode(IMREAD_UNCHANGED): the decoded
+// image, alpha dropped. Empty when OpenCV cannot decode it.
+cv::Mat OpenCvDecode(const std::string& bytes) {
+  const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
+  cv::Mat decoded = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
+  if (decoded.channels() == 4) cv::cvtColor(decoded, decoded, cv::COLOR_BGRA2BGR);
+  return decoded;
+}
+
+// Reads `path` (holding `bytes`) with ReadImage and expects exactly OpenCV's decode of `bytes`,
+// of `type`, with nothing printed on stderr.
+::testing::AssertionResult ReadsAsOpenCv(const std::string& path,
+                                         const std::string& bytes,
+                                         int type) {
+  ::testing::internal::CaptureStderr();
+  const cv::Mat expected = OpenCvDecode(bytes);
+  cv::Mat actual;
+  std::string error;
+  try {
+    actual = ReadImage(path);
+  } catch (const std::runtime_error& e) {
+    error = e.what();
+  }
+  const std::string printed = ::testing::internal::GetCapturedStderr();
+  if (!error.empty()) return ::testing::AssertionFailure() << "refused: " << error;
+  if (!printed.empty()) return ::testing::AssertionFailure() << "printed on stderr: " << printed;
+  if (expected.empty()) return ::testing::AssertionFailure() << "OpenCV cannot decode it";
+  if (actual.type() != type) {
+    return ::testing::AssertionFailure() << "type " << cv::typeToString(actual.type());
+  }
+  return BitExact(expected, actual);
+}
+
+// An image encoded by libjpeg itself: `samples` (CV_8UC1, CV_8UC3 or CV_8UC4) in `input` colour
+// space order, stored as `stored` with the given sampling factors for the first component (the
+// others 1 x 1).
+struct JpegEncoding {
+  J_COLOR_SPACE input = JCS_RGB;
+  J_COLOR_SPACE stored = JCS_YCbCr;
+  int h_sampling = 2;
+  int v_sampling = 2;
+  bool progressive = false;
+  int restart_rows = 0;
+};
+
+std::string EncodeWithLibjpeg(const cv::Mat& samples, const JpegEncoding& e) {
+  jpeg_compress_struct cinfo{};
+  jpeg_error_mgr errors{};
+  cinfo.err = jpeg_std_error(&errors);  // a test's own encoder may exit on error
+  jpeg_create_compress(&cinfo);
+  unsigned char* buffer = nullptr;
+  unsigned long size = 0;
+  jpeg_mem_dest(&cinfo, &buffer, &size);
+  cinfo.image_width = static_cast<JDIMENSION>(samples.cols);
+  cinfo.image_height = static_cast<JDIMENSION>(samples.rows);
+  cinfo.input_components = samples.channels();
+  cinfo.in_color_space = e.input;
+  jpeg_set_defaults(&cinfo);
+  jpeg_set_colorspace(&cinfo, e.stored);
+  jpeg_set_quality(&cinfo, 90, TRUE);
+  cinfo.comp_info[0].h_samp_factor = e.h_sampling;
+  cinfo.comp_info[0].v_samp_factor = e.v_sampling;
+  for (int c = 1; c < cinfo.num_components; ++c) {
+    cinfo.comp_info[c].h_samp_factor = 1;
+    cinfo.comp_info[c].v_samp_factor = 1;
+  }
+  if (e.progressive) jpeg_simple_progression(&cinfo);
+  cinfo.restart_in_rows = e.restart_rows;
+  jpeg_start_compress(&cinfo, TRUE);
+  while (cinfo.next_scanline < cinfo.image_height) {
+    JSAMPROW row =
+        const_cast<uint8_t*>(samples.ptr<uint8_t>(static_cast<int>(cinfo.next_scanline)));
+    jpeg_write_scanlines(&cinfo, &row, 1);
+  }
+  jpeg_finish_compress(&cinfo);
+  jpeg_destroy_compress(&cinfo);
+  std::string bytes(reinterpret_cast<const char*>(buffer), size);
+  std::free(buffer);
+  return bytes;
+}
+
+TEST(ImageIoJpeg, SoundJpegsReadBitIdenticallyToOpenCv) {
+  TempDir dir;
+  int count = 0;
+  const auto check = [&](const std::string& what, const std::string& bytes, int type) {
+    const std::string path = dir.File("sound_" + std::to_string(count++) + ".jpg");
+    Spit(path, bytes);
+    EXPECT_TRUE(ReadsAsOpenCv(path, bytes, type)) << what;
+  };
+  // Odd sizes (blocks and chroma cut by the edge); smooth and noisy content (seed 211).
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(7, 5), cv::Size(53, 37), cv::Size(17, 64)}) {
+    for (const int type : {CV_8UC1, CV_8UC3}) {
+      const std::string name = std::to_string(size.width) + "x" + std::to_string(size.height) +
+                               " " + cv::typeToString(type);
+      const cv::Mat smooth = SmoothImage(size.height, size.width, type);
+      const cv::Mat noisy = RandomImage(size.height, size.width, type, 211);
+      std::vector<uchar> encoded;
+      for (const auto& [label, params] : std::vector<std::pair<std::string, std::vector<int>>>{
+               {"q95", {cv::IMWRITE_JPEG_QUALITY, 95}},
+               {"q40", {cv::IMWRITE_JPEG_QUALITY, 40}},
+               {"progressive", {cv::IMWRITE_JPEG_PROGRESSIVE, 1}},
+               {"optimized", {cv::IMWRITE_JPEG_OPTIMIZE, 1}},
+               {"restarts", {cv::IMWRITE_JPEG_RST_INTERVAL, 2}}}) {
+        for (const cv::Mat& image : {smooth, noisy}) {
+          ASSERT_TRUE(cv::imencode(".jpg", image, encoded, params));
+          check(name + " " + label, std::string(encoded.begin(), encoded.end()), type);
+        }
+      }
+    }
+  }
+  // Layouts cv::imencode does not make: 4:4:4, 4:2:2 and 4:4:0 chroma, RGB stored as RGB, CMYK
+  // and YCCK (converted to BGR as OpenCV converts them).
+  const cv::Mat rgb = RandomImage(37, 53, CV_8UC3, 223);
+  for (const auto& [h, v] : std::vector<std::pair<int, int>>{{1, 1}, {2, 1}, {1, 2}, {2, 2}}) {
+    JpegEncoding e;
+    e.h_sampling = h;
+    e.v_sampling = v;
+    check("YCbCr " + std::to_string(h) + "x" + std::to_string(v), EncodeWithLibjpeg(rgb, e),
+          CV_8UC3);
+  }
+  JpegEncoding as_rgb;
+  as_rgb.stored = JCS_RGB;
+  as_rgb.h_sampling = 1;
+  as_rgb.v_sampling = 1;
+  check("stored as RGB", EncodeWithLibjpeg(rgb, as_rgb), CV_8UC3);
+  const cv::Mat cmyk = RandomImage(29, 41, CV_8UC4, 227);
+  for (const J_COLOR_SPACE stored : {JCS_CMYK, JCS_YCCK}) {
+    JpegEncoding e;
+    e.input = JCS_CMYK;
+    e.stored = stored;
+    e.progressive = stored == JCS_YCCK;
+    check(stored == JCS_CMYK ? "CMYK" : "YCCK", EncodeWithLibjpeg(cmyk, e), CV_8UC3);
+  }
+}
+
+TEST(ImageIoJpeg, CorruptEntropyDataIsRefusedNotDecoded) {
+  TempDir dir;
+  for (const int type : {CV_8UC1, CV_8UC3}) {
+    const std::string path = dir.File("corrupt_" + cv::typeToString(type) + ".jpg");
+    WriteImage(path, SmoothImage(96, 128, type));
+    const std::string sound = Slurp(path);
+    const std::string damaged = testing::CorruptJpegEntropyData(sound);
+    Spit(path, damaged);
+    // The markers are intact: every 0xff byte is where it was.
+    for (size_t i = 0; i < sound.size(); ++i) {
+      ASSERT_EQ(sound[i] == '\xff', damaged[i] == '\xff') << i;
+    }
+    EXPECT_NE(sound, damaged);
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path); }, path, "corrupt JPEG data: "))
+        << cv::typeToString(type);
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path + ":gray"); }, path, "corrupt JPEG data: "));
+    // The header is sound: ReadImageHeader does not decode, so it does not see the damage.
+    EXPECT_EQ(ReadImageHeader(path).width, 128);
+  }
+}
+
+TEST(ImageIoJpeg, LibjpegErrorsAreRefusedWithItsMessage) {
+  TempDir dir;
+  WriteImage(dir.File("a.jpg"), SmoothImage(16, 24, CV_8UC3));
+  const std::string sound = Slurp(dir.File("a.jpg"));
+  const size_t sof = JpegFrameOffset(sound);
+  ASSERT_NE(sof, std::string::npos);
+  // 12-bit samples: this libjpeg decodes 8-bit only.
+  std::string twelve_bit = sound;
+  twelve_bit[sof + 4] = 12;
+  Spit(dir.File("twelve_bit.jpg"), twelve_bit);
+  EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(dir.File("twelve_bit.jpg")); },
+                               dir.File("twelve_bit.jpg"),
+                               "corrupt or unsupported JPEG: Unsupported JPEG data precision 12"));
+  // Two colour components: neither gray nor colour.
+  JpegEncoding two_components;
+  two_components.input = JCS_UNKNOWN;
+  two_components.stored = JCS_UNKNOWN;
+  Spit(dir.File("two.jpg"), EncodeWithLibjpeg(RandomImage(8, 8, CV_8UC2, 263), two_components));
+  EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(dir.File("two.jpg")); }, dir.File("two.jpg"),
+                               "unsupported JPEG: 2 colour components"));
+  // A frame header whose component count runs past its length.
+  std::string bogus = sound;
+  bogus[sof + 9] = 100;
+  Spit(dir.File("bogus.jpg"), bogus);
+  EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(dir.File("bogus.jpg")); }, dir.File("bogus.jpg"),
+                               "corrupt or unsupported JPEG: "));
+}
+
+TEST(ImageIoJpeg, EveryCutIsRefusedQuietly) {
+  TempDir dir;
+  const std::string path = dir.File("cut.jpg");
+  WriteImage(path, RandomImage(24, 40, CV_8UC3, 229));
+  const std::string sound = Slurp(path);
+  for (size_t n = 1; n < sound.size(); n += 7) {
+    Spit(path, sound.substr(0, n));
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path); }, path, "JPEG")) << n << " bytes";
+  }
+}
+
+TEST(ImageIoRealData, JpegAndBmpFilesReadAsOpenCvReadThem) {
+  // The PeGS frame (a camera JPEG) and pepe's BMPs, see ImageIoRealData above.
+  int found = 0;
+  for (const std::string name : {"real/pegs_step09-0001.jpg", "pepe/test_circles_1.bmp",
+                                 "pepe/test_circles_2.bmp", "pepe/test_circles_3.bmp"}) {
+    const std::string path = SharedDataDir() + "/" + name;
+    if (!fs::exists(path)) continue;
+    ++found;
+    const std::string bytes = Slurp(path);
+    EXPECT_TRUE(ReadsAsOpenCv(path, bytes, OpenCvDecode(bytes).type())) << name;
+  }
+  if (found == 0) GTEST_SKIP() << SharedDataDir() << ": no real JPEG or BMP present";
+}
+
+// A BMP written byte by byte: 14-byte file header, 40-byte BITMAPINFOHEADER (or `dib_bytes` of
+// it, zero-padded), `palette`, then `data` at bfOffBits.
+struct BmpSpec {
+  int32_t width = 5;
+  int32_t height = 3;  // negative: top-down
+  uint16_t planes = 1;
+  uint16_t bits = 24;
+  uint32_t compression = 0;
+  uint32_t dib_bytes = 40;
+  uint32_t colours_used = 0;
+  std::string palette;  // 4 bytes (B, G, R, 0) an entry
+  std::string data;     // the pixel data
+};
+
+void SetLittleEndian(std::string* bytes, size_t at, uint32_t value, int n) {
+  for (int i = 0; i < n; ++i) (*bytes)[at + i] = static_cast<char>(value >> (8 * i));
+}
+
+std::string MakeBmp(const BmpSpec& s) {
+  std::string bmp(14 + 40, '\0');
+  const uint32_t offset = 14 + s.dib_bytes + static_cast<uint32_t>(s.palette.size());
+  bmp[0] = 'B';
+  bmp[1] = 'M';
+  SetLittleEndian(&bmp, 2, offset + static_cast<uint32_t>(s.data.size()), 4);
+  SetLittleEndian(&bmp, 10, offset, 4);
+  SetLittleEndian(&bmp, 14, s.dib_bytes, 4);
+  SetLittleEndian(&bmp, 18, static_cast<uint32_t>(s.width), 4);
+  SetLittleEndian(&bmp, 22, static_cast<uint32_t>(s.height), 4);
+  SetLittleEndian(&bmp, 26, s.planes, 2);
+  SetLittleEndian(&bmp, 28, s.bits, 2);
+  SetLittleEndian(&bmp, 30, s.compression, 4);
+  SetLittleEndian(&bmp, 46, s.colours_used, 4);
+  // The DIB header as long as it says, zero-padded; cut short when it claims to be shorter than
+  // its fields (but for its own size), and kept at 40 bytes when it claims more than a file of
+  // this test holds.
+  if (s.dib_bytes <= (1u << 16)) bmp.resize(14 + std::max<uint32_t>(s.dib_bytes, 4), '\0');
+  return bmp + s.palette + s.data;
+}
+
+// Bytes from a list of values in [0, 255].
+std::string Bytes(std::initializer_list<int> values) {
+  std::string bytes;
+  for (const int v : values) bytes += static_cast<char>(v);
+  return bytes;
+}
+
+// A palette of `entries` colours (B, G, R, 0), gray or coloured (seed 233).
+std::string Palette(int entries, bool gray) {
+  std::string palette;
+  cv::RNG rng(233);
+  for (int i = 0; i < entries; ++i) {
+    const int level = entries == 1 ? 0 : i * 255 / (entries - 1);
+    for (int c = 0; c < 3; ++c) {
+      palette += static_cast<char>(gray ? level : rng.uniform(0, 256));
+    }
+    palette += '\0';
+  }
+  return palette;
+}
+
+// `rows` rows of random bytes (seed 239), each `row_bytes` long.
+std::string RandomRows(int rows, size_t row_bytes) {
+  std::string data(rows * row_bytes, '\0');
+  cv::RNG rng(239);
+  for (char& c : data) c = static_cast<char>(rng.uniform(0, 256));
+  return data;
+}
+
+TEST(ImageIoBmp, SoundBmpsReadAsOpenCvReadsThem) {
+  TempDir dir;
+  int count = 0;
+  const auto check = [&](const std::string& what, const std::string& bytes, int type) {
+    const std::string path = dir.File("sound_" + std::to_string(count++) + ".bmp");
+    Spit(path, bytes);
+    EXPECT_TRUE(ReadsAsOpenCv(path, bytes, type)) << what;
+  };
+  // OpenCV's own writer, odd widths (rows padded to 4 bytes).
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(5, 3), cv::Size(53, 37)}) {
+    for (const int type : {CV_8UC1, CV_8UC3}) {
+      std::vector<uchar> encoded;
+      ASSERT_TRUE(cv::imencode(".bmp", RandomImage(size.height, size.width, type, 241), encoded));
+      check("written by OpenCV " + cv::typeToString(type),
+            std::string(encoded.begin(), encoded.end()), type);
+    }
+  }
+  // Hand-made layouts: every bit count OpenCV reads, top-down, bit fields, an OS/2 header.
+  const auto row_bytes = [](int width, int bits) {
+    return static_cast<size_t>((width * bits + 31) / 32 * 4);
+  };
+  for (const int bits : {1, 4, 8, 16, 24, 32}) {
+    BmpSpec s;
+    s.width = 7;
+    s.height = bits == 24 ? -3 : 3;  // 24-bit: top-down
+    s.bits = static_cast<uint16_t>(bits);
+    if (bits <= 8) s.palette = Palette(1 << bits, false);
+    s.data = RandomRows(3, row_bytes(s.width, bits));
+    check(std::to_string(bits) + "-bit", MakeBmp(s), CV_8UC3);
+  }
+  {
+    BmpSpec s;  // a gray palette reads as gray, colours used given
+    s.bits = 8;
+    s.colours_used = 200;
+    s.palette = Palette(200, true);
+    s.data = RandomRows(3, row_bytes(s.width, 8));
+    check("8-bit gray palette", MakeBmp(s), CV_8UC1);
+  }
+  for (const uint32_t green : {0x3e0u, 0x7e0u}) {
+    BmpSpec s;  // 16-bit bit fields, 5-5-5 and 5-6-5
+    s.bits = 16;
+    s.compression = 3;
+    s.palette = std::string(12, '\0');  // the masks follow the header
+    SetLittleEndian(&s.palette, 0, green == 0x3e0 ? 0x7c00 : 0xf800, 4);
+    SetLittleEndian(&s.palette, 4, green, 4);
+    SetLittleEndian(&s.palette, 8, 0x1f, 4);
+    s.data = RandomRows(3, row_bytes(s.width, 16));
+    check("16-bit bit fields", MakeBmp(s), CV_8UC3);
+  }
+  {
+    BmpSpec s;  // 32-bit bit fields in a BITMAPV4HEADER: read with alpha, which is dropped
+    s.bits = 32;
+    s.compression = 3;
+    s.dib_bytes = 108;
+    s.data = RandomRows(3, row_bytes(s.width, 32));
+    std::string bmp = MakeBmp(s);
+    SetLittleEndian(&bmp, 54, 0x00ff0000, 4);  // the red, green, blue and alpha masks
+    SetLittleEndian(&bmp, 58, 0x0000ff00, 4);
+    SetLittleEndian(&bmp, 62, 0x000000ff, 4);
+    SetLittleEndian(&bmp, 66, 0xff000000, 4);
+    check("32-bit bit fields", bmp, CV_8UC3);
+  }
+  {
+    // OS/2 BITMAPCOREHEADER: 16-bit sizes, 3-byte palette entries.
+    std::string bmp(26, '\0');
+    bmp[0] = 'B';
+    bmp[1] = 'M';
+    SetLittleEndian(&bmp, 10, 26 + 16 * 3, 4);
+    SetLittleEndian(&bmp, 14, 12, 4);
+    SetLittleEndian(&bmp, 18, 9, 2);
+    SetLittleEndian(&bmp, 20, 4, 2);
+    SetLittleEndian(&bmp, 22, 1, 2);
+    SetLittleEndian(&bmp, 24, 4, 2);
+    bmp += RandomRows(1, 16 * 3) + RandomRows(4, row_bytes(9, 4));
+    check("OS/2 4-bit", bmp, CV_8UC1);  // OpenCV reads OS/2 bitmaps as gray, whatever the palette
+  }
+}
+
+TEST(ImageIoBmp, TruncatedPixelDataIsRefusedNamingTheSizes) {
+  TempDir dir;
+  for (const int type : {CV_8UC1, CV_8UC3}) {
+    const std::string path = dir.File("cut_" + cv::typeToString(type) + ".bmp");
+    WriteImage(path, RandomImage(37, 53, type, 251));
+    const std::string sound = Slurp(path);
+    const size_t offset = static_cast<unsigned char>(sound[10]) |
+                          static_cast<size_t>(static_cast<unsigned char>(sound[11])) << 8;
+    const size_t row_bytes = (53 * (type == CV_8UC1 ? 8 : 24) + 31) / 32 * 4;
+    ASSERT_EQ(sound.size(), offset + 37 * row_bytes);
+    const size_t half = offset + 37 * row_bytes / 2;
+    Spit(path, sound.substr(0, half));
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path); }, path,
+                                 "truncated BMP: " + std::to_string(half) +
+                                     " bytes, its header needs " + std::to_string(sound.size())));
+    // One byte short is short.
+    Spit(path, sound.substr(0, sound.size() - 1));
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path); }, path, "truncated BMP"));
+    // The header alone still reads (ReadImageHeader does not look at the pixels).
+    EXPECT_EQ(ReadImageHeader(path).format, "BMP");
+    EXPECT_EQ(ReadImageHeader(path).width, 53);
+    EXPECT_EQ(ReadImageHeader(path).height, 37);
+  }
+  // Every cut of a small gray BMP, headers and palette included: refused, quietly.
+  const std::string path = dir.File("small.bmp");
+  WriteImage(path, RandomImage(3, 5, CV_8UC1, 257));
+  const std::string sound = Slurp(path);
+  for (size_t n = 2; n < sound.size(); ++n) {
+    Spit(path, sound.substr(0, n));
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path); }, path, "truncated BMP")) << n;
+  }
+}
+
+TEST(ImageIoBmp, ImpossibleHeadersAreRefusedByName) {
+  ScopedMaxPixels unset(nullptr);
+  TempDir dir;
+  BmpSpec base;
+  base.data = RandomRows(3, 16);
+  struct Case {
+    std::string name;
+    std::function<void(BmpSpec*)> change;
+    std::string reason;
+  };
+  const std::vector<Case> cases = {
+      {"zero_width", [](BmpSpec* s) { s->width = 0; }, "corrupt BMP: a width of 0 px"},
+      {"negative_width", [](BmpSpec* s) { s->width = -5; }, "corrupt BMP: a width of -5 px"},
+      {"zero_height", [](BmpSpec* s) { s->height = 0; }, "corrupt BMP: a height of 0 px"},
+      {"min_height", [](BmpSpec* s) { s->height = INT32_MIN; },
+       "corrupt BMP: a height of -2147483648 px"},
+      {"planes", [](BmpSpec* s) { s->planes = 3; }, "corrupt BMP: 3 colour planes (must be 1)"},
+      {"two_bits", [](BmpSpec* s) { s->bits = 2; },
+       "unsupported BMP: 2 bits per pixel with compression none"},
+      {"rle_24", [](BmpSpec* s) { s->compression = 1; },
+       "unsupported BMP: 24 bits per pixel with compression RLE8"},
+      {"jpeg_inside", [](BmpSpec* s) { s->compression = 4; }, "unsupported BMP: compression JPEG"},
+      {"compression_99", [](BmpSpec* s) { s->compression = 99; },
+       "unsupported BMP: compression 99"},
+      {"dib_20", [](BmpSpec* s) { s->dib_bytes = 20; }, "corrupt BMP: a DIB header of 20 bytes"},
+      {"dib_0", [](BmpSpec* s) { s->dib_bytes = 0; }, "corrupt BMP: a DIB header of 0 bytes"},
+      {"dib_huge", [](BmpSpec* s) { s->dib_bytes = 0x80000000u; },
+       "corrupt BMP: a DIB header of 2147483648 bytes"},
+      {"dib_past_end", [](BmpSpec* s) { s->dib_bytes = 0x7fffffffu; },
+       "its header needs 2147483661"},
+      {"palette_300",
+       [](BmpSpec* s) {
+         s->bits = 8;
+         s->colours_used = 300;
+       },
+       "corrupt BMP: a palette of 300 colours (at most 256)"},
+      {"palette_cut",
+       [](BmpSpec* s) {
+         s->bits = 8;
+         s->data.clear();
+         s->palette = Palette(100, true);  // of the 256 the header implies
+       },
+       "truncated BMP: 454 bytes, its header needs 1078"},
+      {"masks_16",
+       [](BmpSpec* s) {
+         s->bits = 16;
+         s->compression = 3;
+         s->palette = std::string(12, '\xff');
+       },
+       "unsupported BMP: 16-bit bit fields with masks red 0xffffffff"},
+      {"huge",
+       [](BmpSpec* s) {
+         s->width = 100000;
+         s->height = -100000;
+       },
+       "100000 x 100000 px (1e+10 pixels) exceeds the pixel cap"},
+  };
+  for (const Case& c : cases) {
+    BmpSpec s = base;
+    c.change(&s);
+    const std::string path = dir.File(c.name + ".bmp");
+    Spit(path, MakeBmp(s));
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path); }, path, c.reason)) << c.name;
+    EXPECT_TRUE(FailsQuietlyWith([&] { ReadImageHeader(path); }, path, c.reason)) << c.name;
+  }
+  // The pixel data's offset past the end of the file.
+  std::string far = MakeBmp(base);
+  SetLittleEndian(&far, 10, 1000, 4);
+  Spit(dir.File("far.bmp"), far);
+  EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(dir.File("far.bmp")); }, dir.File("far.bmp"),
+                               "truncated BMP: 102 bytes, its header needs 1048"));
+}
+
+// RLE8 and RLE4 streams of an 8 x 4 image using every code: runs, literal runs (odd and even),
+// end of line (also where a run already ended the row), a delta, end of bitmap.
+std::string Rle8Stream() {
+  // Row 0: a run, a literal of 3 (padded to 4 bytes), a run that ends the row (0x02, 0x07), then
+  // an end of line, void after a full row.
+  return Bytes({0x03, 0x05, 0x00, 0x03, 0x0a, 0x0b, 0x0c, 0x00,
+                0x02, 0x07, 0x00, 0x00,              // row 0 (see above)
+                0x04, 0x01, 0x00, 0x02, 0x02, 0x01,  // row 1: run, delta (2, 1) to row 2
+                0x02, 0x09,                          // row 2, columns 6-7
+                0x00, 0x04, 0x01, 0x02, 0x03, 0x04, 0x00, 0x00,  // row 3: literal, end of line
+                0x00, 0x01});                                    // end of bitmap (not read)
+}
+
+std::string Rle4Stream() {
+  return Bytes({0x03, 0x56, 0x00, 0x03, 0xab, 0xc0, 0x02, 0x77, 0x00, 0x00,  // row 0
+                0x04, 0x11, 0x00, 0x02, 0x02, 0x01, 0x02, 0x99, 0x00, 0x00,  // row 1: a delta
+                0x08, 0xab, 0x00, 0x00,                                      // row 2
+                0x00, 0x04, 0x12, 0x34, 0x00, 0x01});  // row 3: literal, end of bitmap
+}
+
+BmpSpec RleSpec(bool rle8, const std::string& stream) {
+  BmpSpec s;
+  s.width = 8;
+  s.height = 4;
+  s.bits = rle8 ? 8 : 4;
+  s.compression = rle8 ? 1 : 2;
+  s.palette = Palette(rle8 ? 256 : 16, rle8);
+  s.data = stream;
+  return s;
+}
+
+TEST(ImageIoBmp, RleIsCheckedAsOpenCvReadsIt) {
+  TempDir dir;
+  for (const bool rle8 : {true, false}) {
+    const std::string kind = rle8 ? "RLE8" : "RLE4";
+    const std::string path = dir.File(kind + ".bmp");
+    const std::string sound = MakeBmp(RleSpec(rle8, rle8 ? Rle8Stream() : Rle4Stream()));
+    Spit(path, sound);
+    EXPECT_TRUE(ReadsAsOpenCv(path, sound, rle8 ? CV_8UC1 : CV_8UC3)) << kind;
+    // Every cut: read as OpenCV reads it (the codes it never reads are gone), or refused as
+    // truncated; nothing printed either way.
+    const size_t header = sound.size() - (rle8 ? Rle8Stream() : Rle4Stream()).size();
+    int refused = 0;
+    for (size_t n = header; n < sound.size(); ++n) {
+      const std::string cut = sound.substr(0, n);
+      Spit(path, cut);
+      ::testing::internal::CaptureStderr();
+      try {
+        const cv::Mat image = ReadImage(path);
+        EXPECT_TRUE(BitExact(OpenCvDecode(cut), image)) << kind << " " << n;
+      } catch (const std::runtime_error& e) {
+        EXPECT_NE(std::string(e.what()).find("truncated BMP: " + std::to_string(n) +
+                                             " bytes, its " + kind + " data ends after"),
+                  std::string::npos)
+            << e.what();
+        ++refused;
+      }
+      EXPECT_EQ(::testing::internal::GetCapturedStderr(), "") << kind << " " << n;
+    }
+    EXPECT_GE(refused, static_cast<int>(sound.size() - header) - 4) << kind;
+  }
+  // A run past the end of its row.
+  const std::string path = dir.File("overrun.bmp");
+  Spit(path, MakeBmp(RleSpec(true, std::string("\x09\x01\x00\x01", 4))));
+  EXPECT_TRUE(FailsQuietlyWith([&] { ReadImage(path); }, path,
+                               "corrupt BMP: its RLE8 data at byte 1078 puts 9 pixels from "
+                               "column 0 into a row of 8"));
+  // Deltas that go nowhere, then the end of the file: the decoder would read on.
+  std::string stuck;
+  for (int i = 0; i < 100; ++i) stuck += std::string("\x00\x02\x00\x00", 4);
+  Spit(path, MakeBmp(RleSpec(true, stuck)));
+  EXPECT_TRUE(
+      FailsQuietlyWith([&] { ReadImage(path); }, path,
+                       "truncated BMP: 1478 bytes, its RLE8 data ends after 0 of its 4 rows"));
 }
 
 // ---------------------------------------------------------------------------------------------
