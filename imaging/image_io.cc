@@ -32,6 +32,8 @@
 // After <cstdio>: jpeglib.h uses FILE and size_t without declaring them. libjpeg-turbo's, for
 // its JCS_EXT_BGR output.
 #include <jpeglib.h>
+
+#include <jerror.h>  // libjpeg's message codes (J_MESSAGE_CODE): which warnings refuse a file
 #ifndef JCS_EXTENSIONS
 #error "imaging/image_io.cc needs libjpeg-turbo's jpeglib.h (JCS_EXT_BGR)"
 #endif
@@ -1031,9 +1033,9 @@ bool IsTruncatedJpeg(const std::string& bytes) {
 // ---------------------------------------------------------------------------------------------
 // JPEG: libjpeg directly. Through cv::imdecode, libjpeg's default error manager printed its
 // warnings about corrupt data on stderr and OpenCV returned the image decoded with garbage; here
-// a warning refuses the file like an error does, and nothing is printed. The decode is the one
-// OpenCV makes (the same libjpeg, its default DCT and fancy upsampling), so a sound JPEG reads
-// bit for bit as it did (tests/imaging/image_io_test.cc compares the two).
+// a warning of corrupt data refuses the file like an error does, and nothing is printed. The decode
+// is the one OpenCV makes (the same libjpeg, its default DCT and fancy upsampling), so a sound JPEG
+// reads bit for bit as it did (tests/imaging/image_io_test.cc compares the two).
 
 // libjpeg's error manager, keeping the message instead of printing it. An error, or the first
 // warning, long-jumps back to the setjmp of the phase that called libjpeg (JpegReadHeader,
@@ -1052,10 +1054,26 @@ void JpegErrorExit(j_common_ptr cinfo) {
   std::longjmp(errors->jump, 1);
 }
 
-// Trace messages (msg_level >= 0) are dropped; a warning (msg_level < 0: corrupt data that libjpeg
-// would paper over) ends the decode.
+// Whether a libjpeg warning means the pixels are not the camera's: damaged entropy data, a scan
+// cut short, a broken progression. The others are about metadata Fringe does not use (an unknown
+// Adobe transform code or JFIF revision, a bad ICC marker, SOS parameters some cameras write) and
+// the pixels decode as written: those files are read.
+bool JpegWarningSpoilsPixels(int code) {
+  switch (code) {
+    case JWRN_ADOBE_XFORM:
+    case JWRN_JFIF_MAJOR:
+    case JWRN_NOT_SEQUENTIAL:
+    case JWRN_BOGUS_ICC:
+      return false;
+    default:
+      return true;
+  }
+}
+
+// Trace messages (msg_level >= 0) and warnings about metadata are dropped; a warning that the data
+// is corrupt (which libjpeg would paper over) ends the decode.
 void JpegEmitMessage(j_common_ptr cinfo, int msg_level) {
-  if (msg_level >= 0) return;
+  if (msg_level >= 0 || !JpegWarningSpoilsPixels(cinfo->err->msg_code)) return;
   auto* errors = reinterpret_cast<JpegErrorManager*>(cinfo->err);
   errors->warning = true;
   ++cinfo->err->num_warnings;

@@ -7,10 +7,12 @@
 // libjpeg-turbo, its default DCT and fancy upsampling; the result is bit-identical): gray is
 // CV_8UC1, YCbCr and RGB CV_8UC3 in BGR order, CMYK and YCCK CV_8UC3 in BGR order through
 // OpenCV's conversion (each channel k - (255 - c) k / 256 of Adobe's inverted CMYK). Other
-// component counts are refused by name. Any libjpeg warning is a refusal, "corrupt JPEG data:"
-// and libjpeg's message (damaged entropy-coded data, extraneous bytes, an unknown Adobe transform,
-// ...), as is any libjpeg error ("corrupt or unsupported JPEG:", e.g. 12-bit samples): libjpeg
-// would decode past such damage and print the warning itself. Damage that still decodes to valid
+// component counts are refused by name. A libjpeg warning that the data is corrupt is a refusal,
+// "corrupt JPEG data:" and libjpeg's message (damaged entropy-coded data, extraneous bytes, a scan
+// cut short, a broken progression), as is any libjpeg error ("corrupt or unsupported JPEG:", e.g.
+// 12-bit samples): libjpeg would decode past such damage and print the warning itself. Warnings
+// about metadata (an unknown Adobe transform or JFIF revision, a bad ICC marker, SOS parameters
+// some cameras write) are not: the pixels decode as written. Damage that still decodes to valid
 // codes cannot be seen by any decoder and reads as what it decodes to.
 //
 // Camera raw. A file goes to LibRaw when its extension is a raw one (.nef .cr2 .cr3 .arw .raf

@@ -1269,6 +1269,26 @@ TEST(ImageIoJpeg, CorruptEntropyDataIsRefusedNotDecoded) {
   }
 }
 
+// A warning about metadata (here an unknown JFIF revision, 2.01) leaves the pixels as written:
+// the file is read, to the same pixels as without it.
+TEST(ImageIoJpeg, MetadataWarningsDoNotRefuseTheFile) {
+  TempDir dir;
+  WriteImage(dir.File("sound.jpg"), SmoothImage(40, 56, CV_8UC3));
+  const std::string sound = Slurp(dir.File("sound.jpg"));
+  const size_t jfif = sound.find(std::string("JFIF\0", 5));
+  ASSERT_NE(jfif, std::string::npos);
+  std::string revised = sound;
+  revised[jfif + 5] = 2;  // the major revision
+  Spit(dir.File("revised.jpg"), revised);
+  const cv::Mat expected = ReadImage(dir.File("sound.jpg"));
+  cv::Mat read;
+  ::testing::internal::CaptureStderr();
+  EXPECT_NO_THROW(read = ReadImage(dir.File("revised.jpg")));
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  ASSERT_EQ(read.size(), expected.size());
+  EXPECT_EQ(cv::norm(read, expected, cv::NORM_INF), 0.0);
+}
+
 TEST(ImageIoJpeg, LibjpegErrorsAreRefusedWithItsMessage) {
   TempDir dir;
   WriteImage(dir.File("a.jpg"), SmoothImage(16, 24, CV_8UC3));
