@@ -30,10 +30,10 @@
 #include "imaging/atomic_file.h"
 
 // After <cstdio>: jpeglib.h uses FILE and size_t without declaring them. libjpeg-turbo's, for
-// its JCS_EXT_BGR output.
+// its JCS_EXT_BGR output; jerror.h (standalone) for its message codes, which say which warnings
+// refuse a file.
+#include <jerror.h>
 #include <jpeglib.h>
-
-#include <jerror.h>  // libjpeg's message codes (J_MESSAGE_CODE): which warnings refuse a file
 #ifndef JCS_EXTENSIONS
 #error "imaging/image_io.cc needs libjpeg-turbo's jpeglib.h (JCS_EXT_BGR)"
 #endif
