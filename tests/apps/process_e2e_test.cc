@@ -54,10 +54,11 @@ Score RunPacking(int seed) {
   Score score;
   testing::TempDir dir;
   // The packing, with a photoelastic response (fringe value 4000 N/m) that keeps its loads, up
-  // to ~1500 N/m, below fringe saturation at 5 px/mm.
+  // to ~1500 N/m, below fringe saturation at 4 px/mm (grain radii 25 and 32 px: coarser than the
+  // rig's camera, and half the pixels of 5 px/mm, which matched as well and took twice as long).
   auto r = Fringe("synth packing --grains 120 --phi 0.8 --seed " + std::to_string(seed) +
-                  " --width 1100 --height 850 "
-                  "--px-per-mm 5 --out " +
+                  " --width 880 --height 680 "
+                  "--px-per-mm 4 --out " +
                   dir.File("packing.json"));
   EXPECT_EQ(r.exit_code, 0) << r.err;
   if (r.exit_code != 0) return score;
@@ -75,7 +76,7 @@ Score RunPacking(int seed) {
 
   // The calibration: disks of both diameters with the images' optics, 4 contacts each (the
   // packing's grains carry 3-6).
-  Spit(dir.File("optics.json"), R"({"px_per_mm": 5, "diameters_mm": [12.7, 15.875],
+  Spit(dir.File("optics.json"), R"({"px_per_mm": 4, "diameters_mm": [12.7, 15.875],
     "contacts": 4, "fringe_value_N_per_m": 4000, "blur_sigma_px": 0.7, "noise_sigma": 0.01,
     "bit_depth": 16, "light_level": 1.0, "forces": 30, "repeats": 2})");
   r = Fringe("calibrate --synthetic " + dir.File("optics.json") + " --out " + dir.File("cal.json"));
