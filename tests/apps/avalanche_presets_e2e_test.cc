@@ -21,15 +21,15 @@ testing::CommandResult Fringe(const std::string& args) {
   return testing::RunCommandLine(std::string(FRINGE_BINARY) + " " + args);
 }
 
-// Fewest avalanches a set must have to count as firing; the run gives 21–83 per set (measured
-// when the test was written, docs/avalanches.md).
+// Fewest avalanches a set must have to count as firing; the run gives 21–80 per set at the 4 px/mm
+// used here (21–83 at 5 px/mm, measured when the test was written, docs/avalanches.md).
 constexpr int kMinAvalanches = 5;
 
 TEST(AvalanchePresetsEndToEnd, AllSixLocalSetsFireWithTheDefaultPreset) {
   testing::TempDir dir;
   auto r = Fringe(
-      "synth packing --grains 120 --phi 0.8 --seed 1 --width 1100 --height 850 "
-      "--px-per-mm 5 --out " +
+      "synth packing --grains 120 --phi 0.8 --seed 1 --width 880 --height 680 "
+      "--px-per-mm 4 --out " +
       dir.File("packing.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = Fringe("synth sequence --scene " + dir.File("packing.json") +
