@@ -144,12 +144,17 @@ void WriteFileAtomic(const std::string& path, const std::string& bytes) {
   });
 }
 
-std::string ReadFileToString(const std::string& path) {
+std::ifstream OpenFileForReading(const std::string& path) {
   if (!std::filesystem::exists(path)) throw std::runtime_error(path + ": file does not exist");
   if (std::filesystem::is_directory(path))
     throw std::runtime_error(path + ": is a folder, not a file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open: " + std::strerror(errno));
+  return in;
+}
+
+std::string ReadFileToString(const std::string& path) {
+  std::ifstream in = OpenFileForReading(path);
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) throw std::runtime_error(path + ": read failed");

@@ -4,6 +4,7 @@
 #ifndef FRINGE_IMAGING_ATOMIC_FILE_H_
 #define FRINGE_IMAGING_ATOMIC_FILE_H_
 
+#include <fstream>
 #include <functional>
 #include <string>
 #include <utility>
@@ -54,6 +55,9 @@ class PendingFiles {
   std::vector<std::pair<std::string, std::string>> files_;  // temporary, final
 };
 
+// Opens a file for reading (binary). Throws std::runtime_error naming the path if it does not
+// exist, is a folder or cannot be opened.
+std::ifstream OpenFileForReading(const std::string& path);
 // Reads a whole file. Throws std::runtime_error naming the path if it cannot be read.
 std::string ReadFileToString(const std::string& path);
 

@@ -1,8 +1,6 @@
 #include "imaging/json_reader.h"
 
-#include <cerrno>
 #include <cmath>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -221,8 +219,6 @@ nlohmann::json ParseJson(const std::string& text, const std::string& source) {
 nlohmann::json LoadJsonFile(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (!fs::exists(path, ec)) throw std::runtime_error(path + ": file does not exist");
-  if (fs::is_directory(path, ec)) throw std::runtime_error(path + ": is a folder, not a file");
   const bool regular = fs::is_regular_file(path, ec);
   const std::uintmax_t bytes = regular ? fs::file_size(path, ec) : 0;
   if (regular && !ec && bytes > kMaxJsonFileBytes) {
@@ -230,8 +226,7 @@ nlohmann::json LoadJsonFile(const std::string& path) {
                              std::to_string(kMaxJsonFileBytes) +
                              "-byte bound on a JSON file (kMaxJsonFileBytes)");
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open: " + std::strerror(errno));
+  std::ifstream in = OpenFileForReading(path);
   // The strict pass streams the file: a bound broken early (10^7 grains) stops the reading there.
   std::string text;
   if (regular && !ec) text.reserve(bytes);

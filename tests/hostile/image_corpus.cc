@@ -293,18 +293,12 @@ std::vector<ImageCase> WriteImageCorpus(const std::string& dir_in) {
   };
   const auto read = [&](const std::string& name, const std::string& file, const std::string& what,
                         int channels) {
-    ImageCase c;
-    c.name = name;
-    c.what = what;
-    c.path = file;
-    c.reference = file;
-    c.role = "white";
-    c.read = true;
-    c.width = kCorpusImagePx;
-    c.height = kCorpusImagePx;
-    c.channels = channels;
-    cases.push_back(c);
-    return &cases.back();
+    ImageCase* c = refused(name, file, what, {});
+    c->read = true;
+    c->width = kCorpusImagePx;
+    c->height = kCorpusImagePx;
+    c->channels = channels;
+    return c;
   };
 
   const cv::Mat gray = GrainsImage(1);

@@ -87,10 +87,11 @@ std::string RenderSmallSequence(const std::string& fringe_binary, const std::str
   }
   std::string error;
   if (!fs::exists(cache / "images" / "experiment.json")) {
-    // What an earlier binary rendered is stale now.
+    // What an earlier binary rendered is stale now: its folder and its lock file.
+    const std::string current = cache.filename().string();
     for (const auto& entry : fs::directory_iterator(FRINGE_TEST_CACHE_DIR, ec)) {
       const std::string name = entry.path().filename().string();
-      if (name.rfind("small_sequence_", 0) == 0 && entry.is_directory() && entry.path() != cache) {
+      if (name.rfind("small_sequence_", 0) == 0 && name.rfind(current, 0) != 0) {
         fs::remove_all(entry.path(), ec);
       }
     }
