@@ -13,15 +13,19 @@ option(FRINGE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitiz
 option(FRINGE_WERROR "Treat compiler warnings as errors" OFF)
 option(FRINGE_BENCHMARKS "Build the Google Benchmark kernels in bench/" OFF)
 option(FRINGE_TESTS "Build the test suite" ON)
-# libFuzzer targets for the readers in fuzz/ (issue 17 §2); clang only. Every Fringe source is
+# libFuzzer targets for the readers of outside data in fuzz/; clang only. Every Fringe source is
 # then compiled with the fuzzer's coverage hooks and ASan + UBSan (cmake/CompilerOptions.cmake).
 option(FRINGE_FUZZ "Build the libFuzzer targets in fuzz/ (clang, ASan + UBSan)" OFF)
 
 include(cmake/Dependencies.cmake)
 include(cmake/CompilerOptions.cmake)
 
-# Layers, bottom up: imaging (+ imaging/synthetic) -> calibration -> tracking -> apps.
-# avalanche/ links no other Fringe library.
+# Layers, bottom up; a library links only what is below it (README.md, "Architecture"):
+#   util -> imaging -> imaging/synthetic, calibration -> tracking, forces -> pipeline -> apps.
+# forces/ is the one measurement library that links imaging/synthetic (its forward model is the
+# renderer's). avalanche/ links only util: it reads plain per-step tables, so simulations feed
+# it as the images do. pipeline/ joins tracking, forces, calibration and avalanche.
+add_subdirectory(util)
 add_subdirectory(imaging)
 add_subdirectory(calibration)
 add_subdirectory(tracking)

@@ -7,7 +7,7 @@
 
 #include "imaging/circle_coverage.h"
 #include "imaging/image_io.h"
-#include "imaging/option_util.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -17,13 +17,13 @@
 #include "imaging/disk_finder.h"
 #include "imaging/grain_g2.h"
 #include "imaging/image_io.h"
-#include "imaging/option_util.h"
 #include "imaging/orientation.h"
 #include "imaging/step_detector.h"
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -12,8 +12,8 @@
 #include "apps/command_util.h"
 #include "apps/commands.h"
 #include "avalanche/analysis.h"
-#include "avalanche/table.h"
 #include "pipeline/avalanche_stage.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 namespace {

@@ -14,8 +14,8 @@
 #include "apps/command_util.h"
 #include "apps/commands.h"
 #include "apps/g2_operator_sweep.h"
-#include "imaging/atomic_file.h"
 #include "pipeline/plot.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 namespace {

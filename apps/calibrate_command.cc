@@ -11,10 +11,10 @@
 #include "apps/synthetic_calibration.h"
 #include "calibration/calibration.h"
 #include "calibration/calibration_data.h"
-#include "imaging/atomic_file.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
 #include "imaging/step_detector.h"
+#include "util/atomic_file.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

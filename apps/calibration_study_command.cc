@@ -14,8 +14,8 @@
 #include "apps/commands.h"
 #include "apps/synthetic_calibration.h"
 #include "calibration/calibration.h"
-#include "imaging/atomic_file.h"
 #include "pipeline/plot.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 namespace {

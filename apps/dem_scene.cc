@@ -9,8 +9,8 @@
 #include <stdexcept>
 #include <vector>
 
-#include "avalanche/table.h"
-#include "imaging/json_reader.h"
+#include "util/json_reader.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 namespace {

@@ -16,14 +16,14 @@
 #include "apps/commands.h"
 #include "forces/contact_forces.h"
 #include "forces/scene_guess.h"
-#include "imaging/atomic_file.h"
-#include "imaging/csv_table.h"
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
 #include "pipeline/forces_stage.h"
 #include "tracking/contacts.h"
+#include "util/atomic_file.h"
+#include "util/csv_table.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

@@ -8,9 +8,9 @@
 #include <stdexcept>
 
 #include "imaging/grain_g2.h"
-#include "imaging/option_util.h"
 #include "imaging/synthetic/calibration_scenes.h"
 #include "imaging/synthetic/renderer.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

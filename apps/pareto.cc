@@ -4,7 +4,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "imaging/option_util.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

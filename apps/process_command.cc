@@ -17,11 +17,8 @@
 #include "apps/command_util.h"
 #include "apps/commands.h"
 #include "apps/manifest_options.h"
-#include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
 #include "pipeline/avalanche_stage.h"
-#include "pipeline/file_lock.h"
 #include "pipeline/forces_stage.h"
 #include "pipeline/html_report.h"
 #include "pipeline/progress.h"
@@ -30,6 +27,9 @@
 #include "tracking/contacts.h"
 #include "tracking/tables.h"
 #include "tracking/tracker.h"
+#include "util/atomic_file.h"
+#include "util/file_lock.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

@@ -11,9 +11,9 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "imaging/json_reader.h"
 #include "pipeline/avalanche_stage.h"
 #include "pipeline/html_report.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

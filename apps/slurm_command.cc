@@ -24,11 +24,11 @@
 #include "apps/command_util.h"
 #include "apps/commands.h"
 #include "calibration/calibration.h"
-#include "imaging/atomic_file.h"
-#include "imaging/json_reader.h"
 #include "imaging/step_detector.h"
 #include "pipeline/shards.h"
 #include "tracking/experiment.h"
+#include "util/atomic_file.h"
+#include "util/json_reader.h"
 
 extern char** environ;
 

@@ -6,9 +6,9 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "imaging/atomic_file.h"
 #include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/scene.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 namespace {

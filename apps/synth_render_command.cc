@@ -10,11 +10,11 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/scene.h"
 #include "imaging/synthetic/truth.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 

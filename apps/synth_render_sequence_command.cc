@@ -13,7 +13,6 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "imaging/atomic_file.h"
 #include "imaging/image_io.h"
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/renderer.h"
@@ -21,6 +20,7 @@
 #include "imaging/synthetic/truth.h"
 #include "pipeline/progress.h"
 #include "tracking/experiment.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 

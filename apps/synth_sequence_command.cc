@@ -11,11 +11,11 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "imaging/atomic_file.h"
-#include "imaging/json_reader.h"
 #include "imaging/synthetic/scene.h"
 #include "imaging/synthetic/sequence.h"
 #include "tracking/experiment.h"
+#include "util/atomic_file.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

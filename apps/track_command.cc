@@ -9,11 +9,11 @@
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "imaging/atomic_file.h"
-#include "imaging/json_reader.h"
 #include "tracking/experiment.h"
 #include "tracking/tables.h"
 #include "tracking/tracker.h"
+#include "util/atomic_file.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 

@@ -5,13 +5,10 @@
 #include <set>
 #include <stdexcept>
 
-#include "avalanche/check.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {
-
-using avalanche_internal::Num;
-using avalanche_internal::OptionFail;
 
 QuantityStats Quantity(const std::string& name,
                        const std::string& unit,
@@ -52,9 +49,9 @@ DataSetStats GlobalStats(const GlobalAvalancheResult& global, const AvalancheCon
 int Step(const Table& table, const std::vector<double>& column, size_t r, const char* name) {
   const double v = column[r];
   if (std::isnan(v) || v != std::floor(v)) {
-    throw std::runtime_error(
-        table.Where(r, name) + ": " +
-        (std::isnan(v) ? std::string("the value is missing") : Num(v) + " is not an integer"));
+    throw std::runtime_error(table.Where(r, name) + ": " +
+                             (std::isnan(v) ? std::string("the value is missing")
+                                            : FormatValue(v) + " is not an integer"));
   }
   return static_cast<int>(v);
 }
@@ -169,55 +166,58 @@ void AvalancheConfig::Check() const {
   for (const LocalCriterion& c : criteria) {
     c.Check();
     if (!seen.insert(c.criterion).second) {
-      OptionFail(type, "criteria", ToString(c.criterion), "each criterion at most once");
+      ThrowOptionError(type, "criteria", ToString(c.criterion), "each criterion at most once");
     }
   }
   if (global_min_tail != 0 && (global_min_tail < 2 || global_min_tail > 1000000000)) {
-    OptionFail(type, "global_min_tail", Num(global_min_tail),
-               "0 (statistics.min_tail) or in [2, 1e9]");
+    ThrowOptionError(type, "global_min_tail", FormatValue(global_min_tail),
+                     "0 (statistics.min_tail) or in [2, 1e9]");
   }
   if (pdf_bins_per_decade < 1 || pdf_bins_per_decade > 100) {
-    OptionFail(type, "pdf_bins_per_decade", Num(pdf_bins_per_decade), "in [1, 100]");
+    ThrowOptionError(type, "pdf_bins_per_decade", FormatValue(pdf_bins_per_decade), "in [1, 100]");
   }
   if (shape_duration_classes < 1 || shape_duration_classes > 100) {
-    OptionFail(type, "shape_duration_classes", Num(shape_duration_classes), "in [1, 100]");
+    ThrowOptionError(type, "shape_duration_classes", FormatValue(shape_duration_classes),
+                     "in [1, 100]");
   }
   for (size_t i = 0; i < shape_duration_edges.size(); ++i) {
     if (!(shape_duration_edges[i] >= 0) ||
         (i > 0 && !(shape_duration_edges[i] > shape_duration_edges[i - 1]))) {
-      OptionFail(type, "shape_duration_edges", Num(shape_duration_edges[i]), ">= 0 and ascending");
+      ThrowOptionError(type, "shape_duration_edges", FormatValue(shape_duration_edges[i]),
+                       ">= 0 and ascending");
     }
   }
   if (shape_duration_edges.size() == 1) {
-    OptionFail(type, "shape_duration_edges", "1 value", "empty or at least 2 edges");
+    ThrowOptionError(type, "shape_duration_edges", "1 value", "empty or at least 2 edges");
   }
   if (shape_points < 2 || shape_points > 10000) {
-    OptionFail(type, "shape_points", Num(shape_points), "in [2, 10000]");
+    ThrowOptionError(type, "shape_points", FormatValue(shape_points), "in [2, 10000]");
   }
   if (spatial_shape_n_min < 1) {
-    OptionFail(type, "spatial_shape_n_min", Num(spatial_shape_n_min), ">= 1");
+    ThrowOptionError(type, "spatial_shape_n_min", FormatValue(spatial_shape_n_min), ">= 1");
   }
   if (spatial_shape_n_max < spatial_shape_n_min) {
-    OptionFail(type, "spatial_shape_n_max", Num(spatial_shape_n_max),
-               ">= spatial_shape_n_min (" + Num(spatial_shape_n_min) + ")");
+    ThrowOptionError(type, "spatial_shape_n_max", FormatValue(spatial_shape_n_max),
+                     ">= spatial_shape_n_min (" + FormatValue(spatial_shape_n_min) + ")");
   }
   if (!(spatial_shape_half_width_mm > 0) || !std::isfinite(spatial_shape_half_width_mm)) {
-    OptionFail(type, "spatial_shape_half_width_mm", Num(spatial_shape_half_width_mm), "> 0");
+    ThrowOptionError(type, "spatial_shape_half_width_mm", FormatValue(spatial_shape_half_width_mm),
+                     "> 0");
   }
   if (spatial_shape_bins < 1 || spatial_shape_bins > 1000) {
-    OptionFail(type, "spatial_shape_bins", Num(spatial_shape_bins), "in [1, 1000]");
+    ThrowOptionError(type, "spatial_shape_bins", FormatValue(spatial_shape_bins), "in [1, 1000]");
   }
   if (density_nx < 1 || density_nx > 10000) {
-    OptionFail(type, "density_nx", Num(density_nx), "in [1, 10000]");
+    ThrowOptionError(type, "density_nx", FormatValue(density_nx), "in [1, 10000]");
   }
   if (density_ny < 1 || density_ny > 10000) {
-    OptionFail(type, "density_ny", Num(density_ny), "in [1, 10000]");
+    ThrowOptionError(type, "density_ny", FormatValue(density_ny), "in [1, 10000]");
   }
   if (!density_extent.empty() &&
       (density_extent.size() != 4 || !(density_extent[1] > density_extent[0]) ||
        !(density_extent[3] > density_extent[2]))) {
-    OptionFail(type, "density_extent", std::to_string(density_extent.size()) + " values",
-               "[x0, x1, y0, y1] with x0 < x1 and y0 < y1, or empty");
+    ThrowOptionError(type, "density_extent", std::to_string(density_extent.size()) + " values",
+                     "[x0, x1, y0, y1] with x0 < x1 and y0 < y1, or empty");
   }
 }
 
@@ -235,7 +235,7 @@ GlobalSignal GlobalSignalFromTable(const Table& energy) {
       } else if (rev[r] == 0.0 || rev[r] == 1.0) {
         s.reversal[r] = static_cast<int>(rev[r]);
       } else {
-        throw std::runtime_error(energy.Where(r, "reversal") + ": " + Num(rev[r]) +
+        throw std::runtime_error(energy.Where(r, "reversal") + ": " + FormatValue(rev[r]) +
                                  " must be 0 or 1");
       }
     }
@@ -249,8 +249,9 @@ GlobalSignal GlobalSignalFromTable(const Table& energy) {
       throw std::runtime_error(energy.Where(r, "energy") + ": the value is missing");
     }
     if (r > 0 && !(s.strain[r] > s.strain[r - 1])) {
-      throw std::runtime_error(energy.Where(r, "strain") + ": " + Num(s.strain[r]) +
-                               " does not exceed the previous row's " + Num(s.strain[r - 1]) +
+      throw std::runtime_error(energy.Where(r, "strain") + ": " + FormatValue(s.strain[r]) +
+                               " does not exceed the previous row's " +
+                               FormatValue(s.strain[r - 1]) +
                                ": the strain must be the monotone (accumulated) coordinate");
     }
   }
@@ -338,7 +339,8 @@ AvalancheAnalysis AnalyzeRun(const Table& tracks,
       if (have_rev) {
         const double v = (*rev)[r];
         if (!std::isnan(v) && v != 0.0 && v != 1.0) {
-          throw std::runtime_error(steps.Where(r, "reversal") + ": " + Num(v) + " must be 0 or 1");
+          throw std::runtime_error(steps.Where(r, "reversal") + ": " + FormatValue(v) +
+                                   " must be 0 or 1");
         }
         s.reversal[k] = v == 1.0 ? 1 : 0;
       }

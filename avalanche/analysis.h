@@ -12,7 +12,7 @@
 #include "avalanche/local_avalanche.h"
 #include "avalanche/power_law.h"
 #include "avalanche/shapes.h"
-#include "avalanche/table.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 

@@ -5,13 +5,10 @@
 #include <limits>
 #include <stdexcept>
 
-#include "avalanche/check.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {
-
-using avalanche_internal::Num;
-using avalanche_internal::OptionFail;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
@@ -54,13 +51,15 @@ SizeMeasure SizeMeasureFromString(const std::string& name) {
 void GlobalAvalancheOptions::Check() const {
   const char* type = "GlobalAvalancheOptions";
   if (!(threshold >= 0.0) || !std::isfinite(threshold)) {
-    OptionFail(type, "threshold", Num(threshold), "finite and >= 0");
+    ThrowOptionError(type, "threshold", FormatValue(threshold), "finite and >= 0");
   }
   if (!(threshold_quantile < 1.0) || std::isnan(threshold_quantile)) {
-    OptionFail(type, "threshold_quantile", Num(threshold_quantile), "in [0, 1), or < 0 for off");
+    ThrowOptionError(type, "threshold_quantile", FormatValue(threshold_quantile),
+                     "in [0, 1), or < 0 for off");
   }
   if (reversal_exclusion_steps < 0 || reversal_exclusion_steps > 1000000) {
-    OptionFail(type, "reversal_exclusion_steps", Num(reversal_exclusion_steps), "in [0, 1e6]");
+    ThrowOptionError(type, "reversal_exclusion_steps", FormatValue(reversal_exclusion_steps),
+                     "in [0, 1e6]");
   }
 }
 
@@ -197,8 +196,8 @@ GlobalAvalancheResult DetectGlobalAvalanches(const GlobalSignal& signal,
     if (!std::isfinite(signal.energy[r])) RowFail(src, r, "energy", "missing or not finite");
     if (r > 0 && !(signal.strain[r] > signal.strain[r - 1])) {
       RowFail(src, r, "strain",
-              Num(signal.strain[r]) + " does not exceed the previous row's " +
-                  Num(signal.strain[r - 1]) +
+              FormatValue(signal.strain[r]) + " does not exceed the previous row's " +
+                  FormatValue(signal.strain[r - 1]) +
                   ": the strain coordinate must increase (use the accumulated strain)");
     }
     if (!signal.reversal.empty() && signal.reversal[r] != 0 && signal.reversal[r] != 1) {

@@ -7,13 +7,10 @@
 #include <stdexcept>
 #include <unordered_map>
 
-#include "avalanche/check.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {
-
-using avalanche_internal::Num;
-using avalanche_internal::OptionFail;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kPi = 3.14159265358979323846;
@@ -52,7 +49,7 @@ inline int64_t IntegerAt(const Table& table,
   const double v = column[r];
   if (std::fabs(v) <= 9e15 && v == std::trunc(v)) return static_cast<int64_t>(v);
   if (std::isnan(v)) throw std::runtime_error(table.Where(r, name) + ": the value is missing");
-  throw std::runtime_error(table.Where(r, name) + ": " + Num(v) + " is not an integer");
+  throw std::runtime_error(table.Where(r, name) + ": " + FormatValue(v) + " is not an integer");
 }
 
 // Slope b of the least-squares line y = a + b x over rows where both are known; 0 when x does
@@ -148,28 +145,29 @@ std::vector<std::string> AutoColumns(Criterion criterion) {
 
 void LocalCriterion::Check() const {
   const std::string type = "LocalCriterion(" + ToString(criterion) + ")";
-  if (column.empty()) OptionFail(type, "column", "\"\"", "a tracks.csv column name");
+  if (column.empty()) ThrowOptionError(type, "column", "\"\"", "a tracks.csv column name");
   if (column == "auto" && AutoColumns(criterion).empty()) {
-    OptionFail(type, "column", "\"auto\"",
-               "a tracks.csv column name (\"auto\" is for the energy "
-               "and pressure criteria)");
+    ThrowOptionError(type, "column", "\"auto\"",
+                     "a tracks.csv column name (\"auto\" is for the energy "
+                     "and pressure criteria)");
   }
-  if (sign != 1.0 && sign != -1.0) OptionFail(type, "sign", Num(sign), "+1 or -1");
-  if (!(scale > 0.0) || !std::isfinite(scale)) OptionFail(type, "scale", Num(scale), "> 0");
+  if (sign != 1.0 && sign != -1.0) ThrowOptionError(type, "sign", FormatValue(sign), "+1 or -1");
+  if (!(scale > 0.0) || !std::isfinite(scale))
+    ThrowOptionError(type, "scale", FormatValue(scale), "> 0");
   switch (threshold_mode) {
     case ThresholdMode::kAbsolute:
       if (!(threshold >= 0.0) || !std::isfinite(threshold)) {
-        OptionFail(type, "threshold", Num(threshold), "finite and >= 0");
+        ThrowOptionError(type, "threshold", FormatValue(threshold), "finite and >= 0");
       }
       break;
     case ThresholdMode::kMedian:
       if (!(median_factor > 0.0) || !std::isfinite(median_factor)) {
-        OptionFail(type, "median_factor", Num(median_factor), "finite and > 0");
+        ThrowOptionError(type, "median_factor", FormatValue(median_factor), "finite and > 0");
       }
       break;
     case ThresholdMode::kQuantile:
       if (!(quantile >= 0.0 && quantile < 1.0)) {
-        OptionFail(type, "quantile", Num(quantile), "in [0, 1)");
+        ThrowOptionError(type, "quantile", FormatValue(quantile), "in [0, 1)");
       }
       break;
   }

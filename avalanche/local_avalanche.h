@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "avalanche/global_avalanche.h"
-#include "avalanche/table.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 

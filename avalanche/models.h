@@ -6,7 +6,7 @@
 #include <random>
 #include <vector>
 
-#include "avalanche/table.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 

@@ -11,13 +11,10 @@
 #include <stdexcept>
 #include <thread>
 
-#include "avalanche/check.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {
-
-using avalanche_internal::Num;
-using avalanche_internal::OptionFail;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -624,17 +621,19 @@ std::vector<PowerLawComparison> Compare(const std::vector<double>& tail,
 void PowerLawOptions::Check() const {
   const char* type = "PowerLawOptions";
   if (min_tail < 2 || min_tail > 1000000000)
-    OptionFail(type, "min_tail", Num(min_tail), "in [2, 1e9]");
-  if (xmin_candidates < 0) OptionFail(type, "xmin_candidates", Num(xmin_candidates), ">= 0");
+    ThrowOptionError(type, "min_tail", FormatValue(min_tail), "in [2, 1e9]");
+  if (xmin_candidates < 0)
+    ThrowOptionError(type, "xmin_candidates", FormatValue(xmin_candidates), ">= 0");
   if (!(fixed_xmin >= 0.0) || !std::isfinite(fixed_xmin)) {
-    OptionFail(type, "fixed_xmin", Num(fixed_xmin), "finite and >= 0 (0: search)");
+    ThrowOptionError(type, "fixed_xmin", FormatValue(fixed_xmin), "finite and >= 0 (0: search)");
   }
   if (bootstrap < 0 || bootstrap > 1000000)
-    OptionFail(type, "bootstrap", Num(bootstrap), "in [0, 1e6]");
+    ThrowOptionError(type, "bootstrap", FormatValue(bootstrap), "in [0, 1e6]");
   if (gof_resamples < 0 || gof_resamples > 1000000) {
-    OptionFail(type, "gof_resamples", Num(gof_resamples), "in [0, 1e6]");
+    ThrowOptionError(type, "gof_resamples", FormatValue(gof_resamples), "in [0, 1e6]");
   }
-  if (threads < 0 || threads > 1024) OptionFail(type, "threads", Num(threads), "in [0, 1024]");
+  if (threads < 0 || threads > 1024)
+    ThrowOptionError(type, "threads", FormatValue(threads), "in [0, 1024]");
 }
 
 double HurwitzZeta(double s, double q) {
@@ -732,7 +731,8 @@ PowerLawFit FitPowerLaw(const std::vector<double>& values,
   for (double v : values) {
     if (std::isfinite(v) && v > 0.0) {
       if (discrete && (v != std::floor(v))) {
-        throw std::invalid_argument("FitPowerLaw: discrete value " + Num(v) + " is not an integer");
+        throw std::invalid_argument("FitPowerLaw: discrete value " + FormatValue(v) +
+                                    " is not an integer");
       }
       kept.push_back(v);
     } else {

@@ -5,11 +5,11 @@
 #include <limits>
 #include <stdexcept>
 
-#include "imaging/atomic_file.h"
-#include "imaging/csv_table.h"
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
+#include "util/atomic_file.h"
+#include "util/csv_table.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -15,10 +15,10 @@
 
 #include "imaging/detection_stages.h"
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
 #include "imaging/synthetic/disk_stress.h"
 #include "imaging/synthetic/polarized_model.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

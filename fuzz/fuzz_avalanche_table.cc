@@ -1,4 +1,4 @@
-// The avalanche tables (avalanche/table.h: tracks.csv, contacts.csv, steps.csv): ReadCsv, which
+// The avalanche tables (util/numeric_table.h: tracks.csv, contacts.csv, steps.csv): ReadCsv, which
 // streams a file, and ParseCsv, which parses text, on the same bytes. Both must agree: both
 // throw, or both return the same columns and values. A second ParseCsv keeps only some columns,
 // as the avalanche stage does.
@@ -6,8 +6,8 @@
 #include <cstring>
 #include <optional>
 
-#include "avalanche/table.h"
 #include "fuzz/fuzz_util.h"
+#include "util/numeric_table.h"
 
 namespace {
 

@@ -7,7 +7,7 @@
 #include "calibration/calibration.h"
 #include "calibration/calibration_data.h"
 #include "fuzz/fuzz_util.h"
-#include "imaging/json_reader.h"
+#include "util/json_reader.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::optional<nlohmann::json> parsed;

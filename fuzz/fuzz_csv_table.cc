@@ -1,7 +1,7 @@
-// The plain CSV table (imaging/csv_table.h): CsvTable::Parse, then every field as a number (each
+// The plain CSV table (util/csv_table.h): CsvTable::Parse, then every field as a number (each
 // on its own: a bad field throws), as the readers built on it do.
 #include "fuzz/fuzz_util.h"
-#include "imaging/csv_table.h"
+#include "util/csv_table.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fringe::fuzz::ExpectClearError("csv_table", [&] {

@@ -2,8 +2,8 @@
 // it accepts must survive ExperimentToJson and ExperimentFromJson again (SaveExperiment, then
 // LoadExperiment). Paths are only stored, never opened.
 #include "fuzz/fuzz_util.h"
-#include "imaging/json_reader.h"
 #include "tracking/experiment.h"
+#include "util/json_reader.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fringe::fuzz::ExpectClearError("experiment", [&] {

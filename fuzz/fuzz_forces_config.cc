@@ -6,8 +6,8 @@
 
 #include "forces/contact_forces.h"
 #include "fuzz/fuzz_util.h"
-#include "imaging/json_reader.h"
 #include "pipeline/forces_stage.h"
+#include "util/json_reader.h"
 
 namespace {
 

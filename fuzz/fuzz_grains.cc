@@ -3,8 +3,8 @@
 #include <optional>
 
 #include "fuzz/fuzz_util.h"
-#include "imaging/json_reader.h"
 #include "imaging/step_detector.h"
+#include "util/json_reader.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::optional<nlohmann::json> parsed;

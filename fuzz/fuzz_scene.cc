@@ -1,8 +1,8 @@
 // The scene loader (imaging/synthetic/scene.h): ParseJson, then SceneFromJson. A scene it accepts
 // must survive SceneToJson and SceneFromJson again (what SaveScene writes, LoadScene reads).
 #include "fuzz/fuzz_util.h"
-#include "imaging/json_reader.h"
 #include "imaging/synthetic/scene.h"
+#include "util/json_reader.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fringe::fuzz::ExpectClearError("scene", [&] {

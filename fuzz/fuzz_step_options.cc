@@ -2,8 +2,8 @@
 // centres', g2 and orientation keys). Accepted options must survive StepOptionsToJson and
 // StepOptionsFromJson again (a run writes the options it used; a later run reads them).
 #include "fuzz/fuzz_util.h"
-#include "imaging/json_reader.h"
 #include "imaging/step_detector.h"
+#include "util/json_reader.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fringe::fuzz::ExpectClearError("step_options", [&] {

@@ -11,7 +11,7 @@
 #include "imaging/circle_coverage.h"
 #include "imaging/image_buffer.h"
 #include "imaging/image_io.h"
-#include "imaging/option_util.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace detection {

@@ -3,7 +3,7 @@
 #include <stdexcept>
 
 #include "imaging/image_buffer.h"
-#include "imaging/option_util.h"
+#include "util/option_util.h"
 
 namespace fringe {
 

@@ -9,8 +9,8 @@
 
 #include "imaging/image_buffer.h"
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -68,7 +68,7 @@ struct G2Options {
 
 nlohmann::json G2OptionsToJson(const G2Options& options);
 // Strict: an unknown key or a wrong type throws std::runtime_error naming `source` and the JSON
-// path (imaging/json_reader.h). Missing keys keep their defaults. Does not call Check().
+// path (util/json_reader.h). Missing keys keep their defaults. Does not call Check().
 G2Options G2OptionsFromJson(const nlohmann::json& json, const std::string& source);
 
 // One grain's measurement. Fields that could not be measured are absent, never 0.

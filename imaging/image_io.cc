@@ -27,7 +27,7 @@
 #include <system_error>
 #include <vector>
 
-#include "imaging/atomic_file.h"
+#include "util/atomic_file.h"
 
 // After <cstdio>: jpeglib.h uses FILE and size_t without declaring them. libjpeg-turbo's, for
 // its JCS_EXT_BGR output; jerror.h (standalone) for its message codes, which say which warnings

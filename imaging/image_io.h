@@ -31,7 +31,7 @@
 // In memory an image is a cv::Mat: gray is CV_8UC1, CV_16UC1 or CV_32FC1; colour is CV_8UC3 or
 // CV_16UC3 in OpenCV's BGR order (files keep RGB order; the readers and writers convert). Every
 // failure throws std::runtime_error whose message starts with the file path (or reference) and
-// says what is wrong. Writes are atomic (see imaging/atomic_file.h): a failed write leaves no
+// says what is wrong. Writes are atomic (see util/atomic_file.h): a failed write leaves no
 // partial file and the previous file untouched.
 //
 // Hostile input (issue 17). Before opening a file the reader stats it and refuses anything but a

@@ -10,8 +10,8 @@
 #include <stdexcept>
 
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -103,7 +103,7 @@ struct OrientationOptions {
 };
 
 nlohmann::json OrientationOptionsToJson(const OrientationOptions& options);
-// Strict (imaging/json_reader.h): an unknown key or a wrong type throws std::runtime_error naming
+// Strict (util/json_reader.h): an unknown key or a wrong type throws std::runtime_error naming
 // `source` and the JSON path. Missing keys keep their defaults. Does not call Check().
 OrientationOptions OrientationOptionsFromJson(const nlohmann::json& json,
                                               const std::string& source);

@@ -5,7 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "imaging/json_reader.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

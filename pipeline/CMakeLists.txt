@@ -6,7 +6,6 @@ fringe_library(pipeline
   SOURCES
     step_runner.cc
     shards.cc
-    file_lock.cc
     forces_stage.cc
     avalanche_stage.cc
     overlay.cc

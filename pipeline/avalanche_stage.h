@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "avalanche/analysis.h"
-#include "avalanche/table.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 
@@ -19,7 +19,7 @@ struct AvalancheCommandConfig {
   // The commands' default is the fringe preset (thresholds relative to the run's own values).
   AvalancheConfig analysis = AvalancheConfig::Preset(AvalanchePreset::kFringe);
   std::string plots = "png";  // "png", "svg" or "none"
-  // Data rows an input table may have, >= 1 (avalanche/table.h, kMaxCsvRows): the analysis holds
+  // Data rows an input table may have, >= 1 (util/numeric_table.h, kMaxCsvRows): the analysis holds
   // its tables in memory, so a run beyond the default raises it where the machine has the memory.
   int max_table_rows = static_cast<int>(kMaxCsvRows);
 };

@@ -9,10 +9,10 @@
 #include <stdexcept>
 
 #include "forces/scene_guess.h"
-#include "imaging/atomic_file.h"
 #include "imaging/detection_stages.h"
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
+#include "util/atomic_file.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

@@ -2,7 +2,7 @@
 
 #include <filesystem>
 
-#include "imaging/atomic_file.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 

@@ -10,8 +10,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "imaging/atomic_file.h"
 #include "pipeline/html_report.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 namespace plot {

@@ -10,9 +10,9 @@
 #include <set>
 #include <stdexcept>
 
-#include "imaging/atomic_file.h"
-#include "imaging/content_hash.h"
-#include "imaging/json_reader.h"
+#include "util/atomic_file.h"
+#include "util/content_hash.h"
+#include "util/json_reader.h"
 
 #ifndef FRINGE_VERSION
 #define FRINGE_VERSION "unknown"

@@ -9,14 +9,14 @@
 #include <stdexcept>
 #include <thread>
 
-#include "imaging/atomic_file.h"
-#include "imaging/content_hash.h"
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
-#include "pipeline/file_lock.h"
 #include "pipeline/overlay.h"
 #include "tracking/contacts.h"
+#include "util/atomic_file.h"
+#include "util/content_hash.h"
+#include "util/file_lock.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 #ifndef FRINGE_VERSION
 #define FRINGE_VERSION "unknown"

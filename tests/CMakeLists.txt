@@ -6,7 +6,7 @@ target_include_directories(fringe_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fringe_testing PUBLIC fringe::synthetic fringe::imaging GTest::gtest
                       PRIVATE fringe_options)
 target_compile_definitions(fringe_testing PUBLIC
-  FRINGE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  FRINGE_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
   FRINGE_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
 target_compile_definitions(fringe_testing PRIVATE
   FRINGE_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/cache")

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "imaging/option_util.h"
+#include "util/option_util.h"
 
 namespace fringe {
 

@@ -9,8 +9,8 @@
 #include "imaging/detection_stages.h"
 #include "imaging/gradient_squared.h"
 #include "imaging/image_io.h"
-#include "imaging/option_util.h"
 #include "tracking/point_grid.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -14,11 +14,11 @@
 #include <stdexcept>
 #include <unordered_map>
 
-#include "imaging/atomic_file.h"
 #include "tracking/coordination.h"
 #include "tracking/dem_dump.h"
 #include "tracking/tables.h"
 #include "tracking/tracker.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 namespace {

@@ -6,9 +6,9 @@
 #include <stdexcept>
 #include <string>
 
-#include "imaging/atomic_file.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
+#include "util/atomic_file.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -10,8 +10,8 @@
 #include <set>
 #include <stdexcept>
 
-#include "imaging/csv_table.h"
-#include "imaging/option_util.h"
+#include "util/csv_table.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

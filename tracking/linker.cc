@@ -5,8 +5,8 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "imaging/option_util.h"
 #include "tracking/point_grid.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -9,7 +9,7 @@
 #include <filesystem>
 #include <stdexcept>
 
-#include "imaging/atomic_file.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 namespace {

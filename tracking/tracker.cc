@@ -6,8 +6,8 @@
 #include <utility>
 
 #include "imaging/image_io.h"
-#include "imaging/json_reader.h"
 #include "tracking/coordination.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

@@ -5,9 +5,9 @@
 #include <random>
 #include <stdexcept>
 
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
 #include "imaging/synthetic/effects.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -10,9 +10,9 @@
 #include <vector>
 
 #include "imaging/circle_coverage.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
 #include "imaging/synthetic/effects.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

@@ -70,7 +70,7 @@ struct PackingOptions {
 
 nlohmann::json PackingOptionsToJson(const PackingOptions& options);  // all fields but progress
 // Strict: an unknown key or a wrong type throws std::runtime_error naming `source` and the JSON
-// path (imaging/json_reader.h).
+// path (util/json_reader.h).
 // Missing keys keep their defaults. Does not call Check().
 PackingOptions PackingOptionsFromJson(const nlohmann::json& json, const std::string& source);
 

@@ -11,11 +11,11 @@
 #include <utility>
 #include <vector>
 
-#include "imaging/atomic_file.h"
-#include "imaging/json_reader.h"
-#include "imaging/option_util.h"
 #include "imaging/synthetic/renderer.h"
 #include "imaging/synthetic/truth.h"
+#include "util/atomic_file.h"
+#include "util/json_reader.h"
+#include "util/option_util.h"
 
 namespace fringe {
 namespace {

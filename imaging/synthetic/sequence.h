@@ -61,7 +61,7 @@ struct SequenceOptions {
 };
 
 nlohmann::json SequenceOptionsToJson(const SequenceOptions& options);  // all fields but progress
-// Strict (imaging/json_reader.h): unknown keys and wrong types throw, naming `source` and the
+// Strict (util/json_reader.h): unknown keys and wrong types throw, naming `source` and the
 // JSON path; missing keys keep their defaults. Does not call Check().
 SequenceOptions SequenceOptionsFromJson(const nlohmann::json& json, const std::string& source);
 

@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "avalanche/models.h"
-#include "avalanche/table.h"
 #include "tests/testing/test_util.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 namespace {

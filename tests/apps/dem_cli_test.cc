@@ -19,12 +19,12 @@
 #include <string>
 #include <vector>
 
-#include "avalanche/table.h"
-#include "imaging/json_reader.h"
 #include "imaging/step_detector.h"
 #include "imaging/synthetic/scene.h"
 #include "tests/testing/test_util.h"
 #include "tracking/dem_dump.h"
+#include "util/json_reader.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 namespace {

@@ -18,11 +18,11 @@
 #include <string>
 #include <thread>
 
-#include "imaging/atomic_file.h"
-#include "imaging/csv_table.h"
 #include "imaging/image_io.h"
 #include "tests/testing/hostile.h"
 #include "tests/testing/test_util.h"
+#include "util/atomic_file.h"
+#include "util/csv_table.h"
 
 namespace fringe {
 namespace {

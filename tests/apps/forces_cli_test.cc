@@ -107,8 +107,8 @@ TEST(ForcesCli, FitsARenderedSceneBack) {
 // G^2 ranks them (independent: G^2 is measured by detection, the forces by the fit; 0.96 with
 // every candidate, 0.976 with --confirmed-only).
 TEST(ForcesCli, FitsTheRealPegsFrameFromItsDetectedStep) {
-  const std::string frame = testing::SharedDataPath("real/pegs_step09-0001.jpg");
-  if (!std::filesystem::exists(frame)) GTEST_SKIP() << "no " << frame;
+  const std::string frame = testing::TestDataPath("pegs/pegs_step09-0001.jpg");
+  ASSERT_TRUE(std::filesystem::exists(frame)) << "no " << frame;
   testing::TempDir tmp;
   const auto d = Fringe("detect --white " + frame + ":red --polarized " + frame + ":green --out " +
                         tmp.File("grains.json"));

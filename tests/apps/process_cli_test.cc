@@ -16,11 +16,11 @@
 #include <string>
 #include <thread>
 
-#include "imaging/csv_table.h"
 #include "imaging/image_io.h"
 #include "imaging/synthetic/effects.h"
 #include "imaging/synthetic/scene.h"
 #include "tests/testing/test_util.h"
+#include "util/csv_table.h"
 
 namespace fringe {
 namespace {

@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "imaging/csv_table.h"
 #include "tests/testing/test_util.h"
+#include "util/csv_table.h"
 
 namespace fringe {
 namespace {

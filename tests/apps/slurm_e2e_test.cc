@@ -17,8 +17,8 @@
 #include <string>
 #include <thread>
 
-#include "pipeline/file_lock.h"
 #include "tests/testing/test_util.h"
+#include "util/file_lock.h"
 
 namespace fringe {
 namespace {

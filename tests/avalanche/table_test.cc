@@ -1,7 +1,5 @@
 // The CSV reader of the avalanche library: header-driven columns, empty = missing, and every bad
 // field an error naming the file, the line and the column.
-#include "avalanche/table.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +7,7 @@
 #include <string>
 
 #include "tests/testing/test_util.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 namespace {

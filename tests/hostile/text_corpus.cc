@@ -7,8 +7,8 @@
 #include <stdexcept>
 
 #include "avalanche/models.h"
-#include "avalanche/table.h"
 #include "calibration/calibration.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 namespace testing {

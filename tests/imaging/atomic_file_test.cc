@@ -1,4 +1,4 @@
-#include "imaging/atomic_file.h"
+#include "util/atomic_file.h"
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>

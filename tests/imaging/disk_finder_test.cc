@@ -159,8 +159,8 @@ cv::Point DrawnCentre(const cv::Mat& gray, double x, double y) {
 // 50 px on strong noise, drawn at the rounded centres, some cut by the image edge.
 TEST(DiskFinder, FindsEveryCentreOfPepesNoisyImages) {
   for (int k = 1; k <= 3; ++k) {
-    const std::string base = testing::SharedDataPath("pepe/test_circles_" + std::to_string(k));
-    if (!std::ifstream(base + ".bmp")) GTEST_SKIP() << "no " << base << ".bmp";
+    const std::string base = testing::TestDataPath("pepe/test_circles_" + std::to_string(k));
+    ASSERT_TRUE(std::ifstream(base + ".bmp")) << "no " << base << ".bmp";
     const cv::Mat image = ReadImage(base + ".bmp");
     ASSERT_EQ(image.type(), CV_8UC1);
     const DetectionResult r = FindGrains(image, DetectOptions{});
@@ -207,8 +207,8 @@ TEST(DiskFinder, FindsEveryCentreOfPepesNoisyImages) {
 // PeGS frame (K. E. Daniels, J. E. Kollmer, J. G. Puckett, Rev. Sci. Instrum. 88, 051808 (2017);
 // ../shared/data/real): 29 bidisperse disks, radii about 50 and 73 px, red channel.
 TEST(DiskFinder, FindsThe29GrainsOfThePegsFrame) {
-  const std::string path = testing::SharedDataPath("real/pegs_step09-0001.jpg");
-  if (!std::ifstream(path)) GTEST_SKIP() << "no " << path;
+  const std::string path = testing::TestDataPath("pegs/pegs_step09-0001.jpg");
+  ASSERT_TRUE(std::ifstream(path)) << "no " << path;
   const DetectionResult r = FindGrains(ReadImage(path + ":red"), DetectOptions{});
   int small = 0, large = 0;
   for (const auto& g : r.grains) (g.size_class == 0 ? small : large)++;

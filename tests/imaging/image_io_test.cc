@@ -311,7 +311,7 @@ std::string HandMadeGrayTiff(int width, int height, const std::vector<uint8_t>& 
   return out;
 }
 
-std::string SharedDataDir() { return FRINGE_SHARED_DATA_DIR; }
+std::string TestDataDir() { return FRINGE_TEST_DATA_DIR; }
 
 // ---------------------------------------------------------------------------------------------
 // Round trips.
@@ -752,8 +752,8 @@ TEST(ImageIo, ReadImageIntoFillsRegionOfLargerImage) {
 TEST(ImageIoRealData, PegsPhotoelasticJpeg) {
   // A real photoelastic frame from PeGS: Daniels, Kollmer & Puckett, Rev. Sci. Instrum. 88,
   // 051808 (2017). Red channel: particles; green: fringes.
-  const std::string path = SharedDataDir() + "/real/pegs_step09-0001.jpg";
-  if (!fs::exists(path)) GTEST_SKIP() << path << " not present";
+  const std::string path = TestDataDir() + "/pegs/pegs_step09-0001.jpg";
+  ASSERT_TRUE(fs::exists(path)) << path << " missing: the real test images ship in tests/data";
   const cv::Mat image = ReadImage(path);
   EXPECT_EQ(image.cols, 900);
   EXPECT_EQ(image.rows, 800);
@@ -770,8 +770,8 @@ TEST(ImageIoRealData, PegsPhotoelasticJpeg) {
 
 TEST(ImageIoRealData, PepeBmp) {
   // From the pepe project (J. Featherstone), MIT licence.
-  const std::string path = SharedDataDir() + "/pepe/test_circles_1.bmp";
-  if (!fs::exists(path)) GTEST_SKIP() << path << " not present";
+  const std::string path = TestDataDir() + "/pepe/test_circles_1.bmp";
+  ASSERT_TRUE(fs::exists(path)) << path << " missing: the real test images ship in tests/data";
   const cv::Mat image = ReadImage(path);
   EXPECT_EQ(image.cols, 500);
   EXPECT_EQ(image.rows, 500);
@@ -1330,16 +1330,13 @@ TEST(ImageIoJpeg, EveryCutIsRefusedQuietly) {
 
 TEST(ImageIoRealData, JpegAndBmpFilesReadAsOpenCvReadThem) {
   // The PeGS frame (a camera JPEG) and pepe's BMPs, see ImageIoRealData above.
-  int found = 0;
-  for (const std::string name : {"real/pegs_step09-0001.jpg", "pepe/test_circles_1.bmp",
+  for (const std::string name : {"pegs/pegs_step09-0001.jpg", "pepe/test_circles_1.bmp",
                                  "pepe/test_circles_2.bmp", "pepe/test_circles_3.bmp"}) {
-    const std::string path = SharedDataDir() + "/" + name;
-    if (!fs::exists(path)) continue;
-    ++found;
+    const std::string path = TestDataDir() + "/" + name;
+    ASSERT_TRUE(fs::exists(path)) << path << " missing: the real test images ship in tests/data";
     const std::string bytes = Slurp(path);
     EXPECT_TRUE(ReadsAsOpenCv(path, bytes, OpenCvDecode(bytes).type())) << name;
   }
-  if (found == 0) GTEST_SKIP() << SharedDataDir() << ": no real JPEG or BMP present";
 }
 
 // A BMP written byte by byte: 14-byte file header, 40-byte BITMAPINFOHEADER (or `dib_bytes` of

@@ -14,8 +14,8 @@
 #include <fstream>
 #include <thread>
 
-#include "imaging/content_hash.h"
 #include "tests/testing/test_util.h"
+#include "util/content_hash.h"
 
 namespace fringe {
 namespace testing {

@@ -14,7 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "imaging/content_hash.h"
+#include "util/content_hash.h"
 
 namespace fringe {
 namespace testing {
@@ -45,8 +45,8 @@ void Spit(const std::string& path, const std::string& bytes) {
   out << bytes;
 }
 
-std::string SharedDataPath(const std::string& relative) {
-  return std::string(FRINGE_SHARED_DATA_DIR) + "/" + relative;
+std::string TestDataPath(const std::string& relative) {
+  return std::string(FRINGE_TEST_DATA_DIR) + "/" + relative;
 }
 
 CommandResult RunCommandLine(const std::string& command_line) {

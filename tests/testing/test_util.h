@@ -56,8 +56,8 @@ CommandResult RunCommandLine(const std::string& command_line);
 // it again), then copied, so a test may change its copy. Returns "" or what failed.
 std::string RenderSmallSequence(const std::string& fringe_binary, const std::string& dir);
 
-// Path of a file under ../shared/data beside the repository.
-std::string SharedDataPath(const std::string& relative);
+// Path of a real test image under tests/data (their licences and provenance: tests/data/README.md).
+std::string TestDataPath(const std::string& relative);
 
 // BrazilianDiskScene lives in imaging/synthetic/calibration_scenes.h (the calibration uses it).
 using ::fringe::BrazilianDiskScene;

@@ -238,8 +238,8 @@ TEST(Contacts, ConfirmationOnTheRenderedPolarizedImage) {
 // full view (272, 339) has one weak contact, to (137, 408): a faint spot on each side, seen only
 // zoomed in, and confirmed.
 TEST(Contacts, ContactsOnRealFrame) {
-  const std::string path = testing::SharedDataPath("real/pegs_step09-0001.jpg");
-  if (!std::ifstream(path)) GTEST_SKIP() << "no " << path;
+  const std::string path = testing::TestDataPath("pegs/pegs_step09-0001.jpg");
+  ASSERT_TRUE(std::ifstream(path)) << "no " << path;
   StepImages images;
   images.white = ReadImage(path + ":red");
   images.polarized = ReadImage(path + ":green");

@@ -17,9 +17,9 @@
 #include <string>
 #include <vector>
 
-#include "avalanche/table.h"
 #include "tests/testing/test_util.h"
 #include "tracking/dem_dump.h"
+#include "util/numeric_table.h"
 
 namespace fringe {
 namespace {

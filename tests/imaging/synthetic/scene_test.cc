@@ -3,7 +3,7 @@
 
 #include <gtest/gtest.h>
 
-#include "imaging/json_reader.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

@@ -9,10 +9,10 @@
 #include <filesystem>
 #include <vector>
 
-#include "imaging/json_reader.h"
 #include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/scene.h"
 #include "tests/testing/test_util.h"
+#include "util/json_reader.h"
 
 namespace fringe {
 namespace {

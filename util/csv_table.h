@@ -1,8 +1,8 @@
 // Plain CSV tables: one header line, comma-separated fields without quoting (a quote is an error
 // naming the line), an empty field is a missing value; a UTF-8 byte-order mark and CRLF line ends
 // are read. Every error names the file, the line and the column, so a user can fix the row.
-#ifndef FRINGE_IMAGING_CSV_TABLE_H_
-#define FRINGE_IMAGING_CSV_TABLE_H_
+#ifndef FRINGE_UTIL_CSV_TABLE_H_
+#define FRINGE_UTIL_CSV_TABLE_H_
 
 #include <optional>
 #include <string>
@@ -47,4 +47,4 @@ class CsvTable {
 
 }  // namespace fringe
 
-#endif  // FRINGE_IMAGING_CSV_TABLE_H_
+#endif  // FRINGE_UTIL_CSV_TABLE_H_

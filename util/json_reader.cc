@@ -1,4 +1,4 @@
-#include "imaging/json_reader.h"
+#include "util/json_reader.h"
 
 #include <cmath>
 #include <filesystem>
@@ -10,7 +10,7 @@
 #include <unordered_set>
 #include <vector>
 
-#include "imaging/atomic_file.h"
+#include "util/atomic_file.h"
 
 namespace fringe {
 namespace {

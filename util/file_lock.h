@@ -5,8 +5,8 @@
 // The lock file goes with its last holder (Release), so a finished or refused run leaves none.
 // On NFS, Linux emulates flock with POSIX byte-range locks (lockd / NFSv4): they hold across
 // machines there; on a file system without locking the lock is per machine (docs/cluster.md).
-#ifndef FRINGE_PIPELINE_FILE_LOCK_H_
-#define FRINGE_PIPELINE_FILE_LOCK_H_
+#ifndef FRINGE_UTIL_FILE_LOCK_H_
+#define FRINGE_UTIL_FILE_LOCK_H_
 
 #include <string>
 
@@ -41,4 +41,4 @@ class FileLock {
 
 }  // namespace fringe
 
-#endif  // FRINGE_PIPELINE_FILE_LOCK_H_
+#endif  // FRINGE_UTIL_FILE_LOCK_H_

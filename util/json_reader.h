@@ -1,8 +1,8 @@
 // Strict reading of JSON documents (scenes, options, manifests): every key must be known, every
 // value of the right type and within its bounds, and every failure names the source file, the
 // JSON path (RFC 6901 pointer) and the violated bound.
-#ifndef FRINGE_IMAGING_JSON_READER_H_
-#define FRINGE_IMAGING_JSON_READER_H_
+#ifndef FRINGE_UTIL_JSON_READER_H_
+#define FRINGE_UTIL_JSON_READER_H_
 
 #include <cstddef>
 #include <cstdint>
@@ -108,4 +108,4 @@ std::string JsonPointerEscape(const std::string& key);
 
 }  // namespace fringe
 
-#endif  // FRINGE_IMAGING_JSON_READER_H_
+#endif  // FRINGE_UTIL_JSON_READER_H_

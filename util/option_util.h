@@ -1,8 +1,8 @@
 // What every options struct shares: the "Options.field = value: must be bound" error of its
 // Check(), numbers formatted for such messages, and name tables for enums that appear in JSON
 // or on the command line (each enum has ToString; FromString goes through EnumFromName).
-#ifndef FRINGE_IMAGING_OPTION_UTIL_H_
-#define FRINGE_IMAGING_OPTION_UTIL_H_
+#ifndef FRINGE_UTIL_OPTION_UTIL_H_
+#define FRINGE_UTIL_OPTION_UTIL_H_
 
 #include <initializer_list>
 #include <stdexcept>
@@ -38,4 +38,4 @@ Enum EnumFromName(const std::string& name, std::initializer_list<Enum> values, c
 
 }  // namespace fringe
 
-#endif  // FRINGE_IMAGING_OPTION_UTIL_H_
+#endif  // FRINGE_UTIL_OPTION_UTIL_H_

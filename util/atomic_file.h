@@ -1,8 +1,8 @@
 // Atomic writes: every file Fringe writes goes to a temporary name beside its destination and is
 // renamed into place only once complete, so an interrupted or failed write never leaves a partial
 // file and never clobbers the previous one.
-#ifndef FRINGE_IMAGING_ATOMIC_FILE_H_
-#define FRINGE_IMAGING_ATOMIC_FILE_H_
+#ifndef FRINGE_UTIL_ATOMIC_FILE_H_
+#define FRINGE_UTIL_ATOMIC_FILE_H_
 
 #include <fstream>
 #include <functional>
@@ -63,4 +63,4 @@ std::string ReadFileToString(const std::string& path);
 
 }  // namespace fringe
 
-#endif  // FRINGE_IMAGING_ATOMIC_FILE_H_
+#endif  // FRINGE_UTIL_ATOMIC_FILE_H_

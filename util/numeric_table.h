@@ -4,8 +4,8 @@
 // finite number (garbage, "nan", "inf") is an error naming the file, the line and the column.
 // This is the avalanche library's only input format: tracking writes tracks.csv, contacts.csv
 // and steps.csv in it, and a simulation or a force sensor can write the same columns.
-#ifndef FRINGE_AVALANCHE_TABLE_H_
-#define FRINGE_AVALANCHE_TABLE_H_
+#ifndef FRINGE_UTIL_NUMERIC_TABLE_H_
+#define FRINGE_UTIL_NUMERIC_TABLE_H_
 
 #include <cstddef>
 #include <string>
@@ -75,4 +75,4 @@ std::string TableToCsv(const Table& table);
 
 }  // namespace fringe
 
-#endif  // FRINGE_AVALANCHE_TABLE_H_
+#endif  // FRINGE_UTIL_NUMERIC_TABLE_H_

@@ -1,4 +1,4 @@
-#include "imaging/csv_table.h"
+#include "util/csv_table.h"
 
 #include <cerrno>
 #include <cmath>
@@ -8,29 +8,24 @@
 #include <set>
 #include <stdexcept>
 
-#include "imaging/atomic_file.h"
+#include "util/atomic_file.h"
+#include "util/csv_dialect.h"
 
 namespace fringe {
 namespace {
 
-constexpr char kUtf8Bom[] = "\xEF\xBB\xBF";
 // These tables are small (pairs, walls, contact lists); a bigger file is not one of them, and is
 // refused before it is read.
 constexpr std::uintmax_t kMaxCsvTableBytes = 256 << 20;
 
 std::vector<std::string> SplitFields(const std::string& line) {
   std::vector<std::string> fields;
-  size_t pos = 0;
-  while (true) {
-    const size_t comma = line.find(',', pos);
-    std::string f = line.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+  ForEachCsvField(line, [&](std::string_view f) {
     // Surrounding blanks are not data.
     const size_t a = f.find_first_not_of(" \t");
     const size_t b = f.find_last_not_of(" \t");
-    fields.push_back(a == std::string::npos ? std::string() : f.substr(a, b - a + 1));
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
+    fields.emplace_back(a == std::string_view::npos ? std::string_view() : f.substr(a, b - a + 1));
+  });
   return fields;
 }
 
@@ -39,8 +34,7 @@ std::vector<std::string> SplitFields(const std::string& line) {
 CsvTable CsvTable::Parse(const std::string& text, const std::string& source) {
   CsvTable t;
   t.source_ = source;
-  // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first column's name.
-  size_t pos = text.rfind(kUtf8Bom, 0) == 0 ? sizeof(kUtf8Bom) - 1 : 0;
+  size_t pos = text.size() - StripUtf8Bom(text).size();
   int line_number = 0;
   bool have_header = false;
   while (pos <= text.size()) {
@@ -55,9 +49,7 @@ CsvTable CsvTable::Parse(const std::string& text, const std::string& source) {
       continue;
     }
     if (line.find('"') != std::string::npos) {
-      throw std::runtime_error(source + ": line " + std::to_string(line_number) +
-                               ": a quoted field: these tables have no quoting (write plain "
-                               "names and numbers, without '\"')");
+      throw std::runtime_error(source + ": " + QuotedFieldError(line_number));
     }
     std::vector<std::string> fields = SplitFields(line);
     if (!have_header) {

@@ -1,4 +1,4 @@
-#include "imaging/option_util.h"
+#include "util/option_util.h"
 
 #include <cstdio>
 

@@ -1,8 +1,8 @@
 // FNV-1a (64 bit): the content hash Fringe keeps of its inputs and options (a step's resume key,
 // a run's identity) and that its tests use to see whether a folder changed. Not cryptographic:
 // it tells edits apart, not adversaries.
-#ifndef FRINGE_IMAGING_CONTENT_HASH_H_
-#define FRINGE_IMAGING_CONTENT_HASH_H_
+#ifndef FRINGE_UTIL_CONTENT_HASH_H_
+#define FRINGE_UTIL_CONTENT_HASH_H_
 
 #include <cstdint>
 #include <cstdio>
@@ -33,4 +33,4 @@ inline std::string HashHex(const std::string& bytes) { return HexOf(Fnv1a(bytes)
 
 }  // namespace fringe
 
-#endif  // FRINGE_IMAGING_CONTENT_HASH_H_
+#endif  // FRINGE_UTIL_CONTENT_HASH_H_

@@ -1,4 +1,4 @@
-#include "avalanche/table.h"
+#include "util/numeric_table.h"
 
 #include <algorithm>
 #include <charconv>
@@ -10,6 +10,8 @@
 #include <stdexcept>
 #include <string_view>
 #include <unordered_set>
+
+#include "util/csv_dialect.h"
 
 namespace fringe {
 namespace {
@@ -40,14 +42,9 @@ class CsvBuilder {
 
   void AddLine(std::string_view line) {
     ++line_number_;
-    // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first column's name.
-    if (line_number_ == 1 && line.substr(0, 3) == "\xEF\xBB\xBF") line.remove_prefix(3);
+    if (line_number_ == 1) line = StripUtf8Bom(line);
     line = Trim(line);
-    if (line.find('"') != std::string_view::npos) {
-      Fail("line " + std::to_string(line_number_) +
-           ": a quoted field: these tables have no quoting (write plain names and numbers, "
-           "without '\"')");
-    }
+    if (line.find('"') != std::string_view::npos) Fail(QuotedFieldError(line_number_));
     if (line_number_ == 1) {
       Header(line);
       return;
@@ -55,11 +52,8 @@ class CsvBuilder {
     if (line.empty()) return;
     if (!have_header_) Fail("the header line is empty");
     if (rows_ >= max_rows_) Fail("line " + std::to_string(line_number_) + ": " + RowBound());
-    size_t field = 0, pos = 0;
-    while (true) {
-      const size_t comma = line.find(',', pos);
-      const std::string_view item =
-          line.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos);
+    size_t field = 0;
+    ForEachCsvField(line, [&](std::string_view item) {
       if (field >= keep_.size()) {
         Fail("line " + std::to_string(line_number_) + " has more than " +
              std::to_string(keep_.size()) + " fields (the header's count)");
@@ -68,9 +62,7 @@ class CsvBuilder {
         values_[keep_[field]].push_back(Parse(Trim(item), field));
       }
       ++field;
-      if (comma == std::string_view::npos) break;
-      pos = comma + 1;
-    }
+    });
     if (field != keep_.size()) {
       Fail("line " + std::to_string(line_number_) + " has " + std::to_string(field) +
            " fields, the header has " + std::to_string(keep_.size()));
@@ -101,11 +93,8 @@ class CsvBuilder {
   void Header(std::string_view line) {
     if (line.empty()) Fail("the header line is empty");
     std::unordered_set<std::string> seen;
-    size_t pos = 0;
-    while (true) {
-      const size_t comma = line.find(',', pos);
-      const std::string name(Trim(line.substr(
-          pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos)));
+    ForEachCsvField(line, [&](std::string_view field) {
+      const std::string name(Trim(field));
       if (name.empty()) {
         Fail("line 1: column " + std::to_string(names_.size() + 1) + " has an empty name");
       }
@@ -117,9 +106,7 @@ class CsvBuilder {
       } else {
         keep_.push_back(-1);
       }
-      if (comma == std::string_view::npos) break;
-      pos = comma + 1;
-    }
+    });
     values_.resize(kept_names_.size());
     have_header_ = true;
   }
