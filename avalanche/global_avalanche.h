@@ -1,5 +1,6 @@
-// Global avalanches (physics.md §6): from the stored energy E(γ) of the whole packing, the power
-// P = −dE/dγ (positive part); every excursion of P above a threshold P_th is an avalanche.
+// Global avalanches (docs/physics.md, "Avalanches"): from the stored energy E(γ) of the whole
+// packing, the power P = −dE/dγ (positive part); every excursion of P above a threshold P_th is an
+// avalanche.
 //
 // Sampling: P_i = max(0, −(E_i − E_{i−1}) / (γ_i − γ_{i−1})) is the release during step i, placed
 // at γ_i; P_0 = 0 (nothing is released before the first record). P is piecewise linear between

@@ -1,8 +1,9 @@
-// Local avalanches (physics.md §6, the paper's §"Measurement of the local avalanches"): a grain is
-// active at a step when its change since its previous step passes a criterion's threshold;
-// active grains in mutual contact at a step form clusters (connected components of the contact
-// graph restricted to active grains); clusters at consecutive steps that share a grain join one
-// avalanche. Both joins are one union-find over the active (step, grain) rows.
+// Local avalanches (docs/physics.md, "Avalanches"; the paper's section "Measurement of the local
+// avalanches"): a grain is active at a step when its change since its previous step passes a
+// criterion's threshold; active grains in mutual contact at a step form clusters (connected
+// components of the contact graph restricted to active grains); clusters at consecutive steps that
+// share a grain join one avalanche. Both joins are one union-find over the active (step, grain)
+// rows.
 //
 // Time: the d* columns of step j are changes from step j−1 to j, so activity at step j happened
 // over the strain interval [γ_{j−1}, γ_j]; an avalanche active from step a to step b starts at

@@ -1,4 +1,5 @@
-// Models with exact answers (physics.md §8), seeded, for the tests and the benchmark.
+// Models with exact answers (docs/physics.md, "Models with exact answers"), seeded, for the tests
+// and the benchmark.
 #ifndef FRINGE_AVALANCHE_MODELS_H_
 #define FRINGE_AVALANCHE_MODELS_H_
 

@@ -1,6 +1,6 @@
 // Power-law statistics that survive review (Clauset, Shalizi & Newman, SIAM Rev. 51, 661 (2009);
-// physics.md §7): maximum-likelihood exponents above x_min, continuous or discrete (Hurwitz
-// zeta), x_min by the smallest Kolmogorov–Smirnov distance, the standard error, a seeded
+// docs/physics.md ("Statistics")): maximum-likelihood exponents above x_min, continuous or discrete
+// (Hurwitz zeta), x_min by the smallest Kolmogorov–Smirnov distance, the standard error, a seeded
 // bootstrap interval, the semi-parametric goodness-of-fit p-value, and likelihood-ratio tests
 // against an exponential, a lognormal and a power law with exponential cut-off (truncated power
 // law), each fitted by maximum likelihood on the same tail. No least-squares fit to a log-log

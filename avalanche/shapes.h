@@ -1,4 +1,5 @@
-// Average avalanche shapes and the density map (physics.md §6–7, the paper's Figs. 7 and 11).
+// Average avalanche shapes and the density map (docs/physics.md, "Avalanches", "Statistics", the
+// paper's Figs. 7 and 11).
 #ifndef FRINGE_AVALANCHE_SHAPES_H_
 #define FRINGE_AVALANCHE_SHAPES_H_
 

@@ -1,4 +1,4 @@
-// The avalanche analysis of issue 6 §6: 8000 steps × 1000 grains (a synthetic run in the table
+// The avalanche analysis at the rig's scale: 8000 steps × 1000 grains (a synthetic run in the table
 // contract, made in memory by MakeSyntheticRun, seed 1), all six local criteria, the global
 // detector, and the statistics of every data set and quantity with 1000 bootstrap resamples and
 // 1000 goodness-of-fit data sets (default config). Target: at most 30 s.

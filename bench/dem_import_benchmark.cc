@@ -1,4 +1,4 @@
-// Issue 15 §6: `fringe import dem` of 8000 snapshots x 1000 atoms in at most 30 s. The dumps are
+// The target: `fringe import dem` of 8000 snapshots x 1000 atoms in at most 30 s. The dumps are
 // written once per size into the temp folder (not timed): a LAMMPS-like run with the sample's
 // columns (12 per atom at %.15g, ~2 contacts per atom with 6 columns), a square lattice in a
 // periodic box sheared by 0.25 % per snapshot, with jitter, rotations and stresses. Baseline in

@@ -1,4 +1,4 @@
-// Contact forces (issue 14 §4): CPU per grain, single thread, on crowded loaded frames at two
+// Contact forces: CPU per grain, single thread, on crowded loaded frames at two
 // camera scales (grain radius 20 px and the rig's 60 px: 12.7 mm disks at 9.4 px/mm), with the
 // rig's optics (blur 1 px, noise 0.02, 16-bit). Counters: grains a second and seconds a grain;
 // the restarts, tangential and coarse-search knobs as arguments.

@@ -1,4 +1,4 @@
-// Issue 7 §6: `fringe process`'s detection stage on the rig's full frame (5184 x 3456, 1000
+// `fringe process`'s detection stage on the rig's full frame (5184 x 3456, 1000
 // grains): TIFF decoding of the triplet, centres, G^2, theta and the atomic write of grains.json,
 // one step per worker, with 1 and 2 workers, the default and the fast preset. Counters: steps/s and
 // steps/s per worker (wall), and memory: the resident-set peak during the run above the resident
@@ -117,7 +117,7 @@ BENCHMARK(BM_ProcessDetectFullFrame)
     ->UseRealTime()
     ->Iterations(1);
 
-// Issue 16 §3: what a merge pays per step, serially, on the same frames. Arg 0: the resume
+// What a merge pays per step, serially, on the same frames. Arg 0: the resume
 // check of a finished step (its input hash from the images' size and time, its grains.json
 // parsed for the hash) and loading its grains for tracking; arg 1: with forces configured, also
 // re-reading its polarized image and its G^2 map for the contact confirmation.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The speed-up of a sharded run through SLURM (issue 16 §3): a 32-step full-frame rendered
+# The speed-up of a sharded run through SLURM : a 32-step full-frame rendered
 # experiment (1000 grains, 5184 x 3456 px, the rig's blur and noise) processed by
 # `fringe slurm --submit` with 1 shard and with 2 shards of one CPU each, on a private one-node
 # cluster of this machine (tests/cluster/local_slurm.sh). The wall time runs from the submission

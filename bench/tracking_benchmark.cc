@@ -1,4 +1,4 @@
-// Tracking at the rig's scale (issue 5 §8: 8000 steps x 1000 grains linked with contacts in at
+// Tracking at the rig's scale (the target: 8000 steps x 1000 grains linked with contacts in at
 // most 60 s). The grains are the packing generator's 1000-grain full frame (seed 1, 9.4 px/mm,
 // ~Z 4), moved each step by 0.25% pure shear with the walls (20 steps each way, repeating) plus
 // seeded non-affine jitter about the sheared centres (sigma 0.5 px, fresh each step, so the

@@ -4,7 +4,8 @@
 // The fit (FitCalibration):
 //  1. Every point is checked (finite, G^2 >= 0, P >= 0, sigma > 0); a bad point is an error
 //     naming its row. Fewer than 3 points, or all G^2 equal, is an error.
-//  2. Valid range (physics.md §4: G^2 saturates, then falls, once fringes come closer than a few
+//  2. Valid range (docs/physics.md, "Grain pressure, energy and G²": G^2 saturates, then falls,
+//  once fringes come closer than a few
 //     pixels). Points are grouped into load bins (equal P, or runs of `bin_points` points in P
 //     order) and the bins walked upwards in P. A bin is accepted when its mean G^2 has risen
 //     from the last accepted bin's with a log-log slope e = d ln G^2 / d ln P of at least
@@ -135,8 +136,9 @@ struct Calibration {
   nlohmann::json data_summary;      // provenance: source, counts, ranges (set by the caller or fit)
   std::optional<double> radius_px;  // the grain radius (px) the curve was made for, if known
   // The operator whose G^2 the curve was fitted to (imaging/gradient_squared.h): a calibration
-  // belongs to its operator (physics.md §4), so ApplyCalibration refuses G^2 of another. Absent
-  // when not known (`fringe calibrate --pairs` without --g2-operator): then any G^2 is accepted.
+  // belongs to its operator (docs/physics.md, "Grain pressure, energy and G²"), so ApplyCalibration
+  // refuses G^2 of another. Absent when not known (`fringe calibrate --pairs` without
+  // --g2-operator): then any G^2 is accepted.
   std::optional<GradientOperator> g2_operator;
 
   // One curve per grain size: a calibration made for several radii holds each complete curve

@@ -19,8 +19,8 @@ std::vector<CalibrationPoint> CalibrationPointsFromCsv(const std::string& text,
                                                        const std::string& source);
 std::vector<CalibrationPoint> LoadCalibrationPairs(const std::string& path);
 
-// The pressure of a disk of radius R under two opposite diametral loads F (physics.md §4:
-// P = sum F / (2 pi R) = F / (pi R)), in N/m.
+// The pressure of a disk of radius R under two opposite diametral loads F (docs/physics.md, "Grain
+// pressure, energy and G²": P = sum F / (2 pi R) = F / (pi R)), in N/m.
 double DiametralPressureNPerM(double force_N, double radius_px, double px_per_mm);
 
 // calib.json ("schema": "fringe.calibration_images/1"):

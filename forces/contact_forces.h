@@ -1,4 +1,4 @@
-// Contact forces from the fringes: the renderer run backwards, one grain at a time (issue 14).
+// Contact forces from the fringes: the renderer run backwards, one grain at a time.
 //
 // Forward model. A grain's stress is the renderer's (DiskStress: the Flamant fields of its contact
 // forces plus the isotropic term), and it is linear in the forces: per contact a unit normal and

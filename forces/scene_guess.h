@@ -1,4 +1,4 @@
-// The forces' starting scene from a detected step (issue 14 §2): `fringe forces --grains`.
+// The forces' starting scene from a detected step: `fringe forces --grains`.
 // Grains (id, centre, radius) from a grains.json, contacts from the tracking rule or a
 // contacts.csv, and the optics (image scale, material, the polarized image's description, the
 // effects) from a template scene or the defaults. Forces start at zero; the fit finds them.

@@ -1,4 +1,4 @@
-# libFuzzer targets for every reader of outside data (issue 17 §2): FRINGE_FUZZ=ON, clang only
+# libFuzzer targets for every reader of outside data: FRINGE_FUZZ=ON, clang only
 # (cmake/CompilerOptions.cmake adds the coverage hooks and ASan + UBSan to every target). Build
 # them all with `cmake --build <dir> --target fringe_fuzz`: that builds only the libraries they
 # link, not the fringe command, the tests or the benchmarks. fuzz/run.sh runs them.

@@ -1,4 +1,4 @@
-// What every fuzz target shares (issue 17 §2): a scratch file for the readers that take only a
+// What every fuzz target shares: a scratch file for the readers that take only a
 // path, and the rule that decides which outcomes of a reader are expected. A reader given any
 // bytes must return a result or throw its documented clear error (std::runtime_error or
 // std::invalid_argument); anything else — a crash, a sanitizer report, std::bad_alloc from a huge

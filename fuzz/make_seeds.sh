@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Writes the fuzz targets' starting inputs (issue 17 §2): OUT/<target>/ for every target of
+# Writes the fuzz targets' starting inputs: OUT/<target>/ for every target of
 # fuzz/CMakeLists.txt, and OUT/<target>.dict (libFuzzer dictionaries: the JSON keys and CSV
 # columns the readers know, taken from their sources). Small inputs on purpose: the fuzzer runs
 # faster and mutates them better than large ones.

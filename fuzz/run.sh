@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs every fuzz target (issue 17 §2) for a bounded time, one after the other, and prints per
+# Runs every fuzz target for a bounded time, one after the other, and prints per
 # target the inputs executed, their rate, the coverage reached and the crashes found. Builds
 # nothing: build the targets first (cmake --preset fuzz && cmake --build --preset fuzz).
 #   fuzz/run.sh [SECONDS_PER_TARGET] [EXTRA_SEED_DIR] [BUILD_DIR]

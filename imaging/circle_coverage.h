@@ -11,7 +11,8 @@ double DiskRectangleArea(
     double cx, double cy, double r, double x0, double y0, double x1, double y1);
 
 // Fraction of pixel (col, row) covered by the disk; the pixel is [col-0.5, col+0.5] x
-// [row-0.5, row+0.5] (physics.md §1). Fast paths for pixels wholly inside or outside.
+// [row-0.5, row+0.5] (docs/physics.md, "Coordinates and units"). Fast paths for pixels wholly
+// inside or outside.
 double PixelCoverage(double cx, double cy, double r, int col, int row);
 
 }  // namespace fringe

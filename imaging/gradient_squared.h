@@ -1,6 +1,6 @@
-// G^2, the squared intensity gradient (physics.md §4), as a per-pixel map, with four stencils
-// that all estimate |grad I|^2 in 1/px^2 (intensity normalised to [0, 1]): on a linear ramp
-// I = a x + b y every one of them returns a^2 + b^2.
+// G^2, the squared intensity gradient (docs/physics.md, "Grain pressure, energy and G²"), as a
+// per-pixel map, with four stencils that all estimate |grad I|^2 in 1/px^2 (intensity normalised to
+// [0, 1]): on a linear ramp I = a x + b y every one of them returns a^2 + b^2.
 #ifndef FRINGE_IMAGING_GRADIENT_SQUARED_H_
 #define FRINGE_IMAGING_GRADIENT_SQUARED_H_
 
@@ -11,7 +11,8 @@ namespace fringe {
 
 // The per-pixel estimator of |grad I|^2. Every one reads the 3 x 3 neighbourhood of the pixel.
 enum class GradientOperator {
-  // physics.md §4: 1/2 [(gx/2)^2 + (gy/2)^2 + (gd/(2 sqrt 2))^2 + (ga/(2 sqrt 2))^2].
+  // docs/physics.md, "Grain pressure, energy and G²": 1/2 [(gx/2)^2 + (gy/2)^2 + (gd/(2 sqrt 2))^2
+  // + (ga/(2 sqrt 2))^2].
   kFourDirection,
   // ((I(x+1) - I(x-1))/2)^2 + ((I(y+1) - I(y-1))/2)^2.
   kCentral,

@@ -1,6 +1,6 @@
 // The circle of one detected grain, the common input of the per-grain measurements (G2,
-// orientation). Image coordinates of physics.md §1: x the column, y the row, pixel centres on
-// integers.
+// orientation). Image coordinates as docs/physics.md ("Coordinates and units") sets them: x the
+// column, y the row, pixel centres on integers.
 #ifndef FRINGE_IMAGING_GRAIN_CIRCLE_H_
 #define FRINGE_IMAGING_GRAIN_CIRCLE_H_
 

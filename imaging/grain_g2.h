@@ -1,4 +1,5 @@
-// Per-grain G^2 from the polarized image (physics.md §4), corrected for the bias image noise adds.
+// Per-grain G^2 from the polarized image (docs/physics.md, "Grain pressure, energy and G²"),
+// corrected for the bias image noise adds.
 //
 // G^2 of a grain is the mean of the per-pixel G^2 (imaging/gradient_squared.h) over its mask: the
 // pixels whose centres lie within R - rim_pad_px of the grain's centre and whose 3 x 3 stencil
@@ -44,7 +45,8 @@
 namespace fringe {
 
 struct G2Options {
-  // Per-pixel |grad I|^2 estimator: four_direction (physics.md §4), central, sobel, scharr.
+  // Per-pixel |grad I|^2 estimator: four_direction (docs/physics.md, "Grain pressure, energy and
+  // G²"), central, sobel, scharr.
   GradientOperator gradient_operator = GradientOperator::kFourDirection;
   // The mask keeps pixel centres within radius - rim_pad_px of the centre, px, [0, 1e5].
   double rim_pad_px = 2.0;

@@ -1,7 +1,7 @@
-// Per-grain orientation θ from the UV image (physics.md §1): the rig's UV light shows one bright
-// fluorescent bar through each disk's centre along the grain's orientation; θ is the bar's
-// direction in [0, π), from +x (columns) towards +y (rows, pointing down the image), and θ and
-// θ + π are the same bar.
+// Per-grain orientation θ from the UV image (docs/physics.md, "Coordinates and units"): the rig's
+// UV light shows one bright fluorescent bar through each disk's centre along the grain's
+// orientation; θ is the bar's direction in [0, π), from +x (columns) towards +y (rows, pointing
+// down the image), and θ and θ + π are the same bar.
 //
 // Per grain, touching only the grain's bounding box (clipped to the image):
 //  1. Mask: the pixels whose centres lie within R − rim_pad_px of the grain centre.

@@ -5,8 +5,18 @@ add_library(fringe_testing testing/test_util.cc testing/hostile.cc)
 target_include_directories(fringe_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fringe_testing PUBLIC fringe::synthetic fringe::imaging GTest::gtest
                       PRIVATE fringe_options)
+# The real test images (tests/data/README.md), laid out in the build folder at configure time:
+# pepe's BMPs are kept packed in tests/data/pepe/test_circles.tar.gz, because raw pixel bytes can
+# spell text, and the repository's text searches (tools/check_house.py) must not trip on them.
+set(fringe_test_data "${CMAKE_CURRENT_BINARY_DIR}/data")
+file(REMOVE_RECURSE "${fringe_test_data}")
+file(COPY "${PROJECT_SOURCE_DIR}/tests/data/" DESTINATION "${fringe_test_data}")
+file(ARCHIVE_EXTRACT INPUT "${PROJECT_SOURCE_DIR}/tests/data/pepe/test_circles.tar.gz"
+     DESTINATION "${fringe_test_data}/pepe")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+             "${PROJECT_SOURCE_DIR}/tests/data/pepe/test_circles.tar.gz")
 target_compile_definitions(fringe_testing PUBLIC
-  FRINGE_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
+  FRINGE_TEST_DATA_DIR="${fringe_test_data}"
   FRINGE_SAMPLES_DIR="${PROJECT_SOURCE_DIR}/samples")
 target_compile_definitions(fringe_testing PRIVATE
   FRINGE_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/cache")
@@ -108,3 +118,8 @@ target_link_libraries(apps_test PRIVATE fringe_accuracy fringe::pipeline)
 add_dependencies(apps_test fringe)
 target_compile_definitions(apps_test PRIVATE FRINGE_BINARY="$<TARGET_FILE:fringe>"
   FRINGE_LOCAL_SLURM="${PROJECT_SOURCE_DIR}/tests/cluster/local_slurm.sh")
+
+# The house rules (tools/check_house.py): the repository stands alone and names no work tracker,
+# the README stays a user's page, apps/ stays thin, and functions stay readable in length.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME HouseRules COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/check_house.py)

@@ -1,4 +1,4 @@
-# fringe::tracking: linking grains across shear steps, contacts and coordination (issue 5). Built
+# fringe::tracking: linking grains across shear steps, contacts and coordination. Built
 # on imaging (grain tables, JSON, atomic files); no synthetic code.
 fringe_library(tracking
   SOURCES

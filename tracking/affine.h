@@ -1,6 +1,6 @@
-// The affine map between two shear steps (physics.md §5): from the walls when both steps give
-// them, otherwise a least-squares fit to matched grain centres. Non-affine displacement is the
-// measured displacement less the displacement this map predicts.
+// The affine map between two shear steps (docs/physics.md, "Shear, strain and displacements"): from
+// the walls when both steps give them, otherwise a least-squares fit to matched grain centres.
+// Non-affine displacement is the measured displacement less the displacement this map predicts.
 #ifndef FRINGE_TRACKING_AFFINE_H_
 #define FRINGE_TRACKING_AFFINE_H_
 
@@ -24,7 +24,7 @@ struct Affine {
 };
 
 // Maps the cell `from` onto the cell `to`: each axis linearly, wall onto wall. For pure shear
-// about a fixed centre c this is physics.md §5's x' = c_x + (x - c_x) Lx'/Lx.
+// about a fixed centre c this is x' = c_x + (x - c_x) Lx'/Lx.
 Affine AffineFromWalls(const Walls& from, const Walls& to);
 
 struct PointPair {

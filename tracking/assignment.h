@@ -1,4 +1,4 @@
-// Globally optimal partial assignment on a sparse cost matrix: the linking step (issue 5 §2).
+// Globally optimal partial assignment on a sparse cost matrix: the linking step.
 // Each row (a track's predicted position) goes to at most one column (a grain of the new step)
 // and each column to at most one row; an edge costs its `cost`, and every row or column left
 // unassigned costs `unmatched_cost`. The total is minimised exactly: the gated graph splits into

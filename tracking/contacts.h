@@ -1,4 +1,4 @@
-// Contacts of one step (issue 5 §4, issue 14). Candidates: grain pairs whose centre distance is
+// Contacts of one step. Candidates: grain pairs whose centre distance is
 // below R_i + R_j + tolerance, and grains within R + tolerance of a known wall. Optionally each
 // candidate is checked on the G^2 map of the step's polarized image (the PEGS approach): the mean
 // G^2 in a small disk just inside each grain at the contact point must reach a threshold on both
@@ -7,7 +7,7 @@
 //
 // Both thresholds come from the frame by default, since neither is a constant of the rig. The
 // tolerance: on real frames the visible edge lies inside the physical one, so touching grains
-// look a few px apart (3-7 px on the PeGS frame ../shared/data/real/pegs_step09-0001.jpg, while
+// look a few px apart (3-7 px on the PeGS frame tests/data/pegs/pegs_step09-0001.jpg, while
 // renders touch at 0). In a packing nearly every grain touches its nearest neighbour, so the
 // median nearest-neighbour gap is the frame's contact offset; edge offsets vary grain to grain,
 // and touching grains' gaps reach about twice it (2.6-6.3 px around a median of 3.6 on that
@@ -107,7 +107,7 @@ double RimBaselineG2(const std::vector<GrainRecord>& grains,
                      const ContactOptions& options);
 
 // The G^2 map used for confirmation: a gray (or colour: luminance) polarized image of any depth
-// to [0, 1], then the four-direction G^2 (physics.md §4).
+// to [0, 1], then the four-direction G^2 (docs/physics.md, "Grain pressure, energy and G²").
 cv::Mat ContactG2Map(const cv::Mat& polarized);
 
 }  // namespace fringe

@@ -1,4 +1,4 @@
-// Coordination of a step (issue 5 §4): every contact (grain pairs and walls) counts once for each
+// Coordination of a step: every contact (grain pairs and walls) counts once for each
 // grain it touches. A grain with fewer than 2 contacts is a rattler; Z is the mean number of
 // contacts of the force-bearing grains (>= 2 contacts), walls included, rattlers excluded (one
 // pass, not iterated: the rule of imaging/synthetic/packing.h's report, so truth and tracking

@@ -1,6 +1,6 @@
 // A DEM run (LAMMPS / LIGGGHTS dumps, tracking/dem_dump.h) as the tables `fringe track` writes
 // (tracks.csv, contacts.csv, steps.csv: tracking/tables.h) plus energy.csv, so `fringe
-// avalanches` runs on a simulation unchanged (issue 15, docs/simulations.md). One snapshot is one
+// avalanches` runs on a simulation unchanged (docs/simulations.md). One snapshot is one
 // shear step; grain ids are the atom ids.
 #ifndef FRINGE_TRACKING_DEM_IMPORT_H_
 #define FRINGE_TRACKING_DEM_IMPORT_H_

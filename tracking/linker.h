@@ -1,4 +1,4 @@
-// Persistent grain ids across shear steps (issue 5 §2). Each step, every live track's last centre
+// Persistent grain ids across shear steps. Each step, every live track's last centre
 // is carried forward by the step's affine map (tracking/affine.h: from the walls, or fitted to a
 // first pass of confident matches), and the new step's grains are assigned to those predictions
 // globally (tracking/assignment.h) within a gating radius (and between grains of about the same

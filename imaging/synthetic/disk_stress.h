@@ -1,10 +1,10 @@
-// The exact plane stress in a disk loaded by point forces on its rim (physics.md §3): the sum of
-// the Flamant fields of the contact force vectors, plus the isotropic stress
-// (sum F_n / (pi D)) I that makes the rim traction-free. With forces and torques in balance this
-// is exact for normal and tangential loads alike: the Flamant field of a force f at rim point A
-// leaves on the rim the traction -(1/(2 pi R)) [F_n m + F_t tau + f_P], where f_P depends on the
-// rim point only through f; summed over contacts, the f_P parts cancel when sum f = 0, the
-// tau parts when sum F_t = 0 (torque balance), and the isotropic term cancels the rest.
+// The exact plane stress in a disk loaded by point forces on its rim (docs/physics.md, "Stress in a
+// disk under point loads"): the sum of the Flamant fields of the contact force vectors, plus the
+// isotropic stress (sum F_n / (pi D)) I that makes the rim traction-free. With forces and torques
+// in balance this is exact for normal and tangential loads alike: the Flamant field of a force f at
+// rim point A leaves on the rim the traction -(1/(2 pi R)) [F_n m + F_t tau + f_P], where f_P
+// depends on the rim point only through f; summed over contacts, the f_P parts cancel when sum f =
+// 0, the tau parts when sum F_t = 0 (torque balance), and the isotropic term cancels the rest.
 // Unbalanced scenes (allowed by the scene) keep a residual, which MaxRimTraction measures.
 #ifndef FRINGE_IMAGING_SYNTHETIC_DISK_STRESS_H_
 #define FRINGE_IMAGING_SYNTHETIC_DISK_STRESS_H_

@@ -3,8 +3,8 @@
 // then the energy of harmonic disk-disk and disk-wall repulsion is minimised with FIRE (Bitzek et
 // al., PRL 97, 170201, 2006, with the FIRE 2.0 refinements of Guenole et al. 2020). A contact of
 // overlap delta carries the normal force F = k delta (k in N/m, delta in m). The grain pressure is
-// that of physics.md §4, P = sum F_n / (2 pi R); it does not depend on px_per_mm, since
-// P = k sum(delta_px) / (2 pi R_px).
+// that of docs/physics.md ("Grain pressure, energy and G²"), P = sum F_n / (2 pi R); it does not
+// depend on px_per_mm, since P = k sum(delta_px) / (2 pi R_px).
 //
 // Frictionless disks jam only above phi_J ~ 0.84 (a little less in a small walled cell). Protocol
 // kCompress therefore closes the walls (an affine shrink of cell and positions about the cell

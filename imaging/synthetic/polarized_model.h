@@ -1,7 +1,8 @@
-// The polarized image's intensity as a function of the fringe order N (physics.md §2): dark field
-// I = I0 sin^2(pi N), bright field I0 cos^2(pi N), or with the scene's white-light effect the
-// spectrum-weighted sum over wavelengths. The renderer draws with it and the contact-force fit
-// (forces/) inverts it, so both read a grain's fringes through the same code.
+// The polarized image's intensity as a function of the fringe order N (docs/physics.md, "The
+// photoelastic law"): dark field I = I0 sin^2(pi N), bright field I0 cos^2(pi N), or with the
+// scene's white-light effect the spectrum-weighted sum over wavelengths. The renderer draws with it
+// and the contact-force fit (forces/) inverts it, so both read a grain's fringes through the same
+// code.
 #ifndef FRINGE_IMAGING_SYNTHETIC_POLARIZED_MODEL_H_
 #define FRINGE_IMAGING_SYNTHETIC_POLARIZED_MODEL_H_
 

@@ -1,6 +1,7 @@
-// Renders a scene's white, polarized and UV images (physics.md §2–3). Lazy by construction: only
-// the images the scene (and the caller) ask for are made, effects run only when listed, unloaded
-// grains cost no stress evaluation, and stress is evaluated only at pixels a grain covers.
+// Renders a scene's white, polarized and UV images (docs/physics.md, "The photoelastic law",
+// "Stress in a disk under point loads"). Lazy by construction: only the images the scene (and the
+// caller) ask for are made, effects run only when listed, unloaded grains cost no stress
+// evaluation, and stress is evaluated only at pixels a grain covers.
 //
 // Pixel values are area averages. Grain edges use the exact disk/pixel overlap area. Inside a
 // loaded grain the fringe order N is evaluated at pixel centres; where it changes by more than
@@ -33,7 +34,7 @@ struct RenderOptions {
 struct GrainRenderInfo {
   int id = 0;
   bool loaded = false;
-  double pressure_N_per_m = 0.0;               // physics.md §4
+  double pressure_N_per_m = 0.0;               // docs/physics.md ("Grain pressure, energy and G²")
   double center_fringe_order = 0.0;            // N at the centre
   int64_t supersampled_pixels = 0;             // pixels averaged over sub-samples for fast fringes
   int64_t unresolved_pixels = 0;               // pixels set to the oscillation average I0/2

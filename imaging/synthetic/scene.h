@@ -1,8 +1,8 @@
 // The scene: what the synthetic renderer draws and what truth.json reports. Coordinates and
-// conventions are those of physics.md §1: x is the column, y the row, pixel centres on integers,
-// angles from +x towards +y. A contact at rim angle alpha sits at centre + R (cos alpha, sin
-// alpha); its normal force is compressive when positive (pointing into the grain) and its
-// tangential force is positive along (-sin alpha, cos alpha).
+// conventions are those of docs/physics.md ("Coordinates and units"): x is the column, y the row,
+// pixel centres on integers, angles from +x towards +y. A contact at rim angle alpha sits at centre
+// + R (cos alpha, sin alpha); its normal force is compressive when positive (pointing into the
+// grain) and its tangential force is positive along (-sin alpha, cos alpha).
 #ifndef FRINGE_IMAGING_SYNTHETIC_SCENE_H_
 #define FRINGE_IMAGING_SYNTHETIC_SCENE_H_
 
@@ -149,7 +149,8 @@ void SaveScene(const Scene& scene, const std::string& path);  // atomic
 // bounds. Throws std::runtime_error naming the grain. Called by SceneFromJson.
 void ValidateScene(const Scene& scene, const std::string& source);
 
-// Pressure per unit thickness of a grain, N/m (physics.md §4): sum of normal forces / (2 pi R).
+// Pressure per unit thickness of a grain, N/m (docs/physics.md, "Grain pressure, energy and G²"):
+// sum of normal forces / (2 pi R).
 double GrainPressureNPerM(const Grain& grain, double px_per_mm);
 
 }  // namespace fringe

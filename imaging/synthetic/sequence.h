@@ -1,8 +1,8 @@
 // Quasi-static pure shear of a relaxed packing: the sequences behind `fringe synth sequence`, for
-// tracking tests and demos (physics.md §5). Each step moves the walls and the grains affinely
-// about the cell centre by the strain step, then re-minimises with the packing's FIRE
-// (imaging/synthetic/packing.h RelaxScene), so each step's scene carries its relaxed contacts and
-// loads and `fringe synth render` can draw any step.
+// tracking tests and demos (docs/physics.md, "Shear, strain and displacements"). Each step moves
+// the walls and the grains affinely about the cell centre by the strain step, then re-minimises
+// with the packing's FIRE (imaging/synthetic/packing.h RelaxScene), so each step's scene carries
+// its relaxed contacts and loads and `fringe synth render` can draw any step.
 //
 // Strain is the Hencky (logarithmic) strain of pure shear, gamma = ln(Lx / Lx0) = -ln(Ly / Ly0):
 // the cell is Lx0 e^gamma by Ly0 e^-gamma, its area constant, and steps of +-strain_step add
@@ -71,7 +71,8 @@ struct SequenceStep {
   int direction = 1;    // +1 or -1: the sign of the strain change that led to this step (+1 at 0)
   Scene scene;          // relaxed grains, contacts and cell of this step
   PackingReport relax;  // its relaxation
-  double sum_p2 = 0.0;  // stored energy proxy: sum over grains of P^2, (N/m)^2 (physics.md §4)
+  double sum_p2 = 0.0;  // stored energy proxy: sum over grains of P^2, (N/m)^2 (docs/physics.md,
+                        // "Grain pressure, energy and G²")
 };
 
 struct SequenceSummary {

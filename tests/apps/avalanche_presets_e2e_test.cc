@@ -1,5 +1,5 @@
-// Issue 15 §4 end to end: a sample-like experiment small enough for CI (120 grains at φ 0.8,
-// 1 shear cycle of 0.25 % steps to 5 %, 41 steps, rendered with the sample's blur and noise)
+// The avalanche presets end to end: a sample-like experiment small enough for CI (120 grains at φ
+// 0.8, 1 shear cycle of 0.25 % steps to 5 %, 41 steps, rendered with the sample's blur and noise)
 // through `fringe process` with the default (fringe) preset: all six local sets fire, each with
 // the threshold it resolved to in stats.json; the paper's experimental thresholds on the same
 // tables leave both energy sets empty (the problem the preset solves).

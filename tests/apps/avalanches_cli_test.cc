@@ -141,7 +141,7 @@ std::string WriteSmallRun(const testing::TempDir& tmp, SyntheticRun* out = nullp
 constexpr const char* kFastStats =
     R"("statistics": {"bootstrap": 0, "gof_resamples": 0, "compare": false}, "plots": "none")";
 
-// Issue 15 §4: --preset paper_experiment is the configuration every run had before the presets:
+// --preset paper_experiment is the configuration every run had before the presets:
 // the paper's six absolute thresholds and the statistics' min_tail for the global set too.
 TEST(AvalanchesCli, PaperExperimentPresetIsTheOldDefaultConfig) {
   testing::TempDir tmp;

@@ -1,4 +1,4 @@
-// A real DEM run through Fringe (issue 15 §6): the tiny configuration of samples/dem's LAMMPS
+// A real DEM run through Fringe: the tiny configuration of samples/dem's LAMMPS
 // input (80 grains, one cycle to 2 %, 17 snapshots), started by the test itself, imported by
 // `fringe import dem`, analysed by `fringe avalanches` and `fringe report`. Checked against the
 // simulation's own numbers: the grains' pressure x area sums to the box's virial pressure x
@@ -207,7 +207,7 @@ double Median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-// DEM snapshots as rendered truth (issue 15 §3): steps 8 and 9 drawn by fringe synth scene
+// DEM snapshots as rendered truth: steps 8 and 9 drawn by fringe synth scene
 // --from-dem and fringe synth render, then the image pipeline (detect, track, forces) scored
 // against the simulation: each stage's error printed, and held to bounds.
 void ImagePipelineAgainstTheSimulation() {

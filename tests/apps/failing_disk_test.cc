@@ -1,4 +1,4 @@
-// Failing disks, interrupted writes and concurrent runs (issue 17 §3), through `fringe process`
+// Failing disks, interrupted writes and concurrent runs, through `fringe process`
 // on a small rendered sequence (50 grains, 9 steps):
 // - past a file-size limit (ulimit -f, RLIMIT_FSIZE) and on a full file system (a 16 MB tmpfs,
 //   where the machine lets the test mount one): a clear error naming the file, the earlier run's

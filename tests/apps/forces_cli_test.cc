@@ -100,7 +100,7 @@ TEST(ForcesCli, FitsARenderedSceneBack) {
 }
 
 // The PeGS frame (K. E. Daniels, J. E. Kollmer, J. G. Puckett, Rev. Sci. Instrum. 88, 051808
-// (2017); ../shared/data/real/pegs_step09-0001.jpg), as a user runs it: detect on the red
+// (2017); tests/data/pegs/pegs_step09-0001.jpg), as a user runs it: detect on the red
 // channel, then fit the green channel's fringes from the detected step. No forces ship with the
 // frame; what must hold: the contacts the rule confirms (38: tracking's ContactsOnRealFrame; all
 // 63 candidates are fitted), the network balanced, and the fitted forces ranked as the grains'

@@ -1,4 +1,4 @@
-// Issue 17 §1, images: every case of the generated hostile image corpus
+// Hostile images: every case of the generated hostile image corpus
 // (tests/hostile/image_corpus.h) through the commands that read images. `fringe detect` gets
 // each as the image of its role; a case to refuse must exit 1 with one stderr line naming the
 // file and the reason (and the bound, for the pixel cap), leave the output folder as it was, stay

@@ -1,4 +1,4 @@
-// Issue 17, the text corpus: every broken JSON and CSV file through the fringe command that
+// The hostile text corpus: every broken JSON and CSV file through the fringe command that
 // reads it, refused with exit 1 and one stderr line naming the file and the field, row or bound;
 // the output folder (a sentinel file in it) unchanged; under 1 GB and 10 s each.
 #include <gtest/gtest.h>

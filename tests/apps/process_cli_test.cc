@@ -142,7 +142,7 @@ TEST_F(ProcessCli, TracksMatchTheTruthAndTheReportRenders) {
   EXPECT_EQ(loaded, total);
 }
 
-// The forces stage (issue 14 §2): configured by a "forces" object naming the optics, it fills
+// The forces stage: configured by a "forces" object naming the optics, it fills
 // contacts.csv's force columns and tracks.csv's sum |f| and force-based pressure, writes each
 // step's forces.json, and the report shows the force network. Scored against the sequence's
 // truth (each step's scene.json: the forces the DEM relaxation found), grains matched by
@@ -345,9 +345,9 @@ TEST_F(ProcessCli, CorruptImageFailsOnlyItsStep) {
   EXPECT_TRUE(fs::exists(out.File("report.html")));
 }
 
-// Issue 13 §4: a frame of another scene than its neighbours (step 4's white image mirrored: a
-// valid frame of a different arrangement) and a blank frame (step 7) are marked poor_detection
-// in steps.csv, the warnings and the console; the other steps are not.
+// The self-check across steps: a frame of another scene than its neighbours (step 4's white image
+// mirrored: a valid frame of a different arrangement) and a blank frame (step 7) are marked
+// poor_detection in steps.csv, the warnings and the console; the other steps are not.
 TEST_F(ProcessCli, StepsOfAnotherSceneOrBlankAreMarkedPoorDetection) {
   testing::TempDir copy;
   fs::copy(Images(), copy.path(), fs::copy_options::recursive);

@@ -1,5 +1,5 @@
-// Issue 7 §5, end to end with ground truth: a rendered shear sequence (120 grains, 2 cycles, 81
-// steps) calibrated with rendered disks of the same optics (both diameters, 4 contacts each),
+// `fringe process` end to end with ground truth: a rendered shear sequence (120 grains, 2 cycles,
+// 81 steps) calibrated with rendered disks of the same optics (both diameters, 4 contacts each),
 // processed by `fringe process`; its global avalanches against those of the true energies.
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// `fringe process --shard I/N` and the merge (issue 16 §1) on a small rendered sequence (50
+// `fringe process --shard I/N` and the merge on a small rendered sequence (50
 // grains, 9 steps): shards run side by side then merged give a single run's tables byte for
 // byte; a missing shard makes the merge exit 3 naming its steps and is completed by rerunning
 // that shard alone; shards refuse to mix options; a step's failure is reported with its shard;

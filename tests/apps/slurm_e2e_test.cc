@@ -1,4 +1,4 @@
-// `fringe slurm --submit` through a real SLURM (issue 16 §2): the test starts munged, slurmctld
+// `fringe slurm --submit` through a real SLURM: the test starts munged, slurmctld
 // and slurmd for this machine alone from a temporary folder (tests/cluster/local_slurm.sh:
 // nothing written to /etc, no systemd), submits a small rendered experiment as a two-task job
 // array and its afterok merge, polls squeue, and checks the merged tracks.csv, contacts.csv and

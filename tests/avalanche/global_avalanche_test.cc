@@ -1,5 +1,6 @@
 // Global avalanches against exact answers: the branching-process signal at threshold 0, hand-
-// computed trapezoids and crossings, and the degenerate inputs of issue 6 §5.
+// computed trapezoids and crossings, and degenerate inputs (empty, constant, all above threshold,
+// NaN).
 #include "avalanche/global_avalanche.h"
 
 #include <gtest/gtest.h>

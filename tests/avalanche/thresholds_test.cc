@@ -1,4 +1,4 @@
-// Criterion thresholds (issue 15 §4): the absolute, median and quantile modes resolved by hand on
+// Criterion thresholds: the absolute, median and quantile modes resolved by hand on
 // small value lists, the "auto" column, the presets' exact numbers, and the checks naming the
 // field and the bound.
 #include <gtest/gtest.h>

@@ -299,9 +299,10 @@ TEST(Calibration, JsonRoundTripPredictsTheSame) {
   }
 }
 
-// A calibration belongs to its operator (physics.md §4): one fitted to Sobel G^2 refuses G^2 of
-// the four-direction stencil, naming both, before touching any grain; the operator survives the
-// JSON round trip, and a file from before "g2_operator" takes it from its recorded G2Options.
+// A calibration belongs to its operator (docs/physics.md, "Grain pressure, energy and G²"): one
+// fitted to Sobel G^2 refuses G^2 of the four-direction stencil, naming both, before touching any
+// grain; the operator survives the JSON round trip, and a file from before "g2_operator" takes it
+// from its recorded G2Options.
 TEST(Calibration, RefusesG2OfAnotherOperator) {
   const auto pts = NoisyPairs([](double g) { return 3.0 * g; }, 20, 1, 20, 0.01, 3);
   Calibration c = FitCalibration(pts, Options(CalibrationModel::kLinear));

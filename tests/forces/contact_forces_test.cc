@@ -1,4 +1,4 @@
-// Contact forces from the fringes (issue 14): fitted against renders of known loads with the
+// Contact forces from the fringes: fitted against renders of known loads with the
 // rig's optics (blur 1 px, noise 0.02, 16-bit), true centres, radii and contact angles given.
 #include "forces/contact_forces.h"
 
@@ -51,7 +51,8 @@ double Quantile(std::vector<double> v, double q) {
   return v[static_cast<size_t>(q * (v.size() - 1))];
 }
 
-// Brazilian disk (physics.md §3): two opposite normal loads F; N at the centre is 8F/(pi D f).
+// Brazilian disk (docs/physics.md, "Stress in a disk under point loads"): two opposite normal loads
+// F; N at the centre is 8F/(pi D f).
 TEST(ContactForces, BrazilianDiskRecoversItsLoad) {
   for (double f : {0.05, 0.2, 0.8, 2.0}) {
     Contact a, b;
@@ -488,7 +489,7 @@ TEST(ContactForces, LargeGrainsAreSearchedCoarseThenRefined) {
   }
 }
 
-// Hard cases of issue 14 §3 on one grain (r 25 px): six contacts, two contacts 10 degrees apart,
+// Hard cases on one grain (r 25 px): six contacts, two contacts 10 degrees apart,
 // and a load whose fringes no pixel grid resolves near the contacts (flagged saturated).
 TEST(ContactForces, HardCasesOnOneGrain) {
   struct Case {

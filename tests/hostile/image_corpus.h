@@ -1,4 +1,4 @@
-// The hostile image corpus (issue 17 §1): broken, mislabelled, enormous and unusual image files,
+// The hostile image corpus: broken, mislabelled, enormous and unusual image files,
 // generated (libtiff and OpenCV writers, then byte surgery on headers and lengths) rather than
 // kept as binaries. Each case says what it is and what `fringe` must do with it: read it (and
 // at what size), or refuse it with one error line naming the file and what is wrong.

@@ -1,4 +1,4 @@
-// The text half of the hostile-input corpus (issue 17): JSON and CSV files broken one way each,
+// The text half of the hostile-input corpus: JSON and CSV files broken one way each,
 // generated (not kept), with the fringe command that reads each and what its error must name.
 // The files go to DIR/json/<loader>/ and DIR/csv/<reader>/ (fuzzer seeds), the valid files the
 // commands need beside them to DIR/support/.

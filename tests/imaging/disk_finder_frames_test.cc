@@ -1,4 +1,4 @@
-// Detection on frames unlike the old test renders (issue 13): crowded frames whose grains run
+// Detection on frames unlike the old test renders: crowded frames whose grains run
 // off all four edges (phi 0.5-0.85 in view, grains darker or brighter than the background,
 // +-40 % illumination), rim-only dark-field polarized frames with and without fringes, and the
 // self-check on frames that must not give a confident table. One default configuration
@@ -20,9 +20,9 @@
 namespace fringe {
 namespace {
 
-// Centres of uncut grains: the rig bound (issue 3) with its optics, blur 1 px and noise 0.02.
+// Centres of uncut grains: the rig's bound with its optics, blur 1 px and noise 0.02.
 constexpr double kCentreRmsTolPx = 0.1;
-// Grains cut by the edge with >= 40 % of the rim in view (issue 13 §3): 0.1 px where the arc
+// Grains cut by the edge with >= 40 % of the rim in view: 0.1 px where the arc
 // is free (CutGrainsAreFittedOnTheirVisibleArc); in a crowded frame contacts take part of the
 // short visible arc as well, measured worst 0.14 px over these five frames.
 constexpr double kCutCentreTolPx = 0.2;

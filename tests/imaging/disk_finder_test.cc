@@ -1,4 +1,4 @@
-// Grain centres against the renderer's truth and against the real images in ../shared/data.
+// Grain centres against the renderer's truth and against the real images in tests/data.
 #include "imaging/disk_finder.h"
 
 #include <gtest/gtest.h>
@@ -18,7 +18,7 @@
 namespace fringe {
 namespace {
 
-// Issue 3's accuracy bound for rendered scenes with blur 1 px and noise sigma 0.02.
+// The rig's accuracy bound for rendered scenes with blur 1 px and noise sigma 0.02.
 constexpr double kCentreRmsTolPx = 0.1;
 
 struct Match {
@@ -130,7 +130,7 @@ constexpr double kPepeCutTolPx = 1.5;
 // template with the intensity less the level half-way between the disks' 255 and the frame's
 // mean. pepe draws disks at integer centres; its
 // CSV gives the rounded centre of every uncut disk exactly (checked below), but for disks cut by
-// the image edge it is 2-3 px off the disk that was drawn (issue 13's "1.7-2.9 px pulled
+// the image edge it is 2-3 px off the disk that was drawn (the "1.7-2.9 px pulled
 // outwards" were measured against it).
 cv::Point DrawnCentre(const cv::Mat& gray, double x, double y) {
   const double level = 0.5 * (255.0 + cv::mean(gray)[0]);
@@ -155,7 +155,7 @@ cv::Point DrawnCentre(const cv::Mat& gray, double x, double y) {
   return at;
 }
 
-// pepe's test images (J. Featherstone, MIT licence; ../shared/data/pepe): white disks of radius
+// pepe's test images (J. Featherstone, MIT licence; tests/data/pepe): white disks of radius
 // 50 px on strong noise, drawn at the rounded centres, some cut by the image edge.
 TEST(DiskFinder, FindsEveryCentreOfPepesNoisyImages) {
   for (int k = 1; k <= 3; ++k) {
@@ -205,7 +205,7 @@ TEST(DiskFinder, FindsEveryCentreOfPepesNoisyImages) {
 }
 
 // PeGS frame (K. E. Daniels, J. E. Kollmer, J. G. Puckett, Rev. Sci. Instrum. 88, 051808 (2017);
-// ../shared/data/real): 29 bidisperse disks, radii about 50 and 73 px, red channel.
+// tests/data/pegs): 29 bidisperse disks, radii about 50 and 73 px, red channel.
 TEST(DiskFinder, FindsThe29GrainsOfThePegsFrame) {
   const std::string path = testing::TestDataPath("pegs/pegs_step09-0001.jpg");
   ASSERT_TRUE(std::ifstream(path)) << "no " << path;
@@ -320,11 +320,11 @@ TEST_P(DiskFinderHard, FindsEveryGrain) {
 
 INSTANTIATE_TEST_SUITE_P(Cases, DiskFinderHard, ::testing::Range(0, 5));
 
-// Grains cut by the image edge at known offsets (issue 13 §3): the centre d r inside the left or
+// Grains cut by the image edge at known offsets: the centre d r inside the left or
 // right edge, d from -0.3 (40 % of the rim visible) to 0.8, among whole grains, rendered with
 // the rig's optics (blur 1 px, noise 0.02). Each cut grain is fitted on its visible arc with
 // the class radius: within kCutCentreTolPx, radius given or estimated from the uncut grains.
-constexpr double kCutCentreTolPx = 0.1;  // issue 13 §3
+constexpr double kCutCentreTolPx = 0.1;  // the bound for cut grains
 
 Scene CutGrainsScene(uint64_t seed) {
   Scene s;

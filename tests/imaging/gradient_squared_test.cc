@@ -1,5 +1,6 @@
-// The four-direction stencil of physics.md §4 and the central, Sobel and Scharr operators return
-// |grad I|^2 exactly on linear fields, and the four-direction one to second order on smooth ones.
+// The four-direction stencil (docs/physics.md, "Grain pressure, energy and G²") and the central,
+// Sobel and Scharr operators return |grad I|^2 exactly on linear fields, and the four-direction one
+// to second order on smooth ones.
 #include "imaging/gradient_squared.h"
 
 #include <gtest/gtest.h>

@@ -939,7 +939,7 @@ TEST(ImageIoErrors, HugeTilesAreRefusedBeforeAllocating) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The pixel cap (issue 17): checked from the header, before any pixel is allocated.
+// The pixel cap: checked from the header, before any pixel is allocated.
 
 // Sets FRINGE_MAX_PIXELS (or unsets it, for nullptr) for its lifetime, then restores it.
 class ScopedMaxPixels {

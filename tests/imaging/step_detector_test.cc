@@ -1,4 +1,4 @@
-// A whole step against the renderer's truth (issue 3, §5 and §7): a rendered packing with blur
+// A whole step against the renderer's truth: a rendered packing with blur
 // 1 px and Gaussian noise 0.02 on every image.
 #include "imaging/step_detector.h"
 
@@ -18,7 +18,7 @@ namespace fringe {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-// Issue 3 §5 bounds.
+// The rig's accuracy bounds.
 constexpr double kCentreRmsTolPx = 0.1;
 constexpr double kThetaRmsTolDeg = 0.5;
 constexpr double kG2RelTol = 0.02;

@@ -1,4 +1,4 @@
-// The hostile-input harness (issue 17): runs one `fringe` command on a broken input and checks
+// The hostile-input harness: runs one `fringe` command on a broken input and checks
 // the promise every such case must keep. The command runs as a child of its own (fork + exec
 // through /bin/sh), with a wall-clock limit, its peak resident memory read from wait4's rusage.
 #ifndef FRINGE_TESTS_TESTING_HOSTILE_H_

@@ -1,5 +1,5 @@
-// The affine map: from walls (physics.md §5's formula), and the least-squares fit with its
-// degeneracy check.
+// The affine map: from walls (the formula of docs/physics.md, "Shear, strain and displacements"),
+// and the least-squares fit with its degeneracy check.
 #include "tracking/affine.h"
 
 #include <gtest/gtest.h>

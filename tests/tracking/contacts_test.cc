@@ -230,7 +230,7 @@ TEST(Contacts, ConfirmationOnTheRenderedPolarizedImage) {
 }
 
 // The PeGS frame (K. E. Daniels, J. E. Kollmer, J. G. Puckett, Rev. Sci. Instrum. 88, 051808
-// (2017); ../shared/data/real/pegs_step09-0001.jpg): 29 disks in a box, red channel the
+// (2017); tests/data/pegs/pegs_step09-0001.jpg): 29 disks in a box, red channel the
 // particles, green the fringes. Before the frame's own tolerance the rule found 0 contacts (the
 // visible edges lie 1-3 px inside the physical ones). Checked by eye on an overlay of the
 // candidates: four grains carry no fringes (their contacts must not be confirmed); the force

@@ -1,4 +1,4 @@
-// Linking across steps (issue 5 §7): known affine shear + non-affine jitter + rotations + swaps
+// Linking across steps: known affine shear + non-affine jitter + rotations + swaps
 // with shuffled rows; theta wrap-around; a zero-strain step; a step with 10% of the grains
 // missing; a degenerate affine fit; the same data in mm and px. Every data set is seeded (seeds
 // stated in the fixture calls).

@@ -1,5 +1,6 @@
 // The disk stress field against closed forms (Brazilian disk) and invariants (traction-free rim,
-// the residual predicted for an unbalanced torque). physics.md §3.
+// the residual predicted for an unbalanced torque): docs/physics.md, "Stress in a disk under point
+// loads".
 #include "imaging/synthetic/disk_stress.h"
 
 #include <gtest/gtest.h>

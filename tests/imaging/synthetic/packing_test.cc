@@ -61,7 +61,7 @@ const PackingResult& FixedJammed() {
   return result;
 }
 
-// physics.md §4: P = sum F_n / (2 pi R), R in m.
+// docs/physics.md, "Grain pressure, energy and G²": P = sum F_n / (2 pi R), R in m.
 double PressureNPerM(const Grain& grain, double px_per_mm) {
   double sum = 0.0;
   for (const Contact& c : grain.contacts) sum += c.normal_N;
@@ -489,8 +489,9 @@ void PrintTo(const PressureCase& c, std::ostream* os) {
 
 class PackingCompress : public ::testing::TestWithParam<PressureCase> {};
 
-// The mean grain pressure, recomputed from the contacts (physics.md §4), is within 1% of the
-// target; the walls closed (phi rose) and the report's phi is the cell's.
+// The mean grain pressure, recomputed from the contacts (docs/physics.md, "Grain pressure, energy
+// and G²"), is within 1% of the target; the walls closed (phi rose) and the report's phi is the
+// cell's.
 TEST_P(PackingCompress, ReachesTargetPressure) {
   PackingOptions o = SmallOptions();
   o.pressure_N_per_m = GetParam().pressure_N_per_m;

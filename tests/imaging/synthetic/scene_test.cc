@@ -8,7 +8,7 @@
 namespace fringe {
 namespace {
 
-// The example of the scene schema (issue 2), one grain in diametral compression.
+// The example of the scene schema (docs/scene.md), one grain in diametral compression.
 constexpr char kExample[] = R"({
   "schema": "fringe.scene/1",
   "image": {"width": 800, "height": 600, "px_per_mm": 9.4},
