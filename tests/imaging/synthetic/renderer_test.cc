@@ -23,7 +23,8 @@ constexpr double kPi = 3.14159265358979323846;
 
 double CentreFringeOrder(double force_N, double radius_px, double px_per_mm, double f_sigma) {
   const double diameter_m = 2 * radius_px / px_per_mm * 1e-3;
-  return 8 * force_N / (kPi * diameter_m * f_sigma);  // docs/physics.md, "Stress in a disk"
+  return 8 * force_N /
+         (kPi * diameter_m * f_sigma);  // docs/physics.md, "Stress in a disk under point loads"
 }
 
 // Fits N0 of the profile I(y) = sin^2(pi N0 D^2 / (D^2 - 4 y^2)) along the loaded diameter to the
