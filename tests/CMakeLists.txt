@@ -51,14 +51,22 @@ function(fringe_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 COST ${cost})
 endfunction()
 
+fringe_test(util_test
+  util/atomic_file_test.cc
+  util/content_hash_test.cc
+  util/csv_table_test.cc
+  util/file_lock_test.cc
+  util/json_reader_test.cc
+  util/numeric_table_test.cc
+  util/option_util_test.cc)
+target_link_libraries(util_test PRIVATE fringe::util)
+
 fringe_test(imaging_test
-  imaging/atomic_file_test.cc
   imaging/circle_coverage_test.cc
   imaging/detection_stages_test.cc
   imaging/disk_finder_test.cc
   imaging/disk_finder_frames_test.cc
   imaging/image_io_test.cc
-  imaging/json_reader_test.cc
   imaging/raw_image_test.cc
   imaging/step_detector_test.cc
   imaging/step_presets_test.cc
@@ -90,7 +98,6 @@ fringe_test(avalanche_test
   avalanche/local_avalanche_test.cc
   avalanche/power_law_test.cc
   avalanche/shapes_test.cc
-  avalanche/table_test.cc
   avalanche/thresholds_test.cc)
 target_link_libraries(avalanche_test PRIVATE fringe::avalanche)
 

@@ -1,6 +1,8 @@
 // FNV-1a (64 bit): the content hash Fringe keeps of its inputs and options (a step's resume key,
 // a run's identity) and that its tests use to see whether a folder changed. Not cryptographic:
-// it tells edits apart, not adversaries.
+// it tells edits apart, not adversaries. The basis is the published FNV-1a basis less its last
+// digit (1469598103934665603, not 14695981039346656037): the prime and the mixing are FNV-1a's,
+// and the values are the resume keys of every run on disk, so it stays.
 #ifndef FRINGE_UTIL_CONTENT_HASH_H_
 #define FRINGE_UTIL_CONTENT_HASH_H_
 

@@ -1,5 +1,7 @@
-// The CSV reader of the avalanche library: header-driven columns, empty = missing, and every bad
-// field an error naming the file, the line and the column.
+// The numeric CSV tables (util/numeric_table): header-driven columns, empty = missing, and every
+// bad field an error naming the file, the line and the column.
+#include "util/numeric_table.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +9,6 @@
 #include <string>
 
 #include "tests/testing/test_util.h"
-#include "util/numeric_table.h"
 
 namespace fringe {
 namespace {
