@@ -21,10 +21,12 @@ include(cmake/Dependencies.cmake)
 include(cmake/CompilerOptions.cmake)
 
 # Layers, bottom up; a library links only what is below it (README.md, "Architecture"):
-#   util -> imaging -> imaging/synthetic, calibration -> tracking, forces -> pipeline -> apps.
+#   util -> imaging -> imaging/synthetic, calibration -> tracking, forces -> pipeline -> studies
+#   -> apps.
 # forces/ is the one measurement library that links imaging/synthetic (its forward model is the
 # renderer's). avalanche/ links only util: it reads plain per-step tables, so simulations feed
-# it as the images do. pipeline/ joins tracking, forces, calibration and avalanche.
+# it as the images do. pipeline/ joins tracking, forces, calibration and avalanche. studies/ holds
+# the studies on rendered scenes (accuracy and operator sweeps, synthetic calibration).
 add_subdirectory(util)
 add_subdirectory(imaging)
 add_subdirectory(calibration)
@@ -32,6 +34,7 @@ add_subdirectory(tracking)
 add_subdirectory(forces)
 add_subdirectory(avalanche)
 add_subdirectory(pipeline)
+add_subdirectory(studies)
 add_subdirectory(apps)
 
 if(FRINGE_TESTS)

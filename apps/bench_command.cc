@@ -1,20 +1,18 @@
 // fringe bench accuracy: sweeps every accuracy knob of the image stages, the renderer and the
 // contact-force fit on a seeded reference scene, and writes what each costs in time
-// (apps/accuracy_sweep.h).
+// (studies/accuracy_sweep.h, studies/accuracy_report.h).
 // fringe bench g2-operators: how well each G^2 operator ranks the load on images that are not
-// clean (apps/g2_operator_sweep.h).
-#include <algorithm>
+// clean (studies/g2_operator_sweep.h).
 #include <cstdio>
 #include <filesystem>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <stdexcept>
 
-#include "apps/accuracy_sweep.h"
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/g2_operator_sweep.h"
-#include "pipeline/plot.h"
+#include "studies/accuracy_report.h"
+#include "studies/accuracy_sweep.h"
+#include "studies/g2_operator_sweep.h"
 #include "util/atomic_file.h"
 
 namespace fringe {
@@ -30,95 +28,25 @@ std::vector<std::string> SplitList(const std::string& text) {
   return items;
 }
 
-// Time against error per stage (log-log), the Pareto front joined, presets and baselines marked.
-// Rows with error 0 (the renderers' references) cannot sit on a log axis and are left out.
-plot::Figure AccuracyFigure(const AccuracySweepResult& result) {
-  struct StagePlot {
-    const char* stage;
-    const char* title;
-    const char* y_label;
-  };
-  const StagePlot stages[] = {
-      {"detection", "centres (FindGrains and baselines)", "centre RMS error, px"},
-      {"g2", "G2 (MeasureG2)", "G2 relative RMS error"},
-      {"orientation", "orientation (MeasureOrientations)", "theta RMS error, deg"},
-      {"renderer_polarized", "renderer: polarized image", "RMS intensity error"},
-      {"renderer_uv", "renderer: UV image", "RMS intensity error"},
-      {"forces", "contact forces (FitGrainForces, true contacts)", "median relative normal error"},
-  };
-  plot::Figure f;
-  f.title = "fringe bench accuracy (" + ToString(result.size) + "): time against error";
-  f.columns = 2;
-  f.width = 1400;
-  f.height = 1500;
-  for (const StagePlot& sp : stages) {
-    std::vector<const SweepRow*> rows;
+// Per stage: the configurations on its Pareto front, and where each preset's row sits.
+void PrintFronts(const AccuracySweepResult& result) {
+  for (const std::string& stage : AccuracyStages()) {
+    std::string front, presets;
     for (const SweepRow& r : result.rows) {
-      if (r.stage == sp.stage && r.error > 0.0) rows.push_back(&r);
-    }
-    if (rows.empty()) continue;
-    plot::Panel& p = f.AddPanel();
-    p.title = sp.title;
-    p.x_label = "median CPU time per call, ms";
-    p.y_label = sp.y_label;
-    p.x_scale = p.y_scale = plot::Scale::kLog10;
-    std::vector<double> fx, fy, ox, oy, lx, ly, bx, by, dx, dy, qx, qy;
-    std::vector<std::pair<double, double>> front;
-    for (const SweepRow* r : rows) {
-      const double t = 1e3 * r->time_s;
-      if (r->on_front) front.push_back({t, r->error});
-      if (r->kind == "baseline") {
-        bx.push_back(t);
-        by.push_back(r->error);
-      } else if (!r->eligible) {
-        lx.push_back(t);
-        ly.push_back(r->error);
-      } else {
-        ox.push_back(t);
-        oy.push_back(r->error);
-      }
-      for (const std::string& preset : r->presets) {
-        (preset == "default" ? dx : qx).push_back(t);
-        (preset == "default" ? dy : qy).push_back(r->error);
+      if (r.stage != stage) continue;
+      if (r.on_front) front += (front.empty() ? "" : "; ") + r.config;
+      for (const std::string& p : r.presets) {
+        presets += " " + p +
+                   (stage == "step"           ? ""
+                    : r.on_front              ? " (on the front)"
+                    : r.on_front_within_noise ? " (on the front within timing noise)"
+                                              : " (NOT on the front)");
       }
     }
-    std::sort(front.begin(), front.end());
-    for (const auto& [t, e] : front) {
-      fx.push_back(t);
-      fy.push_back(e);
-    }
-    plot::Series& all = p.AddMarkers(ox, oy, "configurations");
-    all.color = plot::Gray();
-    all.marker = plot::Marker::kCircle;
-    all.marker_size = 4;
-    if (!lx.empty()) {
-      plot::Series& lost = p.AddMarkers(lx, ly, "loses grains");
-      lost.color = plot::Gray();
-      lost.marker = plot::Marker::kCross;
-    }
-    plot::Series& line = p.AddLine(fx, fy, "Pareto front");
-    line.color = plot::PaletteColor(0);
-    line.marker = plot::Marker::kCircle;
-    line.marker_size = 4;
-    if (!bx.empty()) {
-      plot::Series& base = p.AddMarkers(bx, by, "baselines");
-      base.color = plot::PaletteColor(3);
-      base.marker = plot::Marker::kSquare;
-    }
-    if (!dx.empty()) {
-      plot::Series& d = p.AddMarkers(dx, dy, "preset default");
-      d.color = plot::Black();
-      d.marker = plot::Marker::kSquare;
-      d.marker_size = 7;
-    }
-    if (!qx.empty()) {
-      plot::Series& q = p.AddMarkers(qx, qy, "preset fast");
-      q.color = plot::PaletteColor(2);
-      q.marker = plot::Marker::kTriangle;
-      q.marker_size = 8;
-    }
+    if (front.empty() && presets.empty()) continue;
+    std::printf("%-19s front: %s\n", stage.c_str(), front.empty() ? "-" : front.c_str());
+    if (!presets.empty()) std::printf("%-19s presets:%s\n", "", presets.c_str());
   }
-  return f;
 }
 
 }  // namespace
@@ -171,55 +99,16 @@ int RunBenchAccuracy(int argc, char** argv) {
       std::fprintf(stderr, "  %s\n", line.c_str());
     };
     const AccuracySweepResult result = RunAccuracySweep(options);
-    const plot::Figure figure = AccuracyFigure(result);
-    std::string svg, png;
-    if (!figure.panels.empty()) {
-      svg = plot::RenderSvg(figure);
-      std::vector<uchar> bytes;
-      if (!cv::imencode(".png", plot::RenderImage(figure), bytes)) {
-        throw std::runtime_error("could not encode accuracy.png");
-      }
-      png.assign(bytes.begin(), bytes.end());
-    }
-
+    const std::vector<OutputFile> files = AccuracyFiles(result);
     // Everything is computed before the first file is written; each file is written atomically.
     std::filesystem::create_directories(out);
-    std::vector<std::string> written;
-    auto write = [&](const std::string& name, const std::string& bytes) {
-      WriteFileAtomic((std::filesystem::path(out) / name).string(), bytes);
-      written.push_back(name);
-    };
-    for (const std::string& stage : AccuracyStages()) {
-      const std::string md = StageMarkdown(result, stage);
-      if (!md.empty()) write("accuracy_" + stage + ".md", md);
+    for (const OutputFile& file : files) {
+      WriteFileAtomic((std::filesystem::path(out) / file.name).string(), file.bytes);
     }
-    write("accuracy.md", AccuracyMarkdown(result));
-    write("accuracy.json", AccuracyToJson(result).dump(1) + "\n");
-    if (!svg.empty()) {
-      write("accuracy.svg", svg);
-      write("accuracy.png", png);
-    }
-
-    for (const std::string& stage : AccuracyStages()) {
-      std::string front, presets;
-      for (const SweepRow& r : result.rows) {
-        if (r.stage != stage) continue;
-        if (r.on_front) front += (front.empty() ? "" : "; ") + r.config;
-        for (const std::string& p : r.presets) {
-          presets += " " + p +
-                     (stage == "step"           ? ""
-                      : r.on_front              ? " (on the front)"
-                      : r.on_front_within_noise ? " (on the front within timing noise)"
-                                                : " (NOT on the front)");
-        }
-      }
-      if (front.empty() && presets.empty()) continue;
-      std::printf("%-19s front: %s\n", stage.c_str(), front.empty() ? "-" : front.c_str());
-      if (!presets.empty()) std::printf("%-19s presets:%s\n", "", presets.c_str());
-    }
+    PrintFronts(result);
     std::printf("wrote      %s/{", out.c_str());
-    for (size_t i = 0; i < written.size(); ++i)
-      std::printf("%s%s", i ? "," : "", written[i].c_str());
+    for (size_t i = 0; i < files.size(); ++i)
+      std::printf("%s%s", i ? "," : "", files[i].name.c_str());
     std::printf("}\ntime       %.1f s\n", result.total_s);
   });
 }

@@ -1,13 +1,13 @@
 // fringe synth scene --from-dem DIR --step K --out scene.json: one snapshot of a DEM run
-// (fringe import dem) as a scene with its contact forces (apps/dem_scene.h), for `fringe synth
+// (fringe import dem) as a scene with its contact forces (studies/dem_scene.h), for `fringe synth
 // render`.
 #include <cstdio>
 #include <string>
 
 #include "apps/command_util.h"
 #include "apps/commands.h"
-#include "apps/dem_scene.h"
 #include "imaging/synthetic/scene.h"
+#include "studies/dem_scene.h"
 
 namespace fringe {
 

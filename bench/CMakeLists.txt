@@ -15,9 +15,10 @@ target_link_libraries(fringe_benchmarks PRIVATE fringe::synthetic benchmark::ben
                       fringe_executable_options)
 target_link_libraries(fringe_benchmarks PRIVATE fringe::tracking)
 target_include_directories(fringe_benchmarks PRIVATE ${PROJECT_SOURCE_DIR})
-# kernels_benchmark.cc times the baselines of fringe bench accuracy (apps/accuracy_baselines.h);
-# The reference scenes are in fringe::synthetic (imaging/synthetic/reference_scenes.h).
-target_link_libraries(fringe_benchmarks PRIVATE fringe_accuracy)
+# kernels_benchmark.cc and detect_benchmark.cc time the baselines of fringe bench accuracy
+# (studies/accuracy_baselines.h); the reference scenes are in fringe::synthetic
+# (imaging/synthetic/reference_scenes.h).
+target_link_libraries(fringe_benchmarks PRIVATE fringe::studies)
 # avalanche_benchmark.cc: issue 6 §6, the whole avalanche analysis of an 8000-step run.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::avalanche)
 # process_benchmark.cc: issue 7 §6, the detection stage of fringe process on full frames.

@@ -7,12 +7,12 @@
 #include <filesystem>
 #include <string>
 
-#include "apps/accuracy_baselines.h"
 #include "imaging/image_io.h"
 #include "imaging/step_detector.h"
 #include "imaging/synthetic/crowded_frame.h"
 #include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
+#include "studies/accuracy_baselines.h"
 
 namespace fringe {
 namespace {

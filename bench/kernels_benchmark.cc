@@ -2,7 +2,7 @@
 // the 1000-grain packing of bench_scenes.h, white image rendered without effects):
 //  - the disk score's correlation with one disk of the large grains' radius (74.6 px at full
 //    resolution), by DFT (as FindGrains does, with the kernel spectrum cached), by cv::filter2D
-//    and by the direct spatial sum of apps/accuracy_baselines.h, at full resolution (arg 1) and
+//    and by the direct spatial sum of studies/accuracy_baselines.h, at full resolution (arg 1) and
 //    at FindGrains' auto coarse level for these radii (arg 4): what the coarse search buys;
 //  - the Hough transform alone (cv::HoughLinesPointSet as MeasureOrientations calls it) on one
 //    grain's bar midpoints, per angle step;
@@ -16,10 +16,10 @@
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
-#include "apps/accuracy_baselines.h"
 #include "imaging/image_io.h"
 #include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
+#include "studies/accuracy_baselines.h"
 
 namespace fringe {
 namespace {

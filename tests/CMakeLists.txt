@@ -95,8 +95,13 @@ fringe_test(tracking_test
   tracking/dem_import_test.cc)
 target_link_libraries(tracking_test PRIVATE fringe::tracking fringe::avalanche ZLIB::ZLIB)
 
-fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.cc
-  apps/accuracy_sweep_test.cc apps/g2_operator_sweep_test.cc
+fringe_test(studies_test
+  studies/accuracy_sweep_test.cc
+  studies/g2_operator_sweep_test.cc
+  studies/pareto_test.cc)
+target_link_libraries(studies_test PRIVATE fringe::studies)
+
+fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc
   apps/calibrate_cli_test.cc apps/process_cli_test.cc apps/process_e2e_test.cc
   apps/track_cli_test.cc apps/avalanches_cli_test.cc apps/forces_cli_test.cc
   apps/dem_cli_test.cc apps/process_shards_test.cc apps/slurm_cli_test.cc apps/slurm_e2e_test.cc
@@ -104,7 +109,7 @@ fringe_test(apps_test apps/cli_test.cc apps/bench_cli_test.cc apps/pareto_test.c
   apps/avalanche_presets_e2e_test.cc)
 target_link_libraries(apps_test PRIVATE fringe::avalanche fringe::tracking)
 target_link_libraries(apps_test PRIVATE fringe_hostile_corpus_lib)
-target_link_libraries(apps_test PRIVATE fringe_accuracy fringe::pipeline)
+target_link_libraries(apps_test PRIVATE fringe::studies fringe::pipeline)
 add_dependencies(apps_test fringe)
 target_compile_definitions(apps_test PRIVATE FRINGE_BINARY="$<TARGET_FILE:fringe>"
   FRINGE_LOCAL_SLURM="${PROJECT_SOURCE_DIR}/tests/cluster/local_slurm.sh")

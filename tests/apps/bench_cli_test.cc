@@ -1,5 +1,5 @@
 // `fringe bench accuracy` as a user runs it, on the small scene with the quick knob set: the
-// files it writes, their rows, the fronts they mark (recomputed here with apps/pareto.h from the
+// files it writes, their rows, the fronts they mark (recomputed here with studies/pareto.h from the
 // times the run recorded), a row for every preset, and errors that the truth bounds. Also
 // `fringe detect --config <preset>`. Every scene is seeded (packing seed 1, noise seed 1), so the
 // errors are exact repeatable numbers; only the times vary, and no assertion here depends on
@@ -17,7 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "apps/pareto.h"
+#include "studies/pareto.h"
 #include "tests/testing/test_util.h"
 
 namespace fringe {
@@ -118,7 +118,7 @@ void BenchAccuracy::JsonRowsAreWellFormed() {
   for (const auto& r : (*json_)["rows"]) {
     const std::string where = r["stage"].get<std::string>() + ": " + r["config"].get<std::string>();
     EXPECT_NE(std::find(kStages.begin(), kStages.end(), r["stage"]), kStages.end()) << where;
-    // The forces stage has one time a row: its scored fits, one a grain (apps/accuracy_sweep.h).
+    // The forces stage has one time a row: its scored fits, one a grain (studies/accuracy_sweep.h).
     const size_t runs = r["stage"] == "forces" ? 1 : kRuns;
     ASSERT_EQ(r["times_s"].size(), runs) << where;
     std::vector<double> t = r["times_s"].get<std::vector<double>>();

@@ -1,6 +1,6 @@
-// The Pareto front of (time, error) points (apps/pareto.h) on hand-made points with a known
+// The Pareto front of (time, error) points (studies/pareto.h) on hand-made points with a known
 // front, its invariants on seeded random points, and MarkParetoFronts' per-stage bookkeeping.
-#include "apps/pareto.h"
+#include "studies/pareto.h"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 #include <random>
 #include <stdexcept>
 
-#include "apps/accuracy_sweep.h"
+#include "studies/accuracy_sweep.h"
 
 namespace fringe {
 namespace {

@@ -1,7 +1,7 @@
 // `fringe bench g2-operators`: which G^2 operator (imaging/gradient_squared.h) measures the load
-// best on images that are not clean. A calibration belongs to its operator (physics.md §4), so
-// what matters is not how close an operator comes to |grad I|^2 but how well its G^2 ranks and
-// predicts the pressure of a grain.
+// best on images that are not clean. A calibration belongs to its operator (physics.md, "Grain
+// pressure, energy and G²"), so what matters is not how close an operator comes to |grad I|^2 but
+// how well its G^2 ranks and predicts the pressure of a grain.
 //
 // Scenes. Single disks of the rig's large grains (15.875 mm, f_sigma 700 N/m, I0 0.9) under
 // `contacts` normal loads at random rim angles with random balanced magnitudes
@@ -9,7 +9,8 @@
 // loads log-spaced in the centre fringe order N0 = 8F / (pi D f_sigma) of the diametral disk at
 // the same pressure P = F / (pi R). Disk k of every condition has the same contact configuration
 // and the same load (seed = options.seed + k), and every operator measures the same image: the
-// comparison is paired. Truth: the scene's pressure, sum F_n / (2 pi R) (physics.md §4).
+// comparison is paired. Truth: the scene's pressure, sum F_n / (2 pi R) (physics.md, "Grain
+// pressure, energy and G²").
 //
 // Conditions (G2OperatorConditions()): clean; the rig (blur 1 px, then noise sigma 0.02, 16-bit);
 // strong noise (0.05); JPEG at quality 90 and 75 of a blurred, noise-free 8-bit image (the
@@ -31,9 +32,9 @@
 //                G^2 > 0: the relative scatter about a power law over the whole range.
 //
 // Library code: never prints; progress through the callback. Uses fringe::synthetic, so it
-// lives in apps/ like accuracy_sweep.
-#ifndef FRINGE_APPS_G2_OPERATOR_SWEEP_H_
-#define FRINGE_APPS_G2_OPERATOR_SWEEP_H_
+// lives in studies/ like accuracy_sweep (measurement libraries do not link the renderer).
+#ifndef FRINGE_STUDIES_G2_OPERATOR_SWEEP_H_
+#define FRINGE_STUDIES_G2_OPERATOR_SWEEP_H_
 
 #include <cstdint>
 #include <functional>
@@ -115,4 +116,4 @@ nlohmann::json G2OperatorToJson(const G2OperatorSweepResult& result);
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_G2_OPERATOR_SWEEP_H_
+#endif  // FRINGE_STUDIES_G2_OPERATOR_SWEEP_H_

@@ -1,4 +1,4 @@
-#include "apps/accuracy_baselines.h"
+#include "studies/accuracy_baselines.h"
 
 #include <algorithm>
 #include <cmath>

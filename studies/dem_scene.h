@@ -1,9 +1,9 @@
-// A DEM snapshot as a scene (issue 15 §3): one step of a `fringe import dem` folder, its grains
+// A DEM snapshot as a scene: one step of a `fringe import dem` folder, its grains
 // and their contact forces (normal and tangential), as a fringe.scene/1 that `fringe synth
 // render` draws, so a physical force network becomes image triplets and the whole image
 // pipeline is scored against the simulation's truth.
-#ifndef FRINGE_APPS_DEM_SCENE_H_
-#define FRINGE_APPS_DEM_SCENE_H_
+#ifndef FRINGE_STUDIES_DEM_SCENE_H_
+#define FRINGE_STUDIES_DEM_SCENE_H_
 
 #include <string>
 
@@ -36,4 +36,4 @@ DemSceneResult SceneFromDemStep(const std::string& dir, const DemSceneOptions& o
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_DEM_SCENE_H_
+#endif  // FRINGE_STUDIES_DEM_SCENE_H_

@@ -1,6 +1,6 @@
-// The G^2 operator sweep (apps/g2_operator_sweep.h): Spearman's rank correlation against its
+// The G^2 operator sweep (studies/g2_operator_sweep.h): Spearman's rank correlation against its
 // closed forms, and a small sweep's table shape and physics. No timings.
-#include "apps/g2_operator_sweep.h"
+#include "studies/g2_operator_sweep.h"
 
 #include <gtest/gtest.h>
 

@@ -4,10 +4,10 @@
 //  - the finder's disk-minus-ring score computed at full resolution by a spatial (direct)
 //    correlation, and by cv::filter2D, instead of FindGrains' coarse level and DFT: what the
 //    coarse search buys.
-// Neither is a measurement Fringe offers: they exist to be compared with. They live in apps/
-// (fringe_accuracy), beside the sweep; bench/kernels_benchmark.cc times their kernels alone.
-#ifndef FRINGE_APPS_ACCURACY_BASELINES_H_
-#define FRINGE_APPS_ACCURACY_BASELINES_H_
+// Neither is a measurement Fringe offers: they exist to be compared with. They live in studies/
+// beside the sweep; bench/kernels_benchmark.cc times their kernels alone.
+#ifndef FRINGE_STUDIES_ACCURACY_BASELINES_H_
+#define FRINGE_STUDIES_ACCURACY_BASELINES_H_
 
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -16,7 +16,7 @@
 
 namespace fringe {
 
-// A circle found by a baseline, image coordinates (physics.md §1).
+// A circle found by a baseline, image coordinates (physics.md, "Coordinates and units").
 struct BaselineCircle {
   double x_px = 0.0;
   double y_px = 0.0;
@@ -86,4 +86,4 @@ std::vector<BaselineCircle> FindGrainsDirectScore(const cv::Mat& white,
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_ACCURACY_BASELINES_H_
+#endif  // FRINGE_STUDIES_ACCURACY_BASELINES_H_

@@ -57,9 +57,9 @@
 //             (ReconcileContacts) is not part of it: few partners of a subset are fitted.
 //
 // Library code: never prints; progress goes through the callback. Uses fringe::synthetic, which
-// is why it lives in apps/ (measurement libraries do not link the renderer).
-#ifndef FRINGE_APPS_ACCURACY_SWEEP_H_
-#define FRINGE_APPS_ACCURACY_SWEEP_H_
+// is why it lives in studies/ (measurement libraries do not link the renderer).
+#ifndef FRINGE_STUDIES_ACCURACY_SWEEP_H_
+#define FRINGE_STUDIES_ACCURACY_SWEEP_H_
 
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -116,7 +116,7 @@ struct SweepRow {
   bool eligible = true;              // may be on the front (detection: nothing missed/invented)
   std::vector<std::pair<std::string, double>> metrics;  // every error and count, in table order
   bool on_front = false;                                // strict Pareto front of the stage
-  bool on_front_within_noise = false;  // with timing_ and error_tolerance (apps/pareto.h)
+  bool on_front_within_noise = false;  // with timing_ and error_tolerance (studies/pareto.h)
 };
 
 struct AccuracySweepResult {
@@ -149,4 +149,4 @@ nlohmann::json AccuracyToJson(const AccuracySweepResult& result);
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_ACCURACY_SWEEP_H_
+#endif  // FRINGE_STUDIES_ACCURACY_SWEEP_H_

@@ -1,4 +1,4 @@
-#include "apps/g2_operator_sweep.h"
+#include "studies/g2_operator_sweep.h"
 
 #include <algorithm>
 #include <chrono>
@@ -153,6 +153,116 @@ double SpearmanCorrelation(const std::vector<double>& a, const std::vector<doubl
   return Pearson(Ranks(a), Ranks(b));
 }
 
+namespace {
+
+// The optics of a condition's disks.
+CalibrationOptics ConditionOptics(const G2Condition& cond, const G2OperatorSweepOptions& options) {
+  CalibrationOptics optics;
+  optics.px_per_mm = cond.px_per_mm;
+  optics.diameter_mm = kDiameterMm;
+  optics.fringe_value_N_per_m = kFringeValueNPerM;
+  optics.blur_sigma_px = cond.blur_px;
+  optics.noise_sigma = cond.noise_sigma;
+  optics.bit_depth = cond.bit_depth;
+  optics.light_level = kLightLevel;
+  optics.max_supersampling = cond.max_supersampling;
+  optics.contacts = options.contacts;
+  optics.Check();
+  return optics;
+}
+
+// The condition's disks, rendered at loads log-spaced in N0, each measured by every operator.
+std::vector<Disk> MeasureDisks(const G2Condition& cond, const G2OperatorSweepOptions& options) {
+  const CalibrationOptics optics = ConditionOptics(cond, options);
+  RenderOptions render;
+  render.white = render.uv = false;
+  // N0 = 8 F / (pi D f_sigma), D in m.
+  const double force_per_n0 = kPi * kDiameterMm * 1e-3 * kFringeValueNPerM / 8.0;
+  std::vector<Disk> disks;
+  for (int k = 0; k < options.disks; ++k) {
+    Disk d;
+    d.n0 = cond.n0_min *
+           std::pow(cond.n0_max / cond.n0_min, static_cast<double>(k) / (options.disks - 1));
+    Scene scene = CalibrationDiskScene(optics, d.n0 * force_per_n0, options.seed + k);
+    if (cond.jpeg_quality > 0) {
+      Effect jpeg;
+      jpeg.type = EffectType::kJpeg;
+      jpeg.quality = cond.jpeg_quality;
+      scene.effects.push_back(jpeg);
+    }
+    const RenderedScene r = RenderScene(scene, render);
+    const Grain& g = scene.grains[0];
+    d.pressure = GrainPressureNPerM(g, cond.px_per_mm);
+    for (GradientOperator op : AllGradientOperators()) {
+      G2Options o;
+      o.gradient_operator = op;
+      o.noise_sigma = cond.noise_sigma;
+      const std::vector<GrainG2> m =
+          MeasureG2(r.polarized, {{g.x_px, g.y_px, g.radius_px}}, o, nullptr);
+      d.g2.push_back(m[0].mean.value_or(0.0));
+    }
+    disks.push_back(d);
+  }
+  return disks;
+}
+
+// The metrics of operator `oi` (AllGradientOperators() order) over the condition's disks; ranks
+// are left to RankWithinCondition.
+G2OperatorRow OperatorRow(const G2Condition& cond, const std::vector<Disk>& disks, size_t oi) {
+  G2OperatorRow row;
+  row.condition = cond.name;
+  row.op = AllGradientOperators()[oi];
+  row.disks = static_cast<int>(disks.size());
+  std::vector<double> p, g2, lp, lg, lin_p, lin_g;
+  for (const Disk& d : disks) {
+    p.push_back(d.pressure);
+    g2.push_back(d.g2[oi]);
+    if (d.g2[oi] > 0.0) {
+      lp.push_back(std::log(d.pressure));
+      lg.push_back(std::log(d.g2[oi]));
+    }
+    if (d.n0 >= cond.n0_min_linear * (1 - 1e-9) && d.n0 <= cond.n0_max_linear * (1 + 1e-9)) {
+      lin_p.push_back(d.pressure);
+      lin_g.push_back(d.g2[oi]);
+    }
+  }
+  row.spearman = SpearmanCorrelation(g2, p);
+  row.linear_disks = static_cast<int>(lin_p.size());
+  if (lin_p.size() >= 2) {
+    FitLine(lin_p, lin_g, &row.slope, &row.intercept);
+    double sum2 = 0.0;
+    for (size_t i = 0; i < lin_p.size(); ++i) {
+      const double fit = row.slope * lin_p[i] + row.intercept;
+      const double rel = fit > 0.0 ? (lin_g[i] - fit) / fit : 1.0;
+      sum2 += rel * rel;
+    }
+    row.linear_rel_rms = std::sqrt(sum2 / lin_p.size());
+  }
+  if (lp.size() >= 2) {
+    double a = 0.0, b = 0.0, sum2 = 0.0;
+    FitLine(lp, lg, &b, &a);
+    for (size_t i = 0; i < lp.size(); ++i) sum2 += std::pow(lg[i] - (a + b * lp[i]), 2);
+    row.loglog_rms = std::sqrt(sum2 / lp.size());
+  }
+  return row;
+}
+
+// Ranks within the condition (rows from `first`): 1 + the number of operators strictly better
+// (ties share).
+void RankWithinCondition(size_t first, std::vector<G2OperatorRow>* rows) {
+  for (size_t i = first; i < rows->size(); ++i) {
+    G2OperatorRow& r = (*rows)[i];
+    r.spearman_rank = r.scatter_rank = 1;
+    for (size_t j = first; j < rows->size(); ++j) {
+      const G2OperatorRow& o = (*rows)[j];
+      r.spearman_rank += o.spearman > r.spearman;
+      r.scatter_rank += o.linear_rel_rms < r.linear_rel_rms;
+    }
+  }
+}
+
+}  // namespace
+
 G2OperatorSweepResult RunG2OperatorSweep(const G2OperatorSweepOptions& options) {
   options.Check();
   const auto start = std::chrono::steady_clock::now();
@@ -160,9 +270,6 @@ G2OperatorSweepResult RunG2OperatorSweep(const G2OperatorSweepOptions& options) 
   result.disks = options.disks;
   result.contacts = options.contacts;
   result.seed = options.seed;
-  const std::vector<GradientOperator>& ops = AllGradientOperators();
-  RenderOptions render;
-  render.white = render.uv = false;
   for (const G2Condition& cond : G2OperatorConditions()) {
     if (!options.conditions.empty() &&
         std::find(options.conditions.begin(), options.conditions.end(), cond.name) ==
@@ -174,93 +281,12 @@ G2OperatorSweepResult RunG2OperatorSweep(const G2OperatorSweepOptions& options) 
       options.progress(cond.name + ": " + std::to_string(options.disks) + " disks (" +
                        cond.description + ")");
     }
-    CalibrationOptics optics;
-    optics.px_per_mm = cond.px_per_mm;
-    optics.diameter_mm = kDiameterMm;
-    optics.fringe_value_N_per_m = kFringeValueNPerM;
-    optics.blur_sigma_px = cond.blur_px;
-    optics.noise_sigma = cond.noise_sigma;
-    optics.bit_depth = cond.bit_depth;
-    optics.light_level = kLightLevel;
-    optics.max_supersampling = cond.max_supersampling;
-    optics.contacts = options.contacts;
-    optics.Check();
-    // N0 = 8 F / (pi D f_sigma), D in m.
-    const double force_per_n0 = kPi * kDiameterMm * 1e-3 * kFringeValueNPerM / 8.0;
-    std::vector<Disk> disks;
-    for (int k = 0; k < options.disks; ++k) {
-      Disk d;
-      d.n0 = cond.n0_min *
-             std::pow(cond.n0_max / cond.n0_min, static_cast<double>(k) / (options.disks - 1));
-      Scene scene = CalibrationDiskScene(optics, d.n0 * force_per_n0, options.seed + k);
-      if (cond.jpeg_quality > 0) {
-        Effect jpeg;
-        jpeg.type = EffectType::kJpeg;
-        jpeg.quality = cond.jpeg_quality;
-        scene.effects.push_back(jpeg);
-      }
-      const RenderedScene r = RenderScene(scene, render);
-      const Grain& g = scene.grains[0];
-      d.pressure = GrainPressureNPerM(g, cond.px_per_mm);
-      for (GradientOperator op : ops) {
-        G2Options o;
-        o.gradient_operator = op;
-        o.noise_sigma = cond.noise_sigma;
-        const std::vector<GrainG2> m =
-            MeasureG2(r.polarized, {{g.x_px, g.y_px, g.radius_px}}, o, nullptr);
-        d.g2.push_back(m[0].mean.value_or(0.0));
-      }
-      disks.push_back(d);
-    }
+    const std::vector<Disk> disks = MeasureDisks(cond, options);
     const size_t first_row = result.rows.size();
-    for (size_t oi = 0; oi < ops.size(); ++oi) {
-      G2OperatorRow row;
-      row.condition = cond.name;
-      row.op = ops[oi];
-      row.disks = static_cast<int>(disks.size());
-      std::vector<double> p, g2, lp, lg, lin_p, lin_g;
-      for (const Disk& d : disks) {
-        p.push_back(d.pressure);
-        g2.push_back(d.g2[oi]);
-        if (d.g2[oi] > 0.0) {
-          lp.push_back(std::log(d.pressure));
-          lg.push_back(std::log(d.g2[oi]));
-        }
-        if (d.n0 >= cond.n0_min_linear * (1 - 1e-9) && d.n0 <= cond.n0_max_linear * (1 + 1e-9)) {
-          lin_p.push_back(d.pressure);
-          lin_g.push_back(d.g2[oi]);
-        }
-      }
-      row.spearman = SpearmanCorrelation(g2, p);
-      row.linear_disks = static_cast<int>(lin_p.size());
-      if (lin_p.size() >= 2) {
-        FitLine(lin_p, lin_g, &row.slope, &row.intercept);
-        double sum2 = 0.0;
-        for (size_t i = 0; i < lin_p.size(); ++i) {
-          const double fit = row.slope * lin_p[i] + row.intercept;
-          const double rel = fit > 0.0 ? (lin_g[i] - fit) / fit : 1.0;
-          sum2 += rel * rel;
-        }
-        row.linear_rel_rms = std::sqrt(sum2 / lin_p.size());
-      }
-      if (lp.size() >= 2) {
-        double a = 0.0, b = 0.0, sum2 = 0.0;
-        FitLine(lp, lg, &b, &a);
-        for (size_t i = 0; i < lp.size(); ++i) sum2 += std::pow(lg[i] - (a + b * lp[i]), 2);
-        row.loglog_rms = std::sqrt(sum2 / lp.size());
-      }
-      result.rows.push_back(row);
+    for (size_t oi = 0; oi < AllGradientOperators().size(); ++oi) {
+      result.rows.push_back(OperatorRow(cond, disks, oi));
     }
-    // Ranks within the condition: 1 + the number of operators strictly better (ties share).
-    for (size_t i = first_row; i < result.rows.size(); ++i) {
-      G2OperatorRow& r = result.rows[i];
-      r.spearman_rank = r.scatter_rank = 1;
-      for (size_t j = first_row; j < result.rows.size(); ++j) {
-        const G2OperatorRow& o = result.rows[j];
-        r.spearman_rank += o.spearman > r.spearman;
-        r.scatter_rank += o.linear_rel_rms < r.linear_rel_rms;
-      }
-    }
+    RankWithinCondition(first_row, &result.rows);
   }
   result.total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
@@ -268,6 +294,8 @@ G2OperatorSweepResult RunG2OperatorSweep(const G2OperatorSweepOptions& options) 
 
 std::string G2OperatorMarkdown(const G2OperatorSweepResult& result) {
   const std::vector<GradientOperator>& ops = AllGradientOperators();
+  // The text still names this header by its path before studies/ existed: the tables stay
+  // byte-identical to those already published until the text is changed on purpose.
   std::string md = "# fringe bench g2-operators\n\n" + std::to_string(result.disks) +
                    " disks per condition (15.875 mm, f_sigma 700 N/m, " +
                    std::to_string(result.contacts) + " contacts at random rim angles, seeds " +

@@ -1,9 +1,9 @@
-// The forces stage of the accuracy sweep (apps/accuracy_sweep.h), run through the library on the
-// small scene in quick mode (the default and sampling 1, each of 20 grains fitted once per row,
+// The forces stage of the accuracy sweep (studies/accuracy_sweep.h), run through the library on
+// the small scene in quick mode (the default and sampling 1, each of 20 grains fitted once per row,
 // ~6 s): its rows, their errors against the packing's physical forces, and the per-grain time. The
 // packing (seed 1), the noise (seed 1) and the grain subset (seed 1) are seeded, so the errors are
 // repeatable numbers; no assertion depends on the times beyond their being positive.
-#include "apps/accuracy_sweep.h"
+#include "studies/accuracy_sweep.h"
 
 #include <gtest/gtest.h>
 
@@ -14,14 +14,14 @@
 namespace fringe {
 namespace {
 
-// issue 14 §3's targets: median relative normal-force error <= 1 %, 90th percentile <= 5 %. The
+// The force fit's targets: median relative normal-force error <= 1 %, 90th percentile <= 5 %. The
 // small scene's 20 grains (76 contacts scored) give 0.03 % and 0.1 % at the default (README
 // "Accuracy and speed", forces): a fit in a wrong basin, a forward model off by the blur or a
 // contact scored against another's truth errs by tens of %.
 constexpr double kDefaultNormalMedian = 0.01;
 constexpr double kDefaultNormalP90 = 0.05;
 // The packing is frictionless: a fitted tangential force is noise, measured at 0.03 % of the
-// normal; the issue's 1 % bound on the normal error bounds it too.
+// normal; the 1 % target on the normal error bounds it too.
 constexpr double kDefaultTangentialMedian = 0.01;
 // sampling 1, the cheap end of the knob, measured 0.06 %: the same target.
 constexpr double kAnyRowNormalMedian = 0.01;

@@ -1,4 +1,4 @@
-#include "apps/pareto.h"
+#include "studies/pareto.h"
 
 #include <cmath>
 #include <stdexcept>

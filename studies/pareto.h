@@ -9,8 +9,8 @@
 // more than the factor 1 + t: timings on a shared machine jitter by some percent, so a point
 // within that jitter of the front is "on the front within the timing noise". Costs and errors
 // must be finite and >= 0.
-#ifndef FRINGE_APPS_PARETO_H_
-#define FRINGE_APPS_PARETO_H_
+#ifndef FRINGE_STUDIES_PARETO_H_
+#define FRINGE_STUDIES_PARETO_H_
 
 #include <vector>
 
@@ -36,4 +36,4 @@ std::vector<bool> ParetoFront(const std::vector<ParetoPoint>& points,
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_PARETO_H_
+#endif  // FRINGE_STUDIES_PARETO_H_

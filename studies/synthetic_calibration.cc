@@ -1,4 +1,4 @@
-#include "apps/synthetic_calibration.h"
+#include "studies/synthetic_calibration.h"
 
 #include <cstdio>
 

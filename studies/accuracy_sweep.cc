@@ -1,4 +1,4 @@
-#include "apps/accuracy_sweep.h"
+#include "studies/accuracy_sweep.h"
 
 #include <time.h>
 
@@ -11,8 +11,6 @@
 #include <set>
 #include <stdexcept>
 
-#include "apps/accuracy_baselines.h"
-#include "apps/pareto.h"
 #include "forces/contact_forces.h"
 #include "imaging/disk_finder.h"
 #include "imaging/grain_g2.h"
@@ -23,6 +21,8 @@
 #include "imaging/synthetic/packing.h"
 #include "imaging/synthetic/reference_scenes.h"
 #include "imaging/synthetic/renderer.h"
+#include "studies/accuracy_baselines.h"
+#include "studies/pareto.h"
 #include "util/option_util.h"
 
 namespace fringe {
