@@ -630,14 +630,25 @@ CalibrationOptions CalibrationOptionsFromJson(const nlohmann::json& json,
   return ReadCalibrationOptions(r);
 }
 
-Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
-                           const CalibrationOptions& options) {
-  options.Check();
-  CheckPoints(points);
-  Calibration cal;
-  cal.options = options;
+namespace {
 
-  // Scaled data.
+// The points binned by load, and the valid range as the last bin kept.
+struct LoadBins {
+  std::vector<std::vector<int>> members;  // point indices, bins by rising P
+  std::vector<double> g, p;               // each bin's mean scaled G^2 and P
+  size_t last_kept = 0;                   // the last bin inside the valid range
+};
+
+// What a fit works on: every point and those in the valid range, scaled, and their load bins.
+struct FitData {
+  Scaled all;           // every point
+  double mean_w = 1.0;  // the mean of the raw weights, which all.w were divided by
+  LoadBins bins;
+  Scaled d;  // the points of the bins up to bins.last_kept
+};
+
+// Every point in scaled units; `mean_w` receives the mean raw weight.
+Scaled ScalePoints(const std::vector<CalibrationPoint>& points, double* mean_w) {
   Scaled all;
   for (const CalibrationPoint& p : points) all.g.push_back(p.g2);
   all.g_scale = *std::max_element(all.g.begin(), all.g.end());
@@ -650,11 +661,15 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
     all.w.push_back(all.weighted ? std::pow(all.p_scale / *points[i].sigma, 2) : 1.0);
   }
   // Weights normalised to mean 1, so that their scale never matters.
-  const double mean_w = std::accumulate(all.w.begin(), all.w.end(), 0.0) / all.w.size();
-  for (double& w : all.w) w /= mean_w;
+  *mean_w = std::accumulate(all.w.begin(), all.w.end(), 0.0) / all.w.size();
+  for (double& w : all.w) w /= *mean_w;
+  return all;
+}
 
-  // Load bins and the valid range (step 2 of the header).
-  const size_t n = points.size();
+// Load bins (step 2 of the header): the points of one repeated load each, or bin_points points
+// by rising P when no load repeats. Every bin is kept.
+LoadBins BinByLoad(const Scaled& all, const CalibrationOptions& options) {
+  const size_t n = all.p.size();
   std::vector<int> by_p(n);
   std::iota(by_p.begin(), by_p.end(), 0);
   std::stable_sort(by_p.begin(), by_p.end(), [&](int a, int b) { return all.p[a] < all.p[b]; });
@@ -662,7 +677,8 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
   for (size_t k = 1; k < n; ++k) {
     if (std::fabs(all.p[by_p[k]] - all.p[by_p[k - 1]]) <= 1e-9) repeated = true;
   }
-  std::vector<std::vector<int>> bins;
+  LoadBins out;
+  std::vector<std::vector<int>>& bins = out.members;
   for (size_t k = 0; k < n; ++k) {
     const int i = by_p[k];
     const bool new_bin =
@@ -671,51 +687,70 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
     if (new_bin) bins.emplace_back();
     bins.back().push_back(i);
   }
-  std::vector<double> bin_g(bins.size()), bin_p(bins.size());
+  out.g.assign(bins.size(), 0.0);
+  out.p.assign(bins.size(), 0.0);
   for (size_t b = 0; b < bins.size(); ++b) {
     for (int i : bins[b]) {
-      bin_g[b] += all.g[i] / bins[b].size();
-      bin_p[b] += all.p[i] / bins[b].size();
+      out.g[b] += all.g[i] / bins[b].size();
+      out.p[b] += all.p[i] / bins[b].size();
     }
   }
-  size_t last_kept = bins.size() - 1;
-  if (options.detect_saturation) {
-    int anchor = -1;
-    int last_accepted = -1;
-    std::vector<double> accepted;  // elasticities of the accepted steps
-    for (size_t b = 0; b < bins.size(); ++b) {
-      if (bin_g[b] <= 0.0 || bin_p[b] <= 0.0) continue;
-      if (anchor < 0) {
-        anchor = last_accepted = static_cast<int>(b);
-        continue;
-      }
-      const double e = std::log(bin_g[b] / bin_g[anchor]) / std::log(bin_p[b] / bin_p[anchor]);
-      double bound = options.min_elasticity;
-      if (!accepted.empty()) {
-        std::vector<double> sorted = accepted;
-        std::sort(sorted.begin(), sorted.end());
-        const size_t h = sorted.size() / 2;
-        const double median =
-            sorted.size() % 2 == 1 ? sorted[h] : 0.5 * (sorted[h - 1] + sorted[h]);
-        bound = std::max(bound, options.relative_elasticity * median);
-      }
-      if (e >= bound) {
-        accepted.push_back(e);
-        anchor = last_accepted = static_cast<int>(b);
-      }
+  out.last_kept = bins.size() - 1;
+  return out;
+}
+
+// The valid range's last bin: with detect_saturation, the last whose step from the bin before
+// keeps d ln G^2 / d ln P above min_elasticity and relative_elasticity x the median so far.
+size_t LastKeptBin(const LoadBins& bins, const CalibrationOptions& options) {
+  size_t last_kept = bins.last_kept;
+  if (!options.detect_saturation) return last_kept;
+  const std::vector<double>& bin_g = bins.g;
+  const std::vector<double>& bin_p = bins.p;
+  int anchor = -1;
+  int last_accepted = -1;
+  std::vector<double> accepted;  // elasticities of the accepted steps
+  for (size_t b = 0; b < bins.members.size(); ++b) {
+    if (bin_g[b] <= 0.0 || bin_p[b] <= 0.0) continue;
+    if (anchor < 0) {
+      anchor = last_accepted = static_cast<int>(b);
+      continue;
     }
-    if (last_accepted >= 0) last_kept = static_cast<size_t>(last_accepted);
+    const double e = std::log(bin_g[b] / bin_g[anchor]) / std::log(bin_p[b] / bin_p[anchor]);
+    double bound = options.min_elasticity;
+    if (!accepted.empty()) {
+      std::vector<double> sorted = accepted;
+      std::sort(sorted.begin(), sorted.end());
+      const size_t h = sorted.size() / 2;
+      const double median = sorted.size() % 2 == 1 ? sorted[h] : 0.5 * (sorted[h - 1] + sorted[h]);
+      bound = std::max(bound, options.relative_elasticity * median);
+    }
+    if (e >= bound) {
+      accepted.push_back(e);
+      anchor = last_accepted = static_cast<int>(b);
+    }
   }
+  if (last_accepted >= 0) last_kept = static_cast<size_t>(last_accepted);
+  return last_kept;
+}
+
+// The points of the kept bins, with the counts and the saturation warning; throws when they
+// cannot be fitted.
+Scaled KeptPoints(const FitData& data, const CalibrationOptions& options, Calibration* cal) {
+  const Scaled& all = data.all;
+  const LoadBins& bins = data.bins;
+  const size_t n = all.g.size();
   std::vector<int> kept;
-  for (size_t b = 0; b <= last_kept; ++b) kept.insert(kept.end(), bins[b].begin(), bins[b].end());
+  for (size_t b = 0; b <= bins.last_kept; ++b) {
+    kept.insert(kept.end(), bins.members[b].begin(), bins.members[b].end());
+  }
   std::sort(kept.begin(), kept.end());
-  cal.points_used = static_cast<int>(kept.size());
-  cal.points_excluded = static_cast<int>(n - kept.size());
-  cal.saturation_detected = cal.points_excluded > 0;
-  if (cal.saturation_detected) {
-    cal.warnings.push_back(
-        std::to_string(cal.points_excluded) + " point(s) beyond the end of the G2 response (P > " +
-        FormatValue(bin_p[last_kept] * all.p_scale) + " " + options.pressure_unit +
+  cal->points_used = static_cast<int>(kept.size());
+  cal->points_excluded = static_cast<int>(n - kept.size());
+  cal->saturation_detected = cal->points_excluded > 0;
+  if (cal->saturation_detected) {
+    cal->warnings.push_back(
+        std::to_string(cal->points_excluded) + " point(s) beyond the end of the G2 response (P > " +
+        FormatValue(bins.p[bins.last_kept] * all.p_scale) + " " + options.pressure_unit +
         ", where d ln G2 / d ln P falls below " + FormatValue(options.min_elasticity) + " or " +
         FormatValue(options.relative_elasticity) +
         " x its value at lower loads) excluded from the fit");
@@ -734,8 +769,12 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
     throw std::invalid_argument("only " + std::to_string(d.g.size()) +
                                 " point(s) lie below the saturation of G2: need at least 3");
   }
+  return d;
+}
 
-  // Cross-validation and the model.
+// Cross-validation of the candidate models, and the model: the one asked for, or with auto the
+// fewest parameters within the tolerance of the best.
+void ChooseModel(const FitData& data, const CalibrationOptions& options, Calibration* cal) {
   std::vector<CalibrationModel> candidates =
       options.model == CalibrationModel::kAuto
           ? std::vector<CalibrationModel>{CalibrationModel::kLinear, CalibrationModel::kAffine,
@@ -746,14 +785,15 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
     ModelScore s;
     s.model = m;
     try {
-      s.cv_rmse = CrossValidate(d, m, options) * (options.cv_relative ? 1.0 : all.p_scale);
+      s.cv_rmse =
+          CrossValidate(data.d, m, options) * (options.cv_relative ? 1.0 : data.all.p_scale);
       if (!std::isfinite(s.cv_rmse)) throw std::invalid_argument("non-finite cross-validation");
       best = std::min(best, s.cv_rmse);
     } catch (const std::invalid_argument& e) {
       s.usable = false;
       s.reason = e.what();
     }
-    cal.scores.push_back(s);
+    cal->scores.push_back(s);
   }
   if (options.model == CalibrationModel::kAuto) {
     if (!std::isfinite(best)) {
@@ -761,19 +801,20 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
     }
     // Fewest parameters within the tolerance of the best (the candidates are in that order,
     // except that monotone's knots make it the most flexible).
-    for (const ModelScore& s : cal.scores) {
+    for (const ModelScore& s : cal->scores) {
       if (s.usable && s.cv_rmse <= best * (1.0 + kAutoTolerance)) {
-        cal.model = s.model;
+        cal->model = s.model;
         break;
       }
     }
   } else {
-    cal.model = options.model;
+    cal->model = options.model;
   }
-  const ScaledFit fit = FitModel(d, cal.model, options);  // throws for an impossible model
-  const double gs = all.g_scale, ps = all.p_scale;
+}
 
-  // Residuals, R^2, scatter.
+// Residuals, R^2, RMSE and scatter of the fit on the valid range; returns the plain (unweighted)
+// sum of squared residuals, scaled.
+double FitResiduals(const Scaled& d, const ScaledFit& fit, double p_scale, Calibration* cal) {
   double ss_res = 0, ss_tot = 0, sw = 0, mean_p = 0, ss_plain = 0;
   for (size_t i = 0; i < d.g.size(); ++i) {
     mean_p += d.w[i] * d.p[i];
@@ -786,66 +827,69 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
     ss_plain += r * r;
     ss_tot += d.w[i] * (d.p[i] - mean_p) * (d.p[i] - mean_p);
   }
-  cal.r_squared = ss_tot > 0 ? 1.0 - ss_res / ss_tot : 1.0;
-  cal.rmse = std::sqrt(ss_plain / d.g.size()) * ps;
+  cal->r_squared = ss_tot > 0 ? 1.0 - ss_res / ss_tot : 1.0;
+  cal->rmse = std::sqrt(ss_plain / d.g.size()) * p_scale;
   const int dof = fit.dof;
-  cal.scatter_sigma = dof > 0 ? std::sqrt(ss_plain / dof) * ps : 0.0;
-  if (dof > 0) {
-    // Per-bin RMS residuals, corrected for the fitted parameters like scatter_sigma.
-    const double dof_factor = static_cast<double>(d.g.size()) / dof;
-    std::vector<double> bg, bs;
-    for (size_t b = 0; b <= last_kept; ++b) {
-      double sum = 0, g = 0;
-      for (int i : bins[b]) {
-        const double r = all.p[i] - fit.Curve(all.g[i]);
-        sum += r * r;
-        g += all.g[i] / bins[b].size();
-      }
-      bg.push_back(g * gs);
-      bs.push_back(std::sqrt(sum / bins[b].size() * dof_factor) * ps);
-    }
-    std::vector<int> order(bg.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(), [&](int x, int y) { return bg[x] < bg[y]; });
-    if (order.size() >= 2) {
-      for (size_t k = 0; k < order.size(); ++k) {
-        if (!cal.scatter_grid_g2.empty() && bg[order[k]] <= cal.scatter_grid_g2.back()) continue;
-        std::vector<double> near;
-        for (size_t m = (k == 0 ? 0 : k - 1); m <= std::min(k + 1, order.size() - 1); ++m) {
-          near.push_back(bs[order[m]]);
-        }
-        std::sort(near.begin(), near.end());
-        cal.scatter_grid_g2.push_back(bg[order[k]]);
-        cal.scatter_grid.push_back(near[near.size() / 2]);
-      }
-      if (cal.scatter_grid_g2.size() < 2) {
-        cal.scatter_grid_g2.clear();
-        cal.scatter_grid.clear();
-      }
-    }
-  }
-  if (dof <= 0) {
-    cal.warnings.push_back(
-        "as many parameters as points: no residual degrees of freedom, so no "
-        "scatter and no covariance intervals");
-  }
-  if (d.g.size() < 10) {
-    cal.warnings.push_back("fewer than 10 points in the valid range: intervals are wide");
-  }
-  if (dof > 0 && ss_plain <= 1e-28 * d.g.size()) {
-    cal.warnings.push_back("the points lie exactly on the curve: intervals collapse to zero");
-  }
+  cal->scatter_sigma = dof > 0 ? std::sqrt(ss_plain / dof) * p_scale : 0.0;
+  return ss_plain;
+}
 
-  // Parameters with covariance and t intervals (parametric models).
+// Per-bin RMS residuals, corrected for the fitted parameters like scatter_sigma, as a grid over
+// G^2 (each point the median of it and its neighbours); none with fewer than 2 points. Needs
+// residual degrees of freedom.
+void ScatterByLoad(const FitData& data, const ScaledFit& fit, Calibration* cal) {
+  const Scaled& all = data.all;
+  const std::vector<std::vector<int>>& bins = data.bins.members;
+  const double gs = all.g_scale, ps = all.p_scale;
+  const double dof_factor = static_cast<double>(data.d.g.size()) / fit.dof;
+  std::vector<double> bg, bs;
+  for (size_t b = 0; b <= data.bins.last_kept; ++b) {
+    double sum = 0, g = 0;
+    for (int i : bins[b]) {
+      const double r = all.p[i] - fit.Curve(all.g[i]);
+      sum += r * r;
+      g += all.g[i] / bins[b].size();
+    }
+    bg.push_back(g * gs);
+    bs.push_back(std::sqrt(sum / bins[b].size() * dof_factor) * ps);
+  }
+  std::vector<int> order(bg.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int x, int y) { return bg[x] < bg[y]; });
+  if (order.size() < 2) return;
+  for (size_t k = 0; k < order.size(); ++k) {
+    if (!cal->scatter_grid_g2.empty() && bg[order[k]] <= cal->scatter_grid_g2.back()) continue;
+    std::vector<double> near;
+    for (size_t m = (k == 0 ? 0 : k - 1); m <= std::min(k + 1, order.size() - 1); ++m) {
+      near.push_back(bs[order[m]]);
+    }
+    std::sort(near.begin(), near.end());
+    cal->scatter_grid_g2.push_back(bg[order[k]]);
+    cal->scatter_grid.push_back(near[near.size() / 2]);
+  }
+  if (cal->scatter_grid_g2.size() < 2) {
+    cal->scatter_grid_g2.clear();
+    cal->scatter_grid.clear();
+  }
+}
+
+// The parameters with covariance and t intervals (parametric models), or the knots (monotone).
+void FitParameters(const FitData& data,
+                   const ScaledFit& fit,
+                   const CalibrationOptions& options,
+                   Calibration* cal) {
+  const Scaled& d = data.d;
+  const double gs = data.all.g_scale, ps = data.all.p_scale;
+  const int dof = fit.dof;
   const double alpha = 1.0 - options.confidence;
   std::vector<std::string> names = {"a", "b"};
   Eigen::VectorXd value;
   Eigen::MatrixXd jac;
   Eigen::MatrixXd cov;
-  if (cal.model != CalibrationModel::kMonotone) {
+  if (cal->model != CalibrationModel::kMonotone) {
     Unscale(fit, gs, ps, &value, &jac);
     // Reduced chi-square scales the covariance unless sigmas were given (then chi2/dof tests it).
-    const double s2 = d.weighted ? 1.0 / mean_w : (dof > 0 ? fit.chi2 / dof : 0.0);
+    const double s2 = d.weighted ? 1.0 / data.mean_w : (dof > 0 ? fit.chi2 / dof : 0.0);
     // With sigmas, weights were divided by mean_w: undo that so that sigma is absolute.
     cov = jac * (fit.covariance * s2) * jac.transpose();
     const double t = dof > 0 ? StudentTQuantile(1.0 - alpha / 2.0, dof) : 0.0;
@@ -858,100 +902,154 @@ Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
         p.ci_low = p.value - t * *p.standard_error;
         p.ci_high = p.value + t * *p.standard_error;
       }
-      cal.parameters.push_back(p);
+      cal->parameters.push_back(p);
     }
-    cal.covariance.assign(value.size(), std::vector<double>(value.size()));
+    cal->covariance.assign(value.size(), std::vector<double>(value.size()));
     for (int a = 0; a < value.size(); ++a) {
-      for (int b = 0; b < value.size(); ++b) cal.covariance[a][b] = cov(a, b);
+      for (int b = 0; b < value.size(); ++b) cal->covariance[a][b] = cov(a, b);
     }
     if (d.weighted && dof > 0) {
-      const double chi2_per_dof = fit.chi2 * mean_w / dof;
+      const double chi2_per_dof = fit.chi2 * data.mean_w / dof;
       if (chi2_per_dof > 3.0) {
-        cal.warnings.push_back("chi-square per degree of freedom " + FormatValue(chi2_per_dof) +
-                               ": the given sigmas understate the scatter");
+        cal->warnings.push_back("chi-square per degree of freedom " + FormatValue(chi2_per_dof) +
+                                ": the given sigmas understate the scatter");
       }
     }
   } else {
     for (size_t k = 0; k < fit.knot_g.size(); ++k) {
-      cal.knot_g2.push_back(fit.knot_g[k] * gs);
-      cal.knot_pressure.push_back(fit.knot_p[k] * ps);
-      cal.knot_slope.push_back(fit.knot_d[k] * ps / gs);
+      cal->knot_g2.push_back(fit.knot_g[k] * gs);
+      cal->knot_pressure.push_back(fit.knot_p[k] * ps);
+      cal->knot_slope.push_back(fit.knot_d[k] * ps / gs);
     }
     if (fit.knot_g.size() == 1) {
-      cal.warnings.push_back("the monotone model is flat: P does not rise with G2 in these data");
+      cal->warnings.push_back("the monotone model is flat: P does not rise with G2 in these data");
     }
   }
+}
 
+// Bootstrap resamples of the valid range: the parameters' percentile intervals and the curve's
+// sigma over a grid of G^2.
+void BootstrapIntervals(const FitData& data,
+                        const ScaledFit& fit,
+                        const CalibrationOptions& options,
+                        Calibration* cal) {
+  const Scaled& d = data.d;
+  const double gs = data.all.g_scale, ps = data.all.p_scale;
+  const double alpha = 1.0 - options.confidence;
+  cal->sigma_grid_g2 = SigmaGrid(cal->g2_min, cal->g2_max);
+  std::mt19937_64 rng(options.seed);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(d.g.size()) - 1);
+  std::vector<std::vector<double>> params(fit.theta.size());
+  std::vector<std::vector<double>> curves(cal->sigma_grid_g2.size());
+  int failed = 0;
+  for (int b = 0; b < options.bootstrap; ++b) {
+    std::vector<int> idx(d.g.size());
+    for (int& i : idx) i = pick(rng);
+    try {
+      const ScaledFit bf = FitModel(Subset(d, idx), cal->model, options);
+      if (cal->model != CalibrationModel::kMonotone) {
+        Eigen::VectorXd v;
+        Eigen::MatrixXd j;
+        Unscale(bf, gs, ps, &v, &j);
+        for (int k = 0; k < v.size(); ++k) params[k].push_back(v(k));
+      }
+      for (size_t k = 0; k < curves.size(); ++k) {
+        curves[k].push_back(bf.Curve(cal->sigma_grid_g2[k] / gs) * ps);
+      }
+    } catch (const std::invalid_argument&) {
+      ++failed;  // a resample with too few distinct G^2
+    }
+  }
+  if (failed > options.bootstrap / 10) {
+    cal->warnings.push_back(std::to_string(failed) + " of " + std::to_string(options.bootstrap) +
+                            " bootstrap resamples could not be fitted");
+  }
+  if (curves[0].size() >= 2) {
+    for (size_t k = 0; k < params.size() && k < cal->parameters.size(); ++k) {
+      cal->parameters[k].bootstrap_low = Quantile(params[k], alpha / 2.0);
+      cal->parameters[k].bootstrap_high = Quantile(params[k], 1.0 - alpha / 2.0);
+    }
+    for (auto& c : curves) {
+      const double mean = std::accumulate(c.begin(), c.end(), 0.0) / c.size();
+      double var = 0;
+      for (double v : c) var += (v - mean) * (v - mean);
+      cal->sigma_grid.push_back(std::sqrt(var / (c.size() - 1)));
+    }
+  } else {
+    cal->sigma_grid_g2.clear();
+  }
+}
+
+// The bins with the fitted model's relative error, and the data's summary.
+void SummariseBins(const FitData& data, Calibration* cal) {
+  const Scaled& all = data.all;
+  const LoadBins& bins = data.bins;
+  const double gs = all.g_scale, ps = all.p_scale;
+  for (size_t b = 0; b < bins.members.size(); ++b) {
+    BinSummary s;
+    s.pressure = bins.p[b] * ps;
+    s.g2 = bins.g[b] * gs;
+    s.points = static_cast<int>(bins.members[b].size());
+    s.kept = b <= bins.last_kept;
+    s.relative_error = s.pressure > 0 ? (cal->Curve(s.g2) - s.pressure) / s.pressure : 0.0;
+    cal->bins.push_back(s);
+  }
+  cal->data_summary = {
+      {"points", all.g.size()},
+      {"g2_range", {all.g.empty() ? 0.0 : gs * *std::min_element(all.g.begin(), all.g.end()), gs}},
+      {"pressure_range", {ps * *std::min_element(all.p.begin(), all.p.end()), ps}},
+      {"weighted", data.d.weighted}};
+}
+
+}  // namespace
+
+Calibration FitCalibration(const std::vector<CalibrationPoint>& points,
+                           const CalibrationOptions& options) {
+  options.Check();
+  CheckPoints(points);
+  Calibration cal;
+  cal.options = options;
+
+  // Scaled data, load bins and the valid range (step 2 of the header).
+  FitData data;
+  data.all = ScalePoints(points, &data.mean_w);
+  data.bins = BinByLoad(data.all, options);
+  data.bins.last_kept = LastKeptBin(data.bins, options);
+  data.d = KeptPoints(data, options, &cal);
+
+  // Cross-validation and the model.
+  ChooseModel(data, options, &cal);
+  const ScaledFit fit = FitModel(data.d, cal.model, options);  // throws for an impossible model
+  const Scaled& d = data.d;
+  const double gs = data.all.g_scale;
+
+  // Residuals, R^2, scatter.
+  const double ss_plain = FitResiduals(d, fit, data.all.p_scale, &cal);
+  const int dof = fit.dof;
+  if (dof > 0) ScatterByLoad(data, fit, &cal);
+  if (dof <= 0) {
+    cal.warnings.push_back(
+        "as many parameters as points: no residual degrees of freedom, so no "
+        "scatter and no covariance intervals");
+  }
+  if (d.g.size() < 10) {
+    cal.warnings.push_back("fewer than 10 points in the valid range: intervals are wide");
+  }
+  if (dof > 0 && ss_plain <= 1e-28 * d.g.size()) {
+    cal.warnings.push_back("the points lie exactly on the curve: intervals collapse to zero");
+  }
+
+  FitParameters(data, fit, options, &cal);
   // Valid range.
   cal.g2_min = *std::min_element(d.g.begin(), d.g.end()) * gs;
   cal.g2_max = *std::max_element(d.g.begin(), d.g.end()) * gs;
-
-  // Bootstrap.
-  if (options.bootstrap > 0) {
-    cal.sigma_grid_g2 = SigmaGrid(cal.g2_min, cal.g2_max);
-    std::mt19937_64 rng(options.seed);
-    std::uniform_int_distribution<int> pick(0, static_cast<int>(d.g.size()) - 1);
-    std::vector<std::vector<double>> params(fit.theta.size());
-    std::vector<std::vector<double>> curves(cal.sigma_grid_g2.size());
-    int failed = 0;
-    for (int b = 0; b < options.bootstrap; ++b) {
-      std::vector<int> idx(d.g.size());
-      for (int& i : idx) i = pick(rng);
-      try {
-        const ScaledFit bf = FitModel(Subset(d, idx), cal.model, options);
-        if (cal.model != CalibrationModel::kMonotone) {
-          Eigen::VectorXd v;
-          Eigen::MatrixXd j;
-          Unscale(bf, gs, ps, &v, &j);
-          for (int k = 0; k < v.size(); ++k) params[k].push_back(v(k));
-        }
-        for (size_t k = 0; k < curves.size(); ++k) {
-          curves[k].push_back(bf.Curve(cal.sigma_grid_g2[k] / gs) * ps);
-        }
-      } catch (const std::invalid_argument&) {
-        ++failed;  // a resample with too few distinct G^2
-      }
-    }
-    if (failed > options.bootstrap / 10) {
-      cal.warnings.push_back(std::to_string(failed) + " of " + std::to_string(options.bootstrap) +
-                             " bootstrap resamples could not be fitted");
-    }
-    if (curves[0].size() >= 2) {
-      for (size_t k = 0; k < params.size() && k < cal.parameters.size(); ++k) {
-        cal.parameters[k].bootstrap_low = Quantile(params[k], alpha / 2.0);
-        cal.parameters[k].bootstrap_high = Quantile(params[k], 1.0 - alpha / 2.0);
-      }
-      for (auto& c : curves) {
-        const double mean = std::accumulate(c.begin(), c.end(), 0.0) / c.size();
-        double var = 0;
-        for (double v : c) var += (v - mean) * (v - mean);
-        cal.sigma_grid.push_back(std::sqrt(var / (c.size() - 1)));
-      }
-    } else {
-      cal.sigma_grid_g2.clear();
-    }
-  }
+  if (options.bootstrap > 0) BootstrapIntervals(data, fit, options, &cal);
   if (cal.model == CalibrationModel::kMonotone && cal.sigma_grid.empty()) {
     cal.warnings.push_back(
         "monotone model without bootstrap: pressure_sigma holds the point "
         "scatter only, not the curve's uncertainty");
   }
-
-  // Bins with the fitted model's relative error.
-  for (size_t b = 0; b < bins.size(); ++b) {
-    BinSummary s;
-    s.pressure = bin_p[b] * ps;
-    s.g2 = bin_g[b] * gs;
-    s.points = static_cast<int>(bins[b].size());
-    s.kept = b <= last_kept;
-    s.relative_error = s.pressure > 0 ? (cal.Curve(s.g2) - s.pressure) / s.pressure : 0.0;
-    cal.bins.push_back(s);
-  }
-  cal.data_summary = {
-      {"points", n},
-      {"g2_range", {all.g.empty() ? 0.0 : gs * *std::min_element(all.g.begin(), all.g.end()), gs}},
-      {"pressure_range", {ps * *std::min_element(all.p.begin(), all.p.end()), ps}},
-      {"weighted", d.weighted}};
+  SummariseBins(data, &cal);
   return cal;
 }
 
@@ -1121,37 +1219,41 @@ nlohmann::json CalibrationToJson(const Calibration& c) {
   return j;
 }
 
-Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& source) {
-  JsonObjectReader r(json, "", source);
-  const std::string schema = r.RequiredString("schema");
-  if (schema != kSchema) {
-    ThrowJsonError(source, "/schema", "\"" + schema + "\": expected \"" + kSchema + "\"");
+namespace {
+
+// A file of size classes: each a calibration of its own with its radius_px.
+Calibration ClassesFromJson(const nlohmann::json& classes,
+                            JsonObjectReader& r,
+                            const std::string& source) {
+  if (!classes.is_array() || classes.empty()) {
+    ThrowJsonError(source, "/classes", "must be a non-empty array of calibrations");
   }
-  if (const nlohmann::json* classes = r.Get("classes")) {
-    if (!classes->is_array() || classes->empty()) {
-      ThrowJsonError(source, "/classes", "must be a non-empty array of calibrations");
-    }
-    std::vector<Calibration> curves;
-    for (size_t i = 0; i < classes->size(); ++i) {
-      const std::string where = source + " (/classes/" + std::to_string(i) + ")";
-      Calibration k = CalibrationFromJson((*classes)[i], where);
-      if (!k.radius_px) ThrowJsonError(where, "/radius_px", "required in a class");
-      if (!k.classes.empty()) ThrowJsonError(where, "/classes", "classes may not nest");
-      curves.push_back(std::move(k));
-    }
-    nlohmann::json data = nlohmann::json::object();
-    if (const auto* d = r.Get("data")) data = *d;
-    r.Finish();
-    try {
-      return CalibrationClasses(std::move(curves), data);
-    } catch (const std::invalid_argument& e) {
-      ThrowJsonError(source, "/classes", e.what());
-    }
+  std::vector<Calibration> curves;
+  for (size_t i = 0; i < classes.size(); ++i) {
+    const std::string where = source + " (/classes/" + std::to_string(i) + ")";
+    Calibration k = CalibrationFromJson(classes[i], where);
+    if (!k.radius_px) ThrowJsonError(where, "/radius_px", "required in a class");
+    if (!k.classes.empty()) ThrowJsonError(where, "/classes", "classes may not nest");
+    curves.push_back(std::move(k));
   }
-  Calibration c;
-  c.radius_px = r.OptionalNumber("radius_px", Bounds::Positive());
+  nlohmann::json data = nlohmann::json::object();
+  if (const auto* d = r.Get("data")) data = *d;
+  r.Finish();
+  try {
+    return CalibrationClasses(std::move(curves), data);
+  } catch (const std::invalid_argument& e) {
+    ThrowJsonError(source, "/classes", e.what());
+  }
+}
+
+// The gradient operator G^2 was measured with: "g2_operator", or in a file from before it, the
+// G2Options of its data.
+void ReadG2Operator(const nlohmann::json& json,
+                    JsonObjectReader& r,
+                    const std::string& source,
+                    Calibration* c) {
   if (r.Get("g2_operator")) {
-    c.g2_operator = GradientOperatorFromString(
+    c->g2_operator = GradientOperatorFromString(
         r.Choice("g2_operator", "", {"four_direction", "central", "sobel", "scharr"}));
   } else if (json.contains("data") && json["data"].is_object() &&
              json["data"].contains("g2_options") && json["data"]["g2_options"].is_object()) {
@@ -1159,21 +1261,16 @@ Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& s
     const nlohmann::json& g2 = json["data"]["g2_options"];
     if (g2.contains("gradient_operator") && g2["gradient_operator"].is_string()) {
       try {
-        c.g2_operator = GradientOperatorFromString(g2["gradient_operator"].get<std::string>());
+        c->g2_operator = GradientOperatorFromString(g2["gradient_operator"].get<std::string>());
       } catch (const std::invalid_argument& e) {
         ThrowJsonError(source, "/data/g2_options/gradient_operator", e.what());
       }
     }
   }
-  c.model = CalibrationModelFromString(
-      r.Choice("model", "linear", {"linear", "affine", "power", "monotone"}));
-  if (auto o = r.Object("options")) c.options = ReadCalibrationOptions(*o);
-  if (auto u = r.Object("units")) {
-    c.options.g2_unit = u->String("g2", c.options.g2_unit);
-    c.options.pressure_unit = u->String("pressure", c.options.pressure_unit);
-    u->String("energy", "");
-    u->Finish();
-  }
+}
+
+// The parameters, as many as the model has (returned).
+size_t ReadParameters(JsonObjectReader& r, const std::string& source, Calibration* c) {
   const auto& params = r.Required("parameters");
   if (!params.is_array()) ThrowJsonError(source, "/parameters", "must be an array");
   for (size_t i = 0; i < params.size(); ++i) {
@@ -1193,95 +1290,140 @@ Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& s
       cp.bootstrap_high = bci[1];
     }
     p.Finish();
-    c.parameters.push_back(cp);
+    c->parameters.push_back(cp);
   }
-  const size_t want = c.model == CalibrationModel::kLinear     ? 1
-                      : c.model == CalibrationModel::kMonotone ? 0
-                                                               : 2;
-  if (c.parameters.size() != want) {
+  const size_t want = c->model == CalibrationModel::kLinear     ? 1
+                      : c->model == CalibrationModel::kMonotone ? 0
+                                                                : 2;
+  if (c->parameters.size() != want) {
     ThrowJsonError(source, "/parameters",
-                   "the " + ToString(c.model) + " model has " + std::to_string(want) +
-                       " parameter(s), the file gives " + std::to_string(c.parameters.size()));
+                   "the " + ToString(c->model) + " model has " + std::to_string(want) +
+                       " parameter(s), the file gives " + std::to_string(c->parameters.size()));
   }
-  if (const auto* cov = r.Get("covariance")) {
-    if (!cov->is_array() || cov->size() != want) {
-      ThrowJsonError(source, "/covariance",
-                     "must be a " + std::to_string(want) + " x " + std::to_string(want) + " array");
-    }
-    for (size_t a = 0; a < want; ++a) {
-      if (!(*cov)[a].is_array() || (*cov)[a].size() != want) {
-        ThrowJsonError(source, "/covariance/" + std::to_string(a),
-                       "must be an array of " + std::to_string(want) + " numbers");
-      }
-      std::vector<double> row;
-      for (const auto& v : (*cov)[a]) {
-        if (!v.is_number()) {
-          ThrowJsonError(source, "/covariance/" + std::to_string(a), "must hold numbers");
-        }
-        row.push_back(v.get<double>());
-      }
-      c.covariance.push_back(row);
-    }
+  return want;
+}
+
+// The parameters' covariance, when given: `want` x `want` numbers.
+void ReadCovariance(JsonObjectReader& r, const std::string& source, size_t want, Calibration* c) {
+  const auto* cov = r.Get("covariance");
+  if (!cov) return;
+  if (!cov->is_array() || cov->size() != want) {
+    ThrowJsonError(source, "/covariance",
+                   "must be a " + std::to_string(want) + " x " + std::to_string(want) + " array");
   }
+  for (size_t a = 0; a < want; ++a) {
+    if (!(*cov)[a].is_array() || (*cov)[a].size() != want) {
+      ThrowJsonError(source, "/covariance/" + std::to_string(a),
+                     "must be an array of " + std::to_string(want) + " numbers");
+    }
+    std::vector<double> row;
+    for (const auto& v : (*cov)[a]) {
+      if (!v.is_number()) {
+        ThrowJsonError(source, "/covariance/" + std::to_string(a), "must hold numbers");
+      }
+      row.push_back(v.get<double>());
+    }
+    c->covariance.push_back(row);
+  }
+}
+
+// The monotone model's knots: G^2 increasing, P non-decreasing.
+void ReadKnots(JsonObjectReader& r, const std::string& source, Calibration* c) {
   if (auto k = r.Object("knots")) {
-    c.knot_g2 = k->Numbers("g2", {}, Bounds::Any(), 1, 100000);
-    c.knot_pressure = k->Numbers("pressure", {}, Bounds::Any(), 1, 100000);
-    c.knot_slope = k->Numbers("slope", {}, Bounds::AtLeast(0.0), 1, 100000);
+    c->knot_g2 = k->Numbers("g2", {}, Bounds::Any(), 1, 100000);
+    c->knot_pressure = k->Numbers("pressure", {}, Bounds::Any(), 1, 100000);
+    c->knot_slope = k->Numbers("slope", {}, Bounds::AtLeast(0.0), 1, 100000);
     k->Finish();
-    if (c.knot_pressure.size() != c.knot_g2.size() || c.knot_slope.size() != c.knot_g2.size()) {
+    if (c->knot_pressure.size() != c->knot_g2.size() || c->knot_slope.size() != c->knot_g2.size()) {
       ThrowJsonError(source, "/knots", "g2, pressure and slope must have the same length");
     }
-    for (size_t i = 1; i < c.knot_g2.size(); ++i) {
-      if (!(c.knot_g2[i] > c.knot_g2[i - 1]) || c.knot_pressure[i] < c.knot_pressure[i - 1]) {
+    for (size_t i = 1; i < c->knot_g2.size(); ++i) {
+      if (!(c->knot_g2[i] > c->knot_g2[i - 1]) || c->knot_pressure[i] < c->knot_pressure[i - 1]) {
         ThrowJsonError(source, "/knots/g2/" + std::to_string(i),
                        "knots must have G2 increasing and P non-decreasing");
       }
     }
   }
-  if (c.model == CalibrationModel::kMonotone && c.knot_g2.empty()) {
+  if (c->model == CalibrationModel::kMonotone && c->knot_g2.empty()) {
     ThrowJsonError(source, "/knots", "the monotone model needs its knots");
   }
+}
+
+// The curve's sigma over G^2, the point scatter and its grid by load.
+void ReadSigmas(JsonObjectReader& r, const std::string& source, Calibration* c) {
   if (auto s = r.Object("curve_sigma")) {
-    c.sigma_grid_g2 = s->Numbers("g2", {}, Bounds::Any(), 2, 100000);
-    c.sigma_grid = s->Numbers("sigma", {}, Bounds::AtLeast(0.0), 2, 100000);
+    c->sigma_grid_g2 = s->Numbers("g2", {}, Bounds::Any(), 2, 100000);
+    c->sigma_grid = s->Numbers("sigma", {}, Bounds::AtLeast(0.0), 2, 100000);
     s->Finish();
-    if (c.sigma_grid.size() != c.sigma_grid_g2.size()) {
+    if (c->sigma_grid.size() != c->sigma_grid_g2.size()) {
       ThrowJsonError(source, "/curve_sigma", "g2 and sigma must have the same length");
     }
   }
-  c.scatter_sigma = r.Number("scatter_sigma", 0.0, Bounds::AtLeast(0.0));
+  c->scatter_sigma = r.Number("scatter_sigma", 0.0, Bounds::AtLeast(0.0));
   if (auto s = r.Object("scatter_by_load")) {
-    c.scatter_grid_g2 = s->Numbers("g2", {}, Bounds::Any(), 2, 100000);
-    c.scatter_grid = s->Numbers("sigma", {}, Bounds::AtLeast(0.0), 2, 100000);
+    c->scatter_grid_g2 = s->Numbers("g2", {}, Bounds::Any(), 2, 100000);
+    c->scatter_grid = s->Numbers("sigma", {}, Bounds::AtLeast(0.0), 2, 100000);
     s->Finish();
-    if (c.scatter_grid.size() != c.scatter_grid_g2.size()) {
+    if (c->scatter_grid.size() != c->scatter_grid_g2.size()) {
       ThrowJsonError(source, "/scatter_by_load", "g2 and sigma must have the same length");
     }
-    for (size_t i = 1; i < c.scatter_grid_g2.size(); ++i) {
-      if (!(c.scatter_grid_g2[i] > c.scatter_grid_g2[i - 1])) {
+    for (size_t i = 1; i < c->scatter_grid_g2.size(); ++i) {
+      if (!(c->scatter_grid_g2[i] > c->scatter_grid_g2[i - 1])) {
         ThrowJsonError(source, "/scatter_by_load/g2/" + std::to_string(i), "must increase");
       }
     }
   }
+}
+
+// The valid range (required), the saturation flag and the fit's figures.
+void ReadRangeAndFit(JsonObjectReader& r, const std::string& source, Calibration* c) {
   {
     auto v = r.Object("valid_range");
     if (!v) ThrowJsonError(source, "/valid_range", "required: {\"g2_min\": ..., \"g2_max\": ...}");
-    c.g2_min = v->RequiredNumber("g2_min", Bounds::AtLeast(0.0));
-    c.g2_max = v->RequiredNumber("g2_max", Bounds::AtLeast(0.0));
+    c->g2_min = v->RequiredNumber("g2_min", Bounds::AtLeast(0.0));
+    c->g2_max = v->RequiredNumber("g2_max", Bounds::AtLeast(0.0));
     v->Finish();
-    if (c.g2_max < c.g2_min) {
+    if (c->g2_max < c->g2_min) {
       ThrowJsonError(source, "/valid_range/g2_max",
-                     FormatValue(c.g2_max) + ": must be >= g2_min = " + FormatValue(c.g2_min));
+                     FormatValue(c->g2_max) + ": must be >= g2_min = " + FormatValue(c->g2_min));
     }
   }
-  c.saturation_detected = r.Bool("saturation_detected", false);
+  c->saturation_detected = r.Bool("saturation_detected", false);
   if (auto f = r.Object("fit")) {
-    c.r_squared = f->Number("r_squared", 0.0, Bounds::Any());
-    c.rmse = f->Number("rmse", 0.0, Bounds::AtLeast(0.0));
-    c.points_used = f->Integer("points_used", 0, 0, std::numeric_limits<int>::max());
-    c.points_excluded = f->Integer("points_excluded", 0, 0, std::numeric_limits<int>::max());
+    c->r_squared = f->Number("r_squared", 0.0, Bounds::Any());
+    c->rmse = f->Number("rmse", 0.0, Bounds::AtLeast(0.0));
+    c->points_used = f->Integer("points_used", 0, 0, std::numeric_limits<int>::max());
+    c->points_excluded = f->Integer("points_excluded", 0, 0, std::numeric_limits<int>::max());
     f->Finish();
   }
+}
+
+}  // namespace
+
+Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& source) {
+  JsonObjectReader r(json, "", source);
+  const std::string schema = r.RequiredString("schema");
+  if (schema != kSchema) {
+    ThrowJsonError(source, "/schema", "\"" + schema + "\": expected \"" + kSchema + "\"");
+  }
+  if (const nlohmann::json* classes = r.Get("classes")) return ClassesFromJson(*classes, r, source);
+  Calibration c;
+  c.radius_px = r.OptionalNumber("radius_px", Bounds::Positive());
+  ReadG2Operator(json, r, source, &c);
+  c.model = CalibrationModelFromString(
+      r.Choice("model", "linear", {"linear", "affine", "power", "monotone"}));
+  if (auto o = r.Object("options")) c.options = ReadCalibrationOptions(*o);
+  if (auto u = r.Object("units")) {
+    c.options.g2_unit = u->String("g2", c.options.g2_unit);
+    c.options.pressure_unit = u->String("pressure", c.options.pressure_unit);
+    u->String("energy", "");
+    u->Finish();
+  }
+  const size_t want = ReadParameters(r, source, &c);
+  ReadCovariance(r, source, want, &c);
+  ReadKnots(r, source, &c);
+  ReadSigmas(r, source, &c);
+  ReadRangeAndFit(r, source, &c);
   // Informational: kept as written.
   r.Get("model_scores");
   r.Get("bins");
