@@ -24,8 +24,8 @@ namespace fringe {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-// Equal-force starts: centre fringe orders on a log grid (physics.md §3: N = 8F / (pi D f_sigma)
-// for a diametral pair).
+// Equal-force starts: centre fringe orders on a log grid (docs/physics.md, "Stress in a disk
+// loaded at its rim": N = 8F / (pi D f_sigma) for a diametral pair).
 constexpr double kGridLowestOrder = 0.02, kGridHighestOrder = 30.0;
 constexpr int kGridPoints = 40;
 // A fit is poor when its residual exceeds the noise by this factor in chi^2.
@@ -797,6 +797,352 @@ Solution ZeroLoad(const GrainModel& m, const Solver& solver, bool jtj) {
   return zero;
 }
 
+bool ByCost(const Solution& a, const Solution& b) { return a.cost < b.cost; }
+
+// One grain's fit: the image in [0, 1], the grain, the options, the noise per full-resolution
+// pixel and the binning the search runs at (1: full resolution).
+struct GrainFitInput {
+  const cv::Mat& unit;
+  const Scene& scene;
+  const Grain& grain;
+  const ForceFitOptions& options;
+  double noise = 0.0;
+  int bin = 1;
+};
+
+// The model and solver every figure of the fit comes from: the search's, or one at full
+// resolution when the search ran binned, replaced by the angle refinement's when it moves a
+// contact. A solver refers to its model: each pair lives as long as the fit.
+struct FineModel {
+  const GrainModel* m = nullptr;
+  const Solver* s = nullptr;
+  std::unique_ptr<GrainModel> full_model, angle_model;
+  std::unique_ptr<Solver> full_solver, angle_solver;
+};
+
+// The equal-normal-force grid: each force's cost on the pixels it resolves and its light, and
+// the local minima of the cost, best first (at most `restarts`).
+struct ForceGrid {
+  std::vector<double> f, cost, gain, offset;
+  std::vector<int> minima;
+};
+
+// The warm start: the scene's forces, light solved for them, refined at full resolution; none
+// when the scene gives no force.
+std::optional<Solution> WarmStart(const GrainFitInput& in, const GrainModel& fm, const Solver& fs) {
+  std::optional<Solution> warm;
+  std::vector<double> p(fm.params(), 0.0);
+  bool any = false;
+  for (int q = 0; q < fm.params(); ++q) {
+    const Contact& c = in.grain.contacts[fm.ContactOf(q)];
+    p[q] = fm.IsNormal(q) ? std::max(0.0, c.normal_N) : c.tangential_N;
+    any = any || p[q] != 0.0;
+  }
+  if (any) {
+    double gn = 1.0, of = 0.0;
+    if (in.options.fit_light) fs.LinearLightCost(p, fm.inner(), &gn, &of);
+    warm = fs.Run(p, gn, of);
+  }
+  return warm;
+}
+
+// Grid of equal normal forces, each on the pixels it resolves.
+ForceGrid EqualForceGrid(const GrainFitInput& in, const GrainModel& m, const Solver& solver) {
+  const double d_m = 2.0 * in.grain.radius_px / (in.scene.image.px_per_mm * 1e3);
+  ForceGrid grid;
+  for (int k = 0; k < kGridPoints; ++k) {
+    const double order =
+        kGridLowestOrder * std::pow(kGridHighestOrder / kGridLowestOrder, k / (kGridPoints - 1.0));
+    const double f = order * kPi * d_m * m.f_sigma() / 8.0;
+    std::vector<double> p(m.params(), 0.0);
+    for (int q = 0; q < m.params(); ++q) {
+      if (m.IsNormal(q)) p[q] = f;
+    }
+    double gn = 1, of = 0;
+    const double c = solver.GridCost(f, m.inner(), &gn, &of);
+    grid.f.push_back(f);
+    grid.cost.push_back(c);
+    grid.gain.push_back(gn);
+    grid.offset.push_back(of);
+  }
+  std::vector<int>& minima = grid.minima;
+  const std::vector<double>& grid_cost = grid.cost;
+  for (int k = 0; k < kGridPoints; ++k) {
+    const bool left = k == 0 || grid_cost[k] <= grid_cost[k - 1];
+    const bool right = k + 1 == kGridPoints || grid_cost[k] <= grid_cost[k + 1];
+    if (left && right) minima.push_back(k);
+  }
+  std::sort(minima.begin(), minima.end(),
+            [&](int a, int b) { return grid_cost[a] < grid_cost[b]; });
+  if (minima.size() > static_cast<size_t>(in.options.restarts)) {
+    minima.resize(in.options.restarts);
+  }
+  return grid;
+}
+
+// Solutions from the grid: no load at all, each minimum with equal forces, and the best minimum
+// reweighted per contact by the fringe energy near it.
+void GridSolutions(const GrainFitInput& in,
+                   const GrainModel& m,
+                   const Solver& solver,
+                   const ForceGrid& grid,
+                   std::vector<Solution>* solutions) {
+  const ForceFitOptions& options = in.options;
+  auto start_from = [&](const std::vector<double>& weights, int k) {
+    std::vector<double> p(m.params(), 0.0);
+    for (int q = 0; q < m.params(); ++q) {
+      if (m.IsNormal(q)) p[q] = grid.f[k] * weights[m.ContactOf(q)];
+    }
+    solutions->push_back(solver.Run(p, options.fit_light ? grid.gain[k] : 1.0,
+                                    options.fit_light ? grid.offset[k] : 0.0));
+  };
+  // No load at all: exact for an unloaded grain, where every loaded start could end in forces so
+  // large that no fringe is resolved, dimmed to the grain's level (a tie in the likelihood).
+  solutions->push_back(ZeroLoad(m, solver, true));
+  const std::vector<double> equal(m.contacts(), 1.0);
+  for (int k : grid.minima) start_from(equal, k);
+  if (!grid.minima.empty() && m.contacts() > 1) {
+    // The best grid start reweighted per contact by the fringe energy near it (G^2 grows as the
+    // square of the load there).
+    const std::vector<double> g2 = m.ContactG2();
+    double mean = 0.0;
+    for (double v : g2) mean += std::sqrt(v);
+    mean /= g2.size();
+    if (mean > 0) {
+      std::vector<double> w;
+      for (double v : g2) w.push_back(std::sqrt(v) / mean);
+      start_from(w, grid.minima.front());
+    }
+  }
+}
+
+// G^2 matching: each contact's normal force alone over the log grid so that the model's G^2
+// near it (gain^2 x, plus the noise's own 0.375 sigma^2 of this Sobel) equals the image's.
+// G^2 grows with the load where sin^2 repeats: a start that fringe matching alone cannot give
+// a grain with many fringes.
+// Only where the fits so far leave the grain poorly explained (chi^2 above kPoorChi2): a grain
+// whose fit reaches the noise needs no other basin, and the scans cost as much as the rest.
+void G2MatchingSolution(const GrainFitInput& in,
+                        const GrainModel& m,
+                        const Solver& solver,
+                        const ForceGrid& grid,
+                        std::vector<Solution>* solutions) {
+  auto best_chi2 = [&] {
+    double best = std::numeric_limits<double>::infinity();
+    for (const Solution& x : *solutions)
+      best = std::min(best, x.cost / std::max<size_t>(1, x.pixels.size()));
+    return best;
+  };
+  if (!(!grid.minima.empty() && m.contacts() > 1 && best_chi2() > kPoorChi2)) return;
+  const double noise = in.noise;
+  const int bin = in.bin;
+  const std::vector<double> observed_g2 = m.ContactG2();
+  std::vector<double> p(m.params(), 0.0);
+  const double f0 = grid.f[grid.minima.front()],
+               gain = in.options.fit_light ? grid.gain[grid.minima.front()] : 1.0;
+  for (int q = 0; q < m.params(); ++q) {
+    if (m.IsNormal(q)) p[q] = f0;
+  }
+  const double noise_g2 = 0.375 * (noise / bin) * (noise / bin);
+  p = ScanContacts(m, p, f0, false,
+                   [&](const std::vector<double>& trial, int k, const std::vector<int>&,
+                       const cv::Rect& window) {
+                     const cv::Mat model = m.Render(trial, nullptr, &window);
+                     const double g2 = gain * gain * m.ContactG2Of(model, k)[k] + noise_g2;
+                     return std::abs(std::log(g2 + 1e-12) - std::log(observed_g2[k] + 1e-12));
+                   });
+  double gn = 1.0, of = 0.0;
+  solver.LinearLightCost(p, m.inner(), &gn, &of);
+  solutions->push_back(solver.Run(p, gn, of));
+  std::sort(solutions->begin(), solutions->end(), ByCost);
+}
+
+// Contact by contact from the best solution: each contact's normal force alone over a log grid
+// (0 and 1/30 to 30 x the grain's mean), the others held, scored on the pixels near that
+// contact only (within 0.45 R of it: its own Flamant field dominates there), two sweeps; then
+// Levenberg-Marquardt on the whole grain. Equal-force starts leave grains whose contacts
+// differ by 20x, with many fringes, in a wrong basin.
+void ContactScanSolution(const GrainModel& m,
+                         const Solver& solver,
+                         std::vector<Solution>* solutions) {
+  if (m.contacts() <= 1) return;
+  std::vector<double> p = solutions->front().p;
+  double mean = 0.0;
+  for (int q = 0; q < m.params(); ++q) {
+    if (m.IsNormal(q))
+      mean += p[q] / m.contacts();
+    else
+      p[q] = 0.0;  // scanned as normal loads; the tangential ones come back in the fit
+  }
+  if (!(mean > 0.0)) return;
+  p = ScanContacts(m, p, mean, true,
+                   [&](const std::vector<double>& trial, int, const std::vector<int>& near,
+                       const cv::Rect& window) {
+                     double g2 = 1, o2 = 0;
+                     return solver.LinearLightCost(trial, near, &g2, &o2, &window);
+                   });
+  double gn = 1.0, of = 0.0;
+  solver.LinearLightCost(p, m.inner(), &gn, &of);
+  solutions->push_back(solver.Run(p, gn, of));
+  std::sort(solutions->begin(), solutions->end(), ByCost);
+}
+
+// The search on model `m`: solutions from the equal-force grid, G^2 matching and the contact
+// scan, best first. False when none has a finite cost.
+bool SearchSolutions(const GrainFitInput& in,
+                     const GrainModel& m,
+                     const Solver& solver,
+                     std::vector<Solution>* solutions) {
+  const ForceGrid grid = EqualForceGrid(in, m, solver);
+  GridSolutions(in, m, solver, grid, solutions);
+  std::sort(solutions->begin(), solutions->end(), ByCost);
+  if (solutions->empty() || !std::isfinite(solutions->front().cost)) return false;
+  G2MatchingSolution(in, m, solver, grid, solutions);
+  ContactScanSolution(m, solver, solutions);
+  return true;
+}
+
+// The kept solution at full resolution: the warm one when it reaches the noise; otherwise the
+// search's best, refined, unless the warm one is within the ambiguity tolerance of it (forces
+// keep their identities from step to step).
+Solution KeptSolution(const GrainFitInput& in,
+                      const FineModel& fine,
+                      std::optional<Solution> warm,
+                      bool warm_fits,
+                      std::vector<Solution>* solutions) {
+  Solution best;
+  if (warm_fits) {
+    best = std::move(*warm);
+    return best;
+  }
+  std::sort(solutions->begin(), solutions->end(), ByCost);
+  const Solution& front = solutions->front();
+  if (in.bin > 1) {
+    best = fine.s->Run(front.p, front.gain, front.offset);
+    best.iterations += front.iterations;
+    // The zero load again at full resolution: binning can break its tie with forces so large
+    // that no fringe is resolved (an unloaded grain) the wrong way.
+    if (ZeroLoad(*fine.m, *fine.s, false).cost <= best.cost)
+      best = ZeroLoad(*fine.m, *fine.s, true);
+  } else {
+    best = front;
+  }
+  if (warm && warm->cost <= best.cost * (1.0 + in.options.ambiguity_tolerance)) {
+    best = std::move(*warm);
+  }
+  return best;
+}
+
+// Contact angles within the bound: coordinate descent at full resolution, each trial angle a
+// new model refitted from the kept forces, kept when the cost drops.
+void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grain* fitted_grain) {
+  const ForceFitOptions& options = in.options;
+  const Grain& g = in.grain;
+  if (!(options.angle_bound_rad > 0 && fine->m->params() > 0)) return;
+  for (double step = 0.5 * options.angle_bound_rad; step > 0.1 * options.angle_bound_rad;
+       step *= 0.5) {
+    for (size_t k = 0; k < g.contacts.size(); ++k) {
+      for (double sign : {-1.0, 1.0}) {
+        Grain trial = *fitted_grain;
+        const double a = trial.contacts[k].angle_rad + sign * step;
+        if (std::abs(a - g.contacts[k].angle_rad) > options.angle_bound_rad + 1e-12) continue;
+        trial.contacts[k].angle_rad = a;
+        auto model = std::make_unique<GrainModel>(in.unit, in.scene, trial, options, 1);
+        auto solver_k = std::make_unique<Solver>(*model, options, in.noise, in.noise);
+        Solution s2 = solver_k->Run(best->p, best->gain, best->offset);
+        if (s2.cost < best->cost) {
+          s2.iterations += best->iterations;
+          *best = std::move(s2);
+          *fitted_grain = trial;
+          fine->angle_model = std::move(model);
+          fine->angle_solver = std::move(solver_k);
+          fine->m = fine->angle_model.get();
+          fine->s = fine->angle_solver.get();
+          break;  // this contact moved: on to the next
+        }
+      }
+    }
+  }
+}
+
+// The fit's figures from the kept solution: pixels, light, chi^2 and RMS, the forces with their
+// standard errors, the imbalance, and per contact its angle and the residual RMS near it.
+void FitFigures(const GrainFitInput& in,
+                const FineModel& fine,
+                const Solution& best,
+                const Grain& fitted_grain,
+                GrainForceFit* fit) {
+  const GrainModel* fm = fine.m;
+  const double noise = in.noise;
+  fit->iterations = best.iterations;
+  fit->pixels = static_cast<int>(best.pixels.size());
+  fit->excluded = fm->UnresolvedInner(best.p);
+  fit->gain = best.gain;
+  fit->offset = best.offset;
+  // Pixel residual alone (without the balance rows), and the covariance.
+  double f_ref = 0.0;
+  for (int q = 0; q < fm->params(); ++q) {
+    if (fm->IsNormal(q)) f_ref += std::abs(best.p[q]);
+  }
+  const Eigen::VectorXd r =
+      fine.s->Residual(best.p, best.gain, best.offset, best.pixels, std::max(f_ref, 1e-9), nullptr);
+  const double pixel_cost = r.head(best.pixels.size()).squaredNorm();
+  fit->chi2 = pixel_cost / std::max<size_t>(1, best.pixels.size());
+  fit->rms = std::sqrt(fit->chi2) * noise;
+  const int dof = std::max(1, static_cast<int>(best.pixels.size() - best.jtj.rows()));
+  const double scale = std::max(1.0, pixel_cost / dof);
+  std::vector<double> se(fm->params(), 0.0);
+  {
+    const Eigen::MatrixXd cov = best.jtj.completeOrthogonalDecomposition().pseudoInverse() * scale;
+    for (int q = 0; q < fm->params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
+  }
+  fit->contacts = ToContacts(*fm, best.p, se);
+  fit->imbalance = Imbalance(fitted_grain, fit->contacts);
+  // Per contact: the angle, and the residual RMS near it.
+  std::vector<int> row(static_cast<size_t>(fm->pixel_count()), -1);
+  for (size_t i = 0; i < best.pixels.size(); ++i) row[best.pixels[i]] = static_cast<int>(i);
+  for (size_t k = 0; k < fit->contacts.size(); ++k) {
+    fit->contacts[k].angle_rad = fitted_grain.contacts[k].angle_rad;
+    double sum = 0.0;
+    int n = 0;
+    for (int pix : fm->NearContact(static_cast<int>(k), 0.45)) {
+      if (row[pix] < 0) continue;
+      sum += r[row[pix]] * r[row[pix]];
+      ++n;
+    }
+    fit->contacts[k].residual_rms = n > 0 ? std::sqrt(sum / n) * noise : 0.0;
+  }
+}
+
+// The flags: ambiguous (with the alternative), poor_fit, saturated, unloaded.
+void FitFlags(const GrainFitInput& in,
+              const GrainModel& fm,
+              const Solution& best,
+              const std::vector<Solution>& solutions,
+              GrainForceFit* fit) {
+  // Two solutions of the search (on one model: costs compare) that fit equally well.
+  for (size_t k = 1; k < solutions.size(); ++k) {
+    if (solutions[k].cost <= solutions.front().cost * (1.0 + in.options.ambiguity_tolerance) &&
+        Distinct(solutions[k].p, solutions.front().p)) {
+      fit->flags.push_back("ambiguous");
+      fit->alternative = ToContacts(fm, solutions[k].p, {});
+      break;
+    }
+  }
+  if (fit->chi2 > kPoorChi2) fit->flags.push_back("poor_fit");
+  if (fit->excluded > kSaturatedShare * fm.inner_pixels()) fit->flags.push_back("saturated");
+  // Unloaded: the fitted forces draw no fringe that stands 2 noise levels above the unloaded
+  // grain anywhere in it (they fit the noise, not a load).
+  const cv::Mat loaded = fm.Render(best.p, nullptr);
+  const cv::Mat unloaded = fm.Render(std::vector<double>(fm.params(), 0.0), nullptr);
+  double signal = 0.0;
+  for (int pix : fm.inner()) {
+    signal = std::max(
+        signal, std::abs(best.gain * (loaded.ptr<double>()[pix] - unloaded.ptr<double>()[pix])));
+  }
+  if (signal < kUnloadedSignal * in.noise) fit->flags.push_back("unloaded");
+}
+
 }  // namespace
 
 GrainForceFit FitGrainForces(const cv::Mat& polarized,
@@ -829,6 +1175,7 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   const int bin = options.coarse_radius_px > 0 && g.radius_px >= 1.5 * options.coarse_radius_px
                       ? static_cast<int>(g.radius_px / options.coarse_radius_px)
                       : 1;
+  const GrainFitInput in{unit, scene, g, options, noise, bin};
   const GrainModel m(unit, scene, g, options, bin);
   // Clipping at 0 and 1 under that noise (a bin's mean has 1/bin of it).
   const Solver solver(m, options, noise / bin, noise / bin);
@@ -836,272 +1183,30 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     fit.flags.push_back("poor_fit");
     return fit;
   }
-  std::vector<Solution> solutions;
-  auto by_cost = [](const Solution& a, const Solution& b) { return a.cost < b.cost; };
   // The full-resolution model: the search may run on the binned copy, every figure comes from here.
-  std::unique_ptr<GrainModel> fine_model;
-  std::unique_ptr<Solver> fine_solver;
-  const GrainModel* fm = &m;
-  const Solver* fs = &solver;
+  FineModel fine;
+  fine.m = &m;
+  fine.s = &solver;
   if (bin > 1) {
-    fine_model = std::make_unique<GrainModel>(unit, scene, g, options, 1);
-    fine_solver = std::make_unique<Solver>(*fine_model, options, noise, noise);
-    fm = fine_model.get();
-    fs = fine_solver.get();
+    fine.full_model = std::make_unique<GrainModel>(unit, scene, g, options, 1);
+    fine.full_solver = std::make_unique<Solver>(*fine.full_model, options, noise, noise);
+    fine.m = fine.full_model.get();
+    fine.s = fine.full_solver.get();
   }
-  // The warm start: the scene's forces, light solved for them, refined at full resolution.
   std::optional<Solution> warm;
-  if (options.warm_start) {
-    std::vector<double> p(fm->params(), 0.0);
-    bool any = false;
-    for (int q = 0; q < fm->params(); ++q) {
-      const Contact& c = g.contacts[fm->ContactOf(q)];
-      p[q] = fm->IsNormal(q) ? std::max(0.0, c.normal_N) : c.tangential_N;
-      any = any || p[q] != 0.0;
-    }
-    if (any) {
-      double gn = 1.0, of = 0.0;
-      if (options.fit_light) fs->LinearLightCost(p, fm->inner(), &gn, &of);
-      warm = fs->Run(p, gn, of);
-    }
-  }
+  if (options.warm_start) warm = WarmStart(in, *fine.m, *fine.s);
   const bool warm_fits = warm && std::isfinite(warm->cost) &&
                          warm->cost / std::max<size_t>(1, warm->pixels.size()) <= kPoorChi2;
-  if (!warm_fits) {
-    // Grid of equal normal forces, each on the pixels it resolves.
-    const double d_m = 2.0 * g.radius_px / (scene.image.px_per_mm * 1e3);
-    std::vector<double> grid_f, grid_cost, grid_gain, grid_offset;
-    for (int k = 0; k < kGridPoints; ++k) {
-      const double order = kGridLowestOrder *
-                           std::pow(kGridHighestOrder / kGridLowestOrder, k / (kGridPoints - 1.0));
-      const double f = order * kPi * d_m * m.f_sigma() / 8.0;
-      std::vector<double> p(m.params(), 0.0);
-      for (int q = 0; q < m.params(); ++q) {
-        if (m.IsNormal(q)) p[q] = f;
-      }
-      double gn = 1, of = 0;
-      const double c = solver.GridCost(f, m.inner(), &gn, &of);
-      grid_f.push_back(f);
-      grid_cost.push_back(c);
-      grid_gain.push_back(gn);
-      grid_offset.push_back(of);
-    }
-    std::vector<int> minima;
-    for (int k = 0; k < kGridPoints; ++k) {
-      const bool left = k == 0 || grid_cost[k] <= grid_cost[k - 1];
-      const bool right = k + 1 == kGridPoints || grid_cost[k] <= grid_cost[k + 1];
-      if (left && right) minima.push_back(k);
-    }
-    std::sort(minima.begin(), minima.end(),
-              [&](int a, int b) { return grid_cost[a] < grid_cost[b]; });
-    if (minima.size() > static_cast<size_t>(options.restarts)) minima.resize(options.restarts);
-    auto start_from = [&](const std::vector<double>& weights, int k) {
-      std::vector<double> p(m.params(), 0.0);
-      for (int q = 0; q < m.params(); ++q) {
-        if (m.IsNormal(q)) p[q] = grid_f[k] * weights[m.ContactOf(q)];
-      }
-      solutions.push_back(solver.Run(p, options.fit_light ? grid_gain[k] : 1.0,
-                                     options.fit_light ? grid_offset[k] : 0.0));
-    };
-    // No load at all: exact for an unloaded grain, where every loaded start could end in forces so
-    // large that no fringe is resolved, dimmed to the grain's level (a tie in the likelihood).
-    solutions.push_back(ZeroLoad(m, solver, true));
-    const std::vector<double> equal(m.contacts(), 1.0);
-    for (int k : minima) start_from(equal, k);
-    if (!minima.empty() && m.contacts() > 1) {
-      // The best grid start reweighted per contact by the fringe energy near it (G^2 grows as the
-      // square of the load there).
-      const std::vector<double> g2 = m.ContactG2();
-      double mean = 0.0;
-      for (double v : g2) mean += std::sqrt(v);
-      mean /= g2.size();
-      if (mean > 0) {
-        std::vector<double> w;
-        for (double v : g2) w.push_back(std::sqrt(v) / mean);
-        start_from(w, minima.front());
-      }
-    }
-    std::sort(solutions.begin(), solutions.end(), by_cost);
-    if (solutions.empty() || !std::isfinite(solutions.front().cost)) {
-      fit.flags.push_back("poor_fit");
-      return fit;
-    }
-    // G^2 matching: each contact's normal force alone over the log grid so that the model's G^2
-    // near it (gain^2 x, plus the noise's own 0.375 sigma^2 of this Sobel) equals the image's.
-    // G^2 grows with the load where sin^2 repeats: a start that fringe matching alone cannot give
-    // a grain with many fringes.
-    // Only where the fits so far leave the grain poorly explained (chi^2 above kPoorChi2): a grain
-    // whose fit reaches the noise needs no other basin, and the scans cost as much as the rest.
-    auto best_chi2 = [&] {
-      double best = std::numeric_limits<double>::infinity();
-      for (const Solution& x : solutions)
-        best = std::min(best, x.cost / std::max<size_t>(1, x.pixels.size()));
-      return best;
-    };
-    if (!minima.empty() && m.contacts() > 1 && best_chi2() > kPoorChi2) {
-      const std::vector<double> observed_g2 = m.ContactG2();
-      std::vector<double> p(m.params(), 0.0);
-      const double f0 = grid_f[minima.front()],
-                   gain = options.fit_light ? grid_gain[minima.front()] : 1.0;
-      for (int q = 0; q < m.params(); ++q) {
-        if (m.IsNormal(q)) p[q] = f0;
-      }
-      const double noise_g2 = 0.375 * (noise / bin) * (noise / bin);
-      p = ScanContacts(m, p, f0, false,
-                       [&](const std::vector<double>& trial, int k, const std::vector<int>&,
-                           const cv::Rect& window) {
-                         const cv::Mat model = m.Render(trial, nullptr, &window);
-                         const double g2 = gain * gain * m.ContactG2Of(model, k)[k] + noise_g2;
-                         return std::abs(std::log(g2 + 1e-12) - std::log(observed_g2[k] + 1e-12));
-                       });
-      double gn = 1.0, of = 0.0;
-      solver.LinearLightCost(p, m.inner(), &gn, &of);
-      solutions.push_back(solver.Run(p, gn, of));
-      std::sort(solutions.begin(), solutions.end(), by_cost);
-    }
-    // Contact by contact from the best solution: each contact's normal force alone over a log grid
-    // (0 and 1/30 to 30 x the grain's mean), the others held, scored on the pixels near that
-    // contact only (within 0.45 R of it: its own Flamant field dominates there), two sweeps; then
-    // Levenberg-Marquardt on the whole grain. Equal-force starts leave grains whose contacts
-    // differ by 20x, with many fringes, in a wrong basin.
-    if (m.contacts() > 1) {
-      std::vector<double> p = solutions.front().p;
-      double mean = 0.0;
-      for (int q = 0; q < m.params(); ++q) {
-        if (m.IsNormal(q))
-          mean += p[q] / m.contacts();
-        else
-          p[q] = 0.0;  // scanned as normal loads; the tangential ones come back in the fit
-      }
-      if (mean > 0.0) {
-        p = ScanContacts(m, p, mean, true,
-                         [&](const std::vector<double>& trial, int, const std::vector<int>& near,
-                             const cv::Rect& window) {
-                           double g2 = 1, o2 = 0;
-                           return solver.LinearLightCost(trial, near, &g2, &o2, &window);
-                         });
-        double gn = 1.0, of = 0.0;
-        solver.LinearLightCost(p, m.inner(), &gn, &of);
-        solutions.push_back(solver.Run(p, gn, of));
-        std::sort(solutions.begin(), solutions.end(), by_cost);
-      }
-    }
+  std::vector<Solution> solutions;
+  if (!warm_fits && !SearchSolutions(in, m, solver, &solutions)) {
+    fit.flags.push_back("poor_fit");
+    return fit;
   }
-  // The kept solution at full resolution: the warm one when it reaches the noise; otherwise the
-  // search's best, refined, unless the warm one is within the ambiguity tolerance of it (forces
-  // keep their identities from step to step).
-  Solution best;
-  if (warm_fits) {
-    best = std::move(*warm);
-  } else {
-    std::sort(solutions.begin(), solutions.end(), by_cost);
-    if (bin > 1) {
-      best = fs->Run(solutions.front().p, solutions.front().gain, solutions.front().offset);
-      best.iterations += solutions.front().iterations;
-      // The zero load again at full resolution: binning can break its tie with forces so large
-      // that no fringe is resolved (an unloaded grain) the wrong way.
-      if (ZeroLoad(*fm, *fs, false).cost <= best.cost) best = ZeroLoad(*fm, *fs, true);
-    } else {
-      best = solutions.front();
-    }
-    if (warm && warm->cost <= best.cost * (1.0 + options.ambiguity_tolerance)) {
-      best = std::move(*warm);
-    }
-  }
-  // Contact angles within the bound: coordinate descent at full resolution, each trial angle a
-  // new model refitted from the kept forces, kept when the cost drops.
+  Solution best = KeptSolution(in, fine, std::move(warm), warm_fits, &solutions);
   Grain fitted_grain = g;
-  std::unique_ptr<GrainModel> angle_model;
-  std::unique_ptr<Solver> angle_solver;
-  if (options.angle_bound_rad > 0 && fm->params() > 0) {
-    for (double step = 0.5 * options.angle_bound_rad; step > 0.1 * options.angle_bound_rad;
-         step *= 0.5) {
-      for (size_t k = 0; k < g.contacts.size(); ++k) {
-        for (double sign : {-1.0, 1.0}) {
-          Grain trial = fitted_grain;
-          const double a = trial.contacts[k].angle_rad + sign * step;
-          if (std::abs(a - g.contacts[k].angle_rad) > options.angle_bound_rad + 1e-12) continue;
-          trial.contacts[k].angle_rad = a;
-          auto model = std::make_unique<GrainModel>(unit, scene, trial, options, 1);
-          auto solver_k = std::make_unique<Solver>(*model, options, noise, noise);
-          Solution s2 = solver_k->Run(best.p, best.gain, best.offset);
-          if (s2.cost < best.cost) {
-            s2.iterations += best.iterations;
-            best = std::move(s2);
-            fitted_grain = trial;
-            angle_model = std::move(model);
-            angle_solver = std::move(solver_k);
-            fm = angle_model.get();
-            fs = angle_solver.get();
-            break;  // this contact moved: on to the next
-          }
-        }
-      }
-    }
-  }
-  fit.iterations = best.iterations;
-  fit.pixels = static_cast<int>(best.pixels.size());
-  fit.excluded = fm->UnresolvedInner(best.p);
-  fit.gain = best.gain;
-  fit.offset = best.offset;
-  // Pixel residual alone (without the balance rows), and the covariance.
-  double f_ref = 0.0;
-  for (int q = 0; q < fm->params(); ++q) {
-    if (fm->IsNormal(q)) f_ref += std::abs(best.p[q]);
-  }
-  const Eigen::VectorXd r =
-      fs->Residual(best.p, best.gain, best.offset, best.pixels, std::max(f_ref, 1e-9), nullptr);
-  const double pixel_cost = r.head(best.pixels.size()).squaredNorm();
-  fit.chi2 = pixel_cost / std::max<size_t>(1, best.pixels.size());
-  fit.rms = std::sqrt(fit.chi2) * noise;
-  const int dof = std::max(1, static_cast<int>(best.pixels.size() - best.jtj.rows()));
-  const double scale = std::max(1.0, pixel_cost / dof);
-  std::vector<double> se(fm->params(), 0.0);
-  {
-    const Eigen::MatrixXd cov = best.jtj.completeOrthogonalDecomposition().pseudoInverse() * scale;
-    for (int q = 0; q < fm->params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
-  }
-  fit.contacts = ToContacts(*fm, best.p, se);
-  fit.imbalance = Imbalance(fitted_grain, fit.contacts);
-  {
-    // Per contact: the angle, and the residual RMS near it.
-    std::vector<int> row(static_cast<size_t>(fm->pixel_count()), -1);
-    for (size_t i = 0; i < best.pixels.size(); ++i) row[best.pixels[i]] = static_cast<int>(i);
-    for (size_t k = 0; k < fit.contacts.size(); ++k) {
-      fit.contacts[k].angle_rad = fitted_grain.contacts[k].angle_rad;
-      double sum = 0.0;
-      int n = 0;
-      for (int pix : fm->NearContact(static_cast<int>(k), 0.45)) {
-        if (row[pix] < 0) continue;
-        sum += r[row[pix]] * r[row[pix]];
-        ++n;
-      }
-      fit.contacts[k].residual_rms = n > 0 ? std::sqrt(sum / n) * noise : 0.0;
-    }
-  }
-  // Two solutions of the search (on one model: costs compare) that fit equally well.
-  for (size_t k = 1; k < solutions.size(); ++k) {
-    if (solutions[k].cost <= solutions.front().cost * (1.0 + options.ambiguity_tolerance) &&
-        Distinct(solutions[k].p, solutions.front().p)) {
-      fit.flags.push_back("ambiguous");
-      fit.alternative = ToContacts(*fm, solutions[k].p, {});
-      break;
-    }
-  }
-  if (fit.chi2 > kPoorChi2) fit.flags.push_back("poor_fit");
-  if (fit.excluded > kSaturatedShare * fm->inner_pixels()) fit.flags.push_back("saturated");
-  // Unloaded: the fitted forces draw no fringe that stands 2 noise levels above the unloaded
-  // grain anywhere in it (they fit the noise, not a load).
-  {
-    const cv::Mat loaded = fm->Render(best.p, nullptr);
-    const cv::Mat unloaded = fm->Render(std::vector<double>(fm->params(), 0.0), nullptr);
-    double signal = 0.0;
-    for (int pix : fm->inner()) {
-      signal = std::max(
-          signal, std::abs(best.gain * (loaded.ptr<double>()[pix] - unloaded.ptr<double>()[pix])));
-    }
-    if (signal < kUnloadedSignal * noise) fit.flags.push_back("unloaded");
-  }
+  RefineAngles(in, &fine, &best, &fitted_grain);
+  FitFigures(in, fine, best, fitted_grain, &fit);
+  FitFlags(in, *fine.m, best, solutions, &fit);
   return fit;
 }
 
@@ -1235,24 +1340,28 @@ double AngleGap(double a, double b) {
   return std::min(d, 2.0 * kPi - d);
 }
 
-}  // namespace
+// One side of a physical contact: a fit and its contact.
+struct Side {
+  size_t fit;
+  size_t contact;
+};
 
-NetworkReport ReconcileContacts(const Scene& scene,
-                                const ForceFitOptions& options,
-                                std::vector<GrainForceFit>* fits) {
-  NetworkReport report;
-  std::map<int, size_t> fit_of_id;  // grain id -> index into *fits
-  for (size_t i = 0; i < fits->size(); ++i)
-    fit_of_id[scene.grains.at((*fits)[i].grain_index).id] = i;
-  // Physical contacts: (fit, contact) sides, one or two each.
-  struct Side {
-    size_t fit;
-    size_t contact;
-  };
+// The physical contacts of the fitted grains: (fit, contact) sides, one or two each.
+struct ContactNetwork {
   std::vector<std::vector<Side>> contacts;
   std::map<std::pair<size_t, size_t>, int> contact_of;  // side -> physical contact
-  for (size_t i = 0; i < fits->size(); ++i) {
-    const Grain& g = scene.grains.at((*fits)[i].grain_index);
+};
+
+// Each contact of a fit with its partner's side: the contact naming this grain nearest the
+// opposite rim angle (within 0.5 rad).
+ContactNetwork PairSides(const Scene& scene, const std::vector<GrainForceFit>& fits) {
+  std::map<int, size_t> fit_of_id;  // grain id -> index into fits
+  for (size_t i = 0; i < fits.size(); ++i) fit_of_id[scene.grains.at(fits[i].grain_index).id] = i;
+  ContactNetwork net;
+  std::vector<std::vector<Side>>& contacts = net.contacts;
+  std::map<std::pair<size_t, size_t>, int>& contact_of = net.contact_of;
+  for (size_t i = 0; i < fits.size(); ++i) {
+    const Grain& g = scene.grains.at(fits[i].grain_index);
     for (size_t k = 0; k < g.contacts.size(); ++k) {
       if (contact_of.count({i, k})) continue;
       const int here = static_cast<int>(contacts.size());
@@ -1261,7 +1370,7 @@ NetworkReport ReconcileContacts(const Scene& scene,
       const auto partner = fit_of_id.find(g.contacts[k].partner_id);
       if (g.contacts[k].wall != Wall::kNone || partner == fit_of_id.end()) continue;
       const size_t j = partner->second;
-      const Grain& h = scene.grains.at((*fits)[j].grain_index);
+      const Grain& h = scene.grains.at(fits[j].grain_index);
       // The partner's side: the contact naming this grain nearest the opposite rim angle.
       int best = -1;
       double gap = 0.5;  // rad
@@ -1278,34 +1387,55 @@ NetworkReport ReconcileContacts(const Scene& scene,
       contact_of[{j, static_cast<size_t>(best)}] = here;
     }
   }
+  return net;
+}
+
+// Before the pass: pairs and one-sided contacts, the median disagreement of a pair's two normal
+// forces and the median imbalance of the grains.
+void BeforeThePass(const Scene& scene,
+                   const std::vector<GrainForceFit>& fits,
+                   const ContactNetwork& net,
+                   NetworkReport* report) {
   std::vector<double> disagreement, imbalance_before;
-  for (const auto& c : contacts) {
+  for (const auto& c : net.contacts) {
     if (c.size() == 2) {
-      ++report.pairs;
-      const double a = (*fits)[c[0].fit].contacts[c[0].contact].normal_N;
-      const double b = (*fits)[c[1].fit].contacts[c[1].contact].normal_N;
+      ++report->pairs;
+      const double a = fits[c[0].fit].contacts[c[0].contact].normal_N;
+      const double b = fits[c[1].fit].contacts[c[1].contact].normal_N;
       if (a + b > 0) disagreement.push_back(std::abs(a - b) / (0.5 * (a + b)));
     } else {
-      ++report.one_sided;
+      ++report->one_sided;
     }
   }
-  for (const GrainForceFit& f : *fits) {
+  for (const GrainForceFit& f : fits) {
     if (!f.contacts.empty())
       imbalance_before.push_back(Imbalance(scene.grains.at(f.grain_index), f.contacts));
   }
-  report.disagreement_before = detection::Median(disagreement);
-  report.imbalance_before = detection::Median(imbalance_before);
-  if (contacts.empty()) return report;
-  // Unknowns: (F_n, F_t) per physical contact. Rows: each side's two values over their standard
-  // errors (floored at 1e-3 of the grain's mean force, so an exact side cannot freeze the
-  // system), then each grain's three balance rows.
-  const int n = 2 * static_cast<int>(contacts.size());
+  report->disagreement_before = detection::Median(disagreement);
+  report->imbalance_before = detection::Median(imbalance_before);
+}
+
+// The weighted least-squares system of the pass, as triplets and a right-hand side.
+struct NetworkSystem {
   std::vector<Eigen::Triplet<double>> t;
   std::vector<double> rhs;
-  int row = 0;
-  for (size_t c = 0; c < contacts.size(); ++c) {
-    for (const Side& s : contacts[c]) {
-      const GrainForceFit& f = (*fits)[s.fit];
+  int rows = 0;
+};
+
+// Unknowns: (F_n, F_t) per physical contact. Rows: each side's two values over their standard
+// errors (floored at 1e-3 of the grain's mean force, so an exact side cannot freeze the
+// system), then each grain's three balance rows.
+NetworkSystem BuildNetworkSystem(const Scene& scene,
+                                 const ForceFitOptions& options,
+                                 const std::vector<GrainForceFit>& fits,
+                                 const ContactNetwork& net) {
+  NetworkSystem sys;
+  std::vector<Eigen::Triplet<double>>& t = sys.t;
+  std::vector<double>& rhs = sys.rhs;
+  int& row = sys.rows;
+  for (size_t c = 0; c < net.contacts.size(); ++c) {
+    for (const Side& s : net.contacts[c]) {
+      const GrainForceFit& f = fits[s.fit];
       double mean = 0.0;
       for (const ContactForceFit& x : f.contacts) mean += x.normal_N / f.contacts.size();
       const double floor = std::max(1e-3 * mean, 1e-9);
@@ -1320,8 +1450,8 @@ NetworkReport ReconcileContacts(const Scene& scene,
       ++row;
     }
   }
-  for (size_t i = 0; i < fits->size(); ++i) {
-    const GrainForceFit& f = (*fits)[i];
+  for (size_t i = 0; i < fits.size(); ++i) {
+    const GrainForceFit& f = fits[i];
     const Grain& g = scene.grains.at(f.grain_index);
     double sum_n = 0.0;
     for (const ContactForceFit& x : f.contacts) sum_n += x.normal_N;
@@ -1329,7 +1459,7 @@ NetworkReport ReconcileContacts(const Scene& scene,
     // As in the fit: an imbalance of balance_tolerance x sum F_n weighs as one standard error.
     const double w = 1.0 / (options.balance_tolerance * sum_n);
     for (size_t k = 0; k < g.contacts.size(); ++k) {
-      const int c = contact_of.at({i, k});
+      const int c = net.contact_of.at({i, k});
       const double ca = std::cos(g.contacts[k].angle_rad), sa = std::sin(g.contacts[k].angle_rad);
       t.emplace_back(row, 2 * c, -w * ca);
       t.emplace_back(row, 2 * c + 1, -w * sa);
@@ -1340,14 +1470,31 @@ NetworkReport ReconcileContacts(const Scene& scene,
     rhs.insert(rhs.end(), {0.0, 0.0, 0.0});
     row += 3;
   }
+  return sys;
+}
+
+}  // namespace
+
+NetworkReport ReconcileContacts(const Scene& scene,
+                                const ForceFitOptions& options,
+                                std::vector<GrainForceFit>* fits) {
+  NetworkReport report;
+  const ContactNetwork net = PairSides(scene, *fits);
+  const std::vector<std::vector<Side>>& contacts = net.contacts;
+  BeforeThePass(scene, *fits, net, &report);
+  if (contacts.empty()) return report;
+  const int n = 2 * static_cast<int>(contacts.size());
+  NetworkSystem sys = BuildNetworkSystem(scene, options, *fits, net);
+  const int row = sys.rows;
   Eigen::SparseMatrix<double> a(row, n);
-  a.setFromTriplets(t.begin(), t.end());
-  const Eigen::Map<const Eigen::VectorXd> b(rhs.data(), row);
+  a.setFromTriplets(sys.t.begin(), sys.t.end());
+  const Eigen::Map<const Eigen::VectorXd> b(sys.rhs.data(), row);
   const Eigen::SparseMatrix<double> ata = a.transpose() * a;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(ata);
   if (solver.info() != Eigen::Success)
     throw std::runtime_error("forces: the network pass is singular");
   const Eigen::VectorXd x = solver.solve(a.transpose() * b);
+  // Every side takes its contact's solution; the shift in standard errors and the imbalance after.
   std::vector<double> shift;
   for (size_t c = 0; c < contacts.size(); ++c) {
     for (const Side& s : contacts[c]) {
