@@ -367,14 +367,20 @@ std::string TickLabel(double v, double step) {
   return s;
 }
 
-void DrawPanel(Canvas& c, const Panel& p, const Box& cell) {
-  const double font = 14, small = 12;
-  const bool colorbar = p.heat_map.has_value();
-  Box area{cell.x + 78, cell.y + (p.title.empty() ? 14 : 34), cell.w - 78 - (colorbar ? 124 : 18),
-           cell.h - (p.title.empty() ? 14 : 34) - 52};
-  if (area.w < 20 || area.h < 20) return;
+constexpr double kFontPx = 14, kSmallFontPx = 12;  // labels and title; ticks, legend, colour bar
 
-  // Ranges from everything drawn.
+// A panel's plot area and its axes: data to canvas coordinates.
+struct PlotFrame {
+  Box area;
+  Axis xa, ya;
+  double X(double v) const { return area.x + xa.Map(v) * area.w; }
+  double Y(double v) const { return area.y + area.h - ya.Map(v) * area.h; }
+};
+
+// The axes from everything drawn (or the panel's fixed ranges; a heat map fills its box
+// exactly), and the area shrunk to equal scales when the panel asks for them.
+PlotFrame PanelFrame(const Panel& p, const Box& area) {
+  PlotFrame frame{area, {}, {}};
   Axis xa0, ya0;
   xa0.scale = p.x_scale;
   ya0.scale = p.y_scale;
@@ -401,8 +407,10 @@ void DrawPanel(Canvas& c, const Panel& p, const Box& cell) {
     Extend(p.heat_map->y0, ya0, &yl, &yh);
     Extend(p.heat_map->y1, ya0, &yl, &yh);
   }
-  Axis xa = MakeAxis(p.x_scale, xl, xh, p.x_range);
-  Axis ya = MakeAxis(p.y_scale, yl, yh, p.y_range);
+  Axis& xa = frame.xa;
+  Axis& ya = frame.ya;
+  xa = MakeAxis(p.x_scale, xl, xh, p.x_range);
+  ya = MakeAxis(p.y_scale, yl, yh, p.y_range);
   if (p.heat_map && !p.x_range) {  // maps fill their box exactly
     xa.lo = p.heat_map->x0;
     xa.hi = p.heat_map->x1;
@@ -412,61 +420,74 @@ void DrawPanel(Canvas& c, const Panel& p, const Box& cell) {
     ya.hi = p.heat_map->y1;
   }
   if (p.equal_aspect && xa.scale == Scale::kLinear && ya.scale == Scale::kLinear) {
-    const double sx = area.w / (xa.hi - xa.lo), sy = area.h / (ya.hi - ya.lo);
+    Box& a = frame.area;
+    const double sx = a.w / (xa.hi - xa.lo), sy = a.h / (ya.hi - ya.lo);
     const double s = std::min(sx, sy);
     const double w = (xa.hi - xa.lo) * s, h = (ya.hi - ya.lo) * s;
-    area.x += (area.w - w) / 2;
-    area.y += (area.h - h) / 2;
-    area.w = w;
-    area.h = h;
+    a.x += (a.w - w) / 2;
+    a.y += (a.h - h) / 2;
+    a.w = w;
+    a.h = h;
   }
-  auto X = [&](double v) { return area.x + xa.Map(v) * area.w; };
-  auto Y = [&](double v) { return area.y + area.h - ya.Map(v) * area.h; };
+  return frame;
+}
 
-  c.BeginClip(area);
+// Spans (full-height x ranges) and bands (filled between y_lo and y_hi).
+void DrawSpansAndBands(Canvas& c, const Panel& p, const PlotFrame& f) {
   for (const Span& s : p.spans) {
-    if (!xa.Valid(s.x0) || !xa.Valid(s.x1)) continue;
-    c.FillRect({X(s.x0), area.y, X(s.x1) - X(s.x0), area.h}, s.color, s.opacity);
+    if (!f.xa.Valid(s.x0) || !f.xa.Valid(s.x1)) continue;
+    c.FillRect({f.X(s.x0), f.area.y, f.X(s.x1) - f.X(s.x0), f.area.h}, s.color, s.opacity);
   }
   for (const Band& b : p.bands) {
     std::vector<Pt> poly;
     for (size_t i = 0; i < b.x.size() && i < b.y_hi.size(); ++i) {
-      if (xa.Valid(b.x[i]) && ya.Valid(b.y_hi[i])) poly.push_back({X(b.x[i]), Y(b.y_hi[i])});
+      if (f.xa.Valid(b.x[i]) && f.ya.Valid(b.y_hi[i]))
+        poly.push_back({f.X(b.x[i]), f.Y(b.y_hi[i])});
     }
     for (size_t i = std::min(b.x.size(), b.y_lo.size()); i-- > 0;) {
-      if (xa.Valid(b.x[i]) && ya.Valid(b.y_lo[i])) poly.push_back({X(b.x[i]), Y(b.y_lo[i])});
+      if (f.xa.Valid(b.x[i]) && f.ya.Valid(b.y_lo[i]))
+        poly.push_back({f.X(b.x[i]), f.Y(b.y_lo[i])});
     }
     c.Polygon(poly, b.color, b.opacity);
   }
-  double hm_lo = 0, hm_hi = 1;
-  if (p.heat_map) {
-    const HeatMap& h = *p.heat_map;
-    hm_lo = kInf;
-    hm_hi = -kInf;
-    for (double v : h.values) {
-      if (std::isfinite(v)) {
-        hm_lo = std::min(hm_lo, v);
-        hm_hi = std::max(hm_hi, v);
-      }
-    }
-    if (h.lo) hm_lo = *h.lo;
-    if (h.hi) hm_hi = *h.hi;
-    if (!(hm_hi > hm_lo)) hm_hi = hm_lo + 1;
-    const double cw = (h.x1 - h.x0) / std::max(h.nx, 1), ch = (h.y1 - h.y0) / std::max(h.ny, 1);
-    for (int iy = 0; iy < h.ny; ++iy) {
-      for (int ix = 0; ix < h.nx; ++ix) {
-        const size_t k = static_cast<size_t>(iy) * h.nx + ix;
-        if (k >= h.values.size() || !std::isfinite(h.values[k])) continue;
-        const double x0 = X(h.x0 + ix * cw), x1 = X(h.x0 + (ix + 1) * cw);
-        const double y0 = Y(h.y0 + iy * ch), y1 = Y(h.y0 + (iy + 1) * ch);
-        c.FillRect({x0, y1, x1 - x0 + 0.5, y0 - y1 + 0.5},
-                   Viridis((h.values[k] - hm_lo) / (hm_hi - hm_lo)), 1.0);
-      }
+}
+
+// The heat map's colour range: its finite values', or the given ends.
+void HeatMapRange(const HeatMap& h, double* lo, double* hi) {
+  *lo = kInf;
+  *hi = -kInf;
+  for (double v : h.values) {
+    if (std::isfinite(v)) {
+      *lo = std::min(*lo, v);
+      *hi = std::max(*hi, v);
     }
   }
+  if (h.lo) *lo = *h.lo;
+  if (h.hi) *hi = *h.hi;
+  if (!(*hi > *lo)) *hi = *lo + 1;
+}
+
+void DrawHeatMap(Canvas& c, const HeatMap& h, const PlotFrame& f, double lo, double hi) {
+  const double cw = (h.x1 - h.x0) / std::max(h.nx, 1), ch = (h.y1 - h.y0) / std::max(h.ny, 1);
+  for (int iy = 0; iy < h.ny; ++iy) {
+    for (int ix = 0; ix < h.nx; ++ix) {
+      const size_t k = static_cast<size_t>(iy) * h.nx + ix;
+      if (k >= h.values.size() || !std::isfinite(h.values[k])) continue;
+      const double x0 = f.X(h.x0 + ix * cw), x1 = f.X(h.x0 + (ix + 1) * cw);
+      const double y0 = f.Y(h.y0 + iy * ch), y1 = f.Y(h.y0 + (iy + 1) * ch);
+      c.FillRect({x0, y1, x1 - x0 + 0.5, y0 - y1 + 0.5}, Viridis((h.values[k] - lo) / (hi - lo)),
+                 1.0);
+    }
+  }
+}
+
+// Vertical lines, then each series: its line through the valid points (broken at invalid ones),
+// error bars and markers.
+void DrawLinesAndSeries(Canvas& c, const Panel& p, const PlotFrame& f) {
   for (const VLine& v : p.vlines) {
-    if (!xa.Valid(v.x)) continue;
-    c.Polyline({{X(v.x), area.y}, {X(v.x), area.y + area.h}}, v.color, v.line_width, v.dashed);
+    if (!f.xa.Valid(v.x)) continue;
+    c.Polyline({{f.X(v.x), f.area.y}, {f.X(v.x), f.area.y + f.area.h}}, v.color, v.line_width,
+               v.dashed);
   }
   for (const Series& s : p.series) {
     std::vector<Pt> run;
@@ -475,20 +496,20 @@ void DrawPanel(Canvas& c, const Panel& p, const Box& cell) {
       run.clear();
     };
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
-      if (!xa.Valid(s.x[i]) || !ya.Valid(s.y[i])) {
+      if (!f.xa.Valid(s.x[i]) || !f.ya.Valid(s.y[i])) {
         flush();
         continue;
       }
-      run.push_back({X(s.x[i]), Y(s.y[i])});
+      run.push_back({f.X(s.x[i]), f.Y(s.y[i])});
     }
     flush();
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
-      if (!xa.Valid(s.x[i]) || !ya.Valid(s.y[i])) continue;
-      const Pt pt{X(s.x[i]), Y(s.y[i])};
+      if (!f.xa.Valid(s.x[i]) || !f.ya.Valid(s.y[i])) continue;
+      const Pt pt{f.X(s.x[i]), f.Y(s.y[i])};
       if (i < s.y_error.size() && std::isfinite(s.y_error[i]) && s.y_error[i] > 0) {
         const double e = s.y_error[i];
-        const double top = Y(s.y[i] + e);
-        const double bottom = ya.Valid(s.y[i] - e) ? Y(s.y[i] - e) : area.y + area.h + 5;
+        const double top = f.Y(s.y[i] + e);
+        const double bottom = f.ya.Valid(s.y[i] - e) ? f.Y(s.y[i] - e) : f.area.y + f.area.h + 5;
         c.Polyline({{pt.x, top}, {pt.x, bottom}}, s.color, 1.0, false);
         c.Polyline({{pt.x - 3, top}, {pt.x + 3, top}}, s.color, 1.0, false);
         c.Polyline({{pt.x - 3, bottom}, {pt.x + 3, bottom}}, s.color, 1.0, false);
@@ -496,96 +517,120 @@ void DrawPanel(Canvas& c, const Panel& p, const Box& cell) {
       c.Dot(pt, s.marker, s.marker_size, s.color);
     }
   }
-  c.EndClip();
+}
 
-  // Axes, ticks and labels.
+// The frame, ticks with their labels, the axis labels and the title.
+void DrawAxes(Canvas& c, const Panel& p, const PlotFrame& f, const Box& cell) {
+  const Box& area = f.area;
   const Color ink = Black();
   c.StrokeRect(area, ink, 1.0);
-  const Ticks xt = AxisTicks(xa.lo, xa.hi, xa.scale);
+  const Ticks xt = AxisTicks(f.xa.lo, f.xa.hi, f.xa.scale);
   for (size_t i = 0; i < xt.values.size(); ++i) {
-    const double x = X(xt.values[i]);
+    const double x = f.X(xt.values[i]);
     if (x < area.x - 0.5 || x > area.x + area.w + 0.5) continue;
     const bool major = !xt.labels[i].empty();
     c.Polyline({{x, area.y + area.h}, {x, area.y + area.h - (major ? 6 : 3)}}, ink, 1.0, false);
-    if (major) c.Text({x, area.y + area.h + 14}, xt.labels[i], small, Anchor::kMiddle, false, ink);
+    if (major) {
+      c.Text({x, area.y + area.h + 14}, xt.labels[i], kSmallFontPx, Anchor::kMiddle, false, ink);
+    }
   }
-  const Ticks yt = AxisTicks(ya.lo, ya.hi, ya.scale);
+  const Ticks yt = AxisTicks(f.ya.lo, f.ya.hi, f.ya.scale);
   for (size_t i = 0; i < yt.values.size(); ++i) {
-    const double y = Y(yt.values[i]);
+    const double y = f.Y(yt.values[i]);
     if (y < area.y - 0.5 || y > area.y + area.h + 0.5) continue;
     const bool major = !yt.labels[i].empty();
     c.Polyline({{area.x, y}, {area.x + (major ? 6 : 3), y}}, ink, 1.0, false);
-    if (major) c.Text({area.x - 5, y}, yt.labels[i], small, Anchor::kEnd, false, ink);
+    if (major) c.Text({area.x - 5, y}, yt.labels[i], kSmallFontPx, Anchor::kEnd, false, ink);
   }
   if (!p.x_label.empty()) {
-    c.Text({area.x + area.w / 2, area.y + area.h + 36}, p.x_label, font, Anchor::kMiddle, false,
+    c.Text({area.x + area.w / 2, area.y + area.h + 36}, p.x_label, kFontPx, Anchor::kMiddle, false,
            ink);
   }
   if (!p.y_label.empty()) {
-    c.Text({cell.x + 14, area.y + area.h / 2}, p.y_label, font, Anchor::kMiddle, true, ink);
+    c.Text({cell.x + 14, area.y + area.h / 2}, p.y_label, kFontPx, Anchor::kMiddle, true, ink);
   }
   if (!p.title.empty()) {
-    c.Text({area.x + area.w / 2, cell.y + 16}, p.title, font + 1, Anchor::kMiddle, false, ink);
+    c.Text({area.x + area.w / 2, cell.y + 16}, p.title, kFontPx + 1, Anchor::kMiddle, false, ink);
   }
+}
 
-  // Colour bar.
+// The heat map's colour bar, right of the plot, with its ticks and label.
+void DrawColorBar(Canvas& c, const HeatMap& h, const Box& area, double lo, double hi) {
+  const Color ink = Black();
+  const Box bar{area.x + area.w + 14, area.y, 16, area.h};
+  const int steps = 64;
+  for (int i = 0; i < steps; ++i) {
+    const double y0 = bar.y + bar.h * (1.0 - (i + 1.0) / steps);
+    c.FillRect({bar.x, y0, bar.w, bar.h / steps + 0.5}, Viridis((i + 0.5) / steps), 1.0);
+  }
+  c.StrokeRect(bar, ink, 1.0);
+  const Ticks bt = AxisTicks(lo, hi, Scale::kLinear);
+  for (size_t i = 0; i < bt.values.size(); ++i) {
+    if (bt.labels[i].empty()) continue;
+    const double y = bar.y + bar.h * (1.0 - (bt.values[i] - lo) / (hi - lo));
+    if (y < bar.y - 0.5 || y > bar.y + bar.h + 0.5) continue;
+    c.Polyline({{bar.x + bar.w, y}, {bar.x + bar.w + 4, y}}, ink, 1.0, false);
+    c.Text({bar.x + bar.w + 6, y}, bt.labels[i], kSmallFontPx, Anchor::kStart, false, ink);
+  }
+  if (!h.label.empty()) {
+    c.Text({bar.x + bar.w + 64, bar.y + bar.h / 2}, h.label, kSmallFontPx, Anchor::kMiddle, true,
+           ink);
+  }
+}
+
+// The legend, top right inside the plot: labelled bands, then labelled series.
+void DrawLegend(Canvas& c, const Panel& p, const Box& area) {
+  struct Entry {
+    std::string label;
+    Color color;
+    bool line, dashed, band;
+    Marker marker;
+  };
+  std::vector<Entry> entries;
+  for (const Band& b : p.bands) {
+    if (!b.label.empty()) entries.push_back({b.label, b.color, false, false, true, Marker::kNone});
+  }
+  for (const Series& s : p.series) {
+    if (!s.label.empty()) entries.push_back({s.label, s.color, s.line, s.dashed, false, s.marker});
+  }
+  if (entries.empty()) return;
+  double w = 0;
+  for (const Entry& e : entries) w = std::max(w, TextWidth(e.label, kSmallFontPx));
+  const double row = 18, bw = w + 44, bh = row * entries.size() + 8;
+  const Box box{area.x + area.w - bw - 8, area.y + 8, bw, bh};
+  c.FillRect(box, {255, 255, 255}, 0.85);
+  c.StrokeRect(box, {160, 160, 160}, 1.0);
+  for (size_t i = 0; i < entries.size(); ++i) {
+    const Entry& e = entries[i];
+    const double y = box.y + 4 + row * (i + 0.5);
+    const double x = box.x + 6;
+    if (e.band) c.FillRect({x, y - 5, 24, 10}, e.color, 0.35);
+    if (e.line) c.Polyline({{x, y}, {x + 24, y}}, e.color, 2.0, e.dashed);
+    c.Dot({x + 12, y}, e.marker, 4.0, e.color);
+    c.Text({x + 32, y}, e.label, kSmallFontPx, Anchor::kStart, false, Black());
+  }
+}
+
+void DrawPanel(Canvas& c, const Panel& p, const Box& cell) {
+  const bool colorbar = p.heat_map.has_value();
+  const Box area{cell.x + 78, cell.y + (p.title.empty() ? 14 : 34),
+                 cell.w - 78 - (colorbar ? 124 : 18), cell.h - (p.title.empty() ? 14 : 34) - 52};
+  if (area.w < 20 || area.h < 20) return;
+  const PlotFrame frame = PanelFrame(p, area);
+
+  c.BeginClip(frame.area);
+  DrawSpansAndBands(c, p, frame);
+  double hm_lo = 0, hm_hi = 1;
   if (p.heat_map) {
-    const Box bar{area.x + area.w + 14, area.y, 16, area.h};
-    const int steps = 64;
-    for (int i = 0; i < steps; ++i) {
-      const double y0 = bar.y + bar.h * (1.0 - (i + 1.0) / steps);
-      c.FillRect({bar.x, y0, bar.w, bar.h / steps + 0.5}, Viridis((i + 0.5) / steps), 1.0);
-    }
-    c.StrokeRect(bar, ink, 1.0);
-    const Ticks bt = AxisTicks(hm_lo, hm_hi, Scale::kLinear);
-    for (size_t i = 0; i < bt.values.size(); ++i) {
-      if (bt.labels[i].empty()) continue;
-      const double y = bar.y + bar.h * (1.0 - (bt.values[i] - hm_lo) / (hm_hi - hm_lo));
-      if (y < bar.y - 0.5 || y > bar.y + bar.h + 0.5) continue;
-      c.Polyline({{bar.x + bar.w, y}, {bar.x + bar.w + 4, y}}, ink, 1.0, false);
-      c.Text({bar.x + bar.w + 6, y}, bt.labels[i], small, Anchor::kStart, false, ink);
-    }
-    if (!p.heat_map->label.empty()) {
-      c.Text({bar.x + bar.w + 64, bar.y + bar.h / 2}, p.heat_map->label, small, Anchor::kMiddle,
-             true, ink);
-    }
+    HeatMapRange(*p.heat_map, &hm_lo, &hm_hi);
+    DrawHeatMap(c, *p.heat_map, frame, hm_lo, hm_hi);
   }
+  DrawLinesAndSeries(c, p, frame);
+  c.EndClip();
 
-  // Legend, top right inside the plot.
-  if (p.legend) {
-    struct Entry {
-      std::string label;
-      Color color;
-      bool line, dashed, band;
-      Marker marker;
-    };
-    std::vector<Entry> entries;
-    for (const Band& b : p.bands) {
-      if (!b.label.empty())
-        entries.push_back({b.label, b.color, false, false, true, Marker::kNone});
-    }
-    for (const Series& s : p.series) {
-      if (!s.label.empty())
-        entries.push_back({s.label, s.color, s.line, s.dashed, false, s.marker});
-    }
-    if (!entries.empty()) {
-      double w = 0;
-      for (const Entry& e : entries) w = std::max(w, TextWidth(e.label, small));
-      const double row = 18, bw = w + 44, bh = row * entries.size() + 8;
-      const Box box{area.x + area.w - bw - 8, area.y + 8, bw, bh};
-      c.FillRect(box, {255, 255, 255}, 0.85);
-      c.StrokeRect(box, {160, 160, 160}, 1.0);
-      for (size_t i = 0; i < entries.size(); ++i) {
-        const Entry& e = entries[i];
-        const double y = box.y + 4 + row * (i + 0.5);
-        const double x = box.x + 6;
-        if (e.band) c.FillRect({x, y - 5, 24, 10}, e.color, 0.35);
-        if (e.line) c.Polyline({{x, y}, {x + 24, y}}, e.color, 2.0, e.dashed);
-        c.Dot({x + 12, y}, e.marker, 4.0, e.color);
-        c.Text({x + 32, y}, e.label, small, Anchor::kStart, false, Black());
-      }
-    }
-  }
+  DrawAxes(c, p, frame, cell);
+  if (p.heat_map) DrawColorBar(c, *p.heat_map, frame.area, hm_lo, hm_hi);
+  if (p.legend) DrawLegend(c, p, frame.area);
 }
 
 void Draw(Canvas& c, const Figure& f) {
