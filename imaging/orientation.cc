@@ -7,6 +7,7 @@
 #include <cstring>
 #include <limits>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <stdexcept>
 
 #include "imaging/image_io.h"
@@ -338,36 +339,54 @@ Chord ChordOf(double px,
   return chord;
 }
 
-GrainOrientation MeasureOne(const cv::Mat& uv,
-                            double full_scale,
-                            const GrainCircle& grain,
-                            const OrientationOptions& o,
-                            Workspace& ws) {
-  GrainOrientation result;
-  result.no_bar = true;
-  const double cx = grain.x_px, cy = grain.y_px;
-  const double radius = grain.radius_px - o.rim_pad_px;  // of the mask
+// A grain's mask in the UV image: the disk of radius R - rim_pad about the grain's centre, and
+// the box of it that the image holds (the crop).
+struct GrainMask {
+  double cx = 0.0, cy = 0.0;  // centre, image coordinates
+  double radius = 0.0;
+  int width = 0, height = 0;         // of the image
+  int x0 = 0, y0 = 0, w = 0, h = 0;  // the crop's box in the image
+  double ccx = 0.0, ccy = 0.0;       // centre in crop coordinates
+};
+
+// The grain's mask, or none when the grain is not finite, too small, or wholly outside the
+// image. Sets result->bar_clipped when the mask is cut by the image edge.
+std::optional<GrainMask> MaskOf(const cv::Mat& uv,
+                                const GrainCircle& grain,
+                                const OrientationOptions& o,
+                                GrainOrientation* result) {
+  GrainMask mask;
+  const double cx = mask.cx = grain.x_px, cy = mask.cy = grain.y_px;
+  const double radius = mask.radius = grain.radius_px - o.rim_pad_px;  // of the mask
   if (!std::isfinite(cx) || !std::isfinite(cy) || !std::isfinite(grain.radius_px) ||
       !(radius >= 1.0)) {
-    return result;
+    return std::nullopt;
   }
-  const int width = uv.cols, height = uv.rows;
+  const int width = mask.width = uv.cols, height = mask.height = uv.rows;
   const bool mask_cut = cx - radius < 0.0 || cx + radius > width - 1.0 || cy - radius < 0.0 ||
                         cy + radius > height - 1.0;
-  result.bar_clipped = mask_cut;  // until a bar is found
+  result->bar_clipped = mask_cut;  // until a bar is found
 
   // The mask's box, clipped to the image (computed in double: centres may be far outside).
   const double bx0 = std::max(0.0, std::ceil(cx - radius));
   const double bx1 = std::min(width - 1.0, std::floor(cx + radius));
   const double by0 = std::max(0.0, std::ceil(cy - radius));
   const double by1 = std::min(height - 1.0, std::floor(cy + radius));
-  if (bx0 > bx1 || by0 > by1) return result;
-  const int x0 = static_cast<int>(bx0), y0 = static_cast<int>(by0);
-  const int w = static_cast<int>(bx1) - x0 + 1, h = static_cast<int>(by1) - y0 + 1;
-  uv(cv::Rect(x0, y0, w, h)).convertTo(ws.crop, CV_32F, 1.0 / full_scale);
-  const double ccx = cx - x0, ccy = cy - y0;  // centre in crop coordinates
+  if (bx0 > bx1 || by0 > by1) return std::nullopt;
+  mask.x0 = static_cast<int>(bx0);
+  mask.y0 = static_cast<int>(by0);
+  mask.w = static_cast<int>(bx1) - mask.x0 + 1;
+  mask.h = static_cast<int>(by1) - mask.y0 + 1;
+  mask.ccx = cx - mask.x0;
+  mask.ccy = cy - mask.y0;
+  return mask;
+}
 
-  // 1. Mask spans and the histogram of the masked pixels.
+// 1. Mask spans and the partial histograms of the masked pixels of the crop; returns the number
+// of masked pixels.
+long long MaskSpansAndHistogram(const GrainMask& mask, Workspace& ws) {
+  const int w = mask.w, h = mask.h;
+  const double radius = mask.radius, ccx = mask.ccx, ccy = mask.ccy;
   ws.span_lo.assign(h, 0);
   ws.span_hi.assign(h, -1);
   ws.sub_histograms.assign(kSubHistograms * kHistogramBins, 0);
@@ -406,17 +425,21 @@ GrainOrientation MeasureOne(const cv::Mat& uv,
     }
     for (; i < n; ++i) ++h0[bins[i]];
   }
-  if (mask_pixels < std::max(o.min_bar_pixels, 2)) return result;
+  return mask_pixels;
+}
+
+// The partial histograms summed.
+void MergeHistograms(Workspace& ws) {
   ws.histogram.assign(kHistogramBins, 0);
   for (int k = 0; k < kSubHistograms; ++k) {
     for (int i = 0; i < kHistogramBins; ++i) {
       ws.histogram[i] += ws.sub_histograms[k * kHistogramBins + i];
     }
   }
+}
 
-  // 2. Otsu's classes, the noise, and Otsu's binary crop.
-  MaskStats stats;
-  if (!ComputeMaskStats(ws, &stats)) return result;
+// 2. Otsu's binary crop: 255 on the masked pixels of a bin >= dark_bins.
+void OtsuBinary(const MaskStats& stats, int w, int h, Workspace& ws) {
   ws.binary.create(h, w, CV_8U);
   ws.binary.setTo(0);
   const float split = static_cast<float>(stats.dark_bins);  // bright: bin >= dark_bins
@@ -429,62 +452,69 @@ GrainOrientation MeasureOne(const cv::Mat& uv,
       out[lo + i] = static_cast<uchar>(-static_cast<int>(row[lo + i] * kHistogramBins >= split));
     }
   }
-  const double contrast = stats.bright_mean - stats.dark_mean;
-  if (stats.bright_pixels == 0 || stats.bright_pixels == mask_pixels || contrast < o.min_contrast ||
-      contrast < o.min_contrast_to_noise * stats.noise || stats.bright_pixels < o.min_bar_pixels) {
-    return result;
-  }
+}
 
-  // 3. Binary crop: Otsu's is made; kAdaptive replaces it.
-  int binary_pixels = static_cast<int>(stats.bright_pixels);
-  if (o.binarization == Binarization::kAdaptive) {
-    ws.binary.setTo(0);
-    binary_pixels = 0;
-    // Local mean over the masked pixels only, from integral images of crop × mask and mask.
-    ws.masked.create(h, w, CV_32F);
-    ws.masked.setTo(0);
-    ws.weight.create(h, w, CV_8U);
-    ws.weight.setTo(0);
-    for (int y = 0; y < h; ++y) {
-      const float* row = ws.crop.ptr<float>(y);
-      float* m = ws.masked.ptr<float>(y);
-      uchar* k = ws.weight.ptr<uchar>(y);
-      for (int x = ws.span_lo[y]; x <= ws.span_hi[y]; ++x) {
-        m[x] = row[x];
-        k[x] = 1;
-      }
+// 3. kAdaptive's binary crop, in place of Otsu's: a masked pixel is bright when it exceeds the
+// mean of the masked pixels of its block by adaptive_offset x the contrast. Returns the number
+// of bright pixels.
+int AdaptiveBinary(const OrientationOptions& o, double contrast, int w, int h, Workspace& ws) {
+  ws.binary.setTo(0);
+  int binary_pixels = 0;
+  // Local mean over the masked pixels only, from integral images of crop × mask and mask.
+  ws.masked.create(h, w, CV_32F);
+  ws.masked.setTo(0);
+  ws.weight.create(h, w, CV_8U);
+  ws.weight.setTo(0);
+  for (int y = 0; y < h; ++y) {
+    const float* row = ws.crop.ptr<float>(y);
+    float* m = ws.masked.ptr<float>(y);
+    uchar* k = ws.weight.ptr<uchar>(y);
+    for (int x = ws.span_lo[y]; x <= ws.span_hi[y]; ++x) {
+      m[x] = row[x];
+      k[x] = 1;
     }
-    cv::integral(ws.masked, ws.masked_sum, CV_64F);
-    cv::integral(ws.weight, ws.weight_sum, CV_32S);
-    const int r = o.adaptive_block_px / 2;
-    const double offset = o.adaptive_offset * contrast;
-    for (int y = 0; y < h; ++y) {
-      const int ya = std::max(0, y - r), yb = std::min(h, y + r + 1);
-      const double* sa = ws.masked_sum.ptr<double>(ya);
-      const double* sb = ws.masked_sum.ptr<double>(yb);
-      const int* ka = ws.weight_sum.ptr<int>(ya);
-      const int* kb = ws.weight_sum.ptr<int>(yb);
-      const float* row = ws.crop.ptr<float>(y);
-      uchar* out = ws.binary.ptr<uchar>(y);
-      for (int x = ws.span_lo[y]; x <= ws.span_hi[y]; ++x) {
-        const int xa = std::max(0, x - r), xb = std::min(w, x + r + 1);
-        const double sum = sb[xb] - sa[xb] - sb[xa] + sa[xa];
-        const int count = kb[xb] - ka[xb] - kb[xa] + ka[xa];  // >= 1: the pixel itself
-        if ((row[x] - offset) * count > sum) {                // row[x] > sum / count + offset
-          out[x] = 255;
-          ++binary_pixels;
-        }
+  }
+  cv::integral(ws.masked, ws.masked_sum, CV_64F);
+  cv::integral(ws.weight, ws.weight_sum, CV_32S);
+  const int r = o.adaptive_block_px / 2;
+  const double offset = o.adaptive_offset * contrast;
+  for (int y = 0; y < h; ++y) {
+    const int ya = std::max(0, y - r), yb = std::min(h, y + r + 1);
+    const double* sa = ws.masked_sum.ptr<double>(ya);
+    const double* sb = ws.masked_sum.ptr<double>(yb);
+    const int* ka = ws.weight_sum.ptr<int>(ya);
+    const int* kb = ws.weight_sum.ptr<int>(yb);
+    const float* row = ws.crop.ptr<float>(y);
+    uchar* out = ws.binary.ptr<uchar>(y);
+    for (int x = ws.span_lo[y]; x <= ws.span_hi[y]; ++x) {
+      const int xa = std::max(0, x - r), xb = std::min(w, x + r + 1);
+      const double sum = sb[xb] - sa[xb] - sb[xa] + sa[xa];
+      const int count = kb[xb] - ka[xb] - kb[xa] + ka[xa];  // >= 1: the pixel itself
+      if ((row[x] - offset) * count > sum) {                // row[x] > sum / count + offset
+        out[x] = 255;
+        ++binary_pixels;
       }
     }
   }
-  if (binary_pixels < o.min_bar_pixels) return result;
+  return binary_pixels;
+}
 
-  // 4. Hough: the strongest line through (near) the centre.
+// The bar the Hough transform finds: the line in ws.lines, its support, and the line as its
+// point nearest the grain centre and a direction, in crop coordinates.
+struct HoughBar {
+  int best = -1;
+  double votes = 0.0;
+  Line line;
+};
+
+// 4. Hough: the strongest line through (near) the centre. False when there is none, or it is too
+// short for a bar across the disk (a spot, a scratch).
+bool FindBar(const GrainMask& mask, const OrientationOptions& o, Workspace& ws, HoughBar* bar) {
   const double rho_res = o.hough_distance_resolution_px;
   const double theta_res = o.hough_angle_resolution_deg * kDegree;
-  RunMidpoints(ws, ccx, ccy);
-  const int threshold = std::max(kMinHoughVotes, static_cast<int>(0.1 * radius / rho_res));
-  if (static_cast<int>(ws.points.size()) <= threshold) return result;
+  RunMidpoints(ws, mask.ccx, mask.ccy);
+  const int threshold = std::max(kMinHoughVotes, static_cast<int>(0.1 * mask.radius / rho_res));
+  if (static_cast<int>(ws.points.size()) <= threshold) return false;
   const double band_rho = o.hough_centre_band_px + 0.5 * rho_res;
   cv::HoughLinesPointSet(ws.points, ws.lines, kMaxHoughLines, threshold, -band_rho, band_rho,
                          rho_res, 0.0, kPi, theta_res);
@@ -498,31 +528,49 @@ GrainOrientation MeasureOne(const cv::Mat& uv,
       best_votes = votes;
     }
   }
-  if (best < 0) return result;
+  if (best < 0) return false;
   // The Hough line as its point nearest the grain centre and a direction, in crop coordinates.
   const double rho = ws.lines[best][1], normal = ws.lines[best][2];
-  Line line{ccx + rho * std::cos(normal), ccy + rho * std::sin(normal), normal + 0.5 * kPi};
+  Line line{mask.ccx + rho * std::cos(normal), mask.ccy + rho * std::sin(normal),
+            normal + 0.5 * kPi};
   // A bar spans the disk: a shorter line (a spot, a scratch) is not one.
-  const Chord hough_chord =
-      ChordOf(line.px + x0, line.py + y0, line.angle, cx, cy, radius, width, height);
-  if (best_votes < o.min_bar_length_fraction * hough_chord.visible) return result;
+  const Chord hough_chord = ChordOf(line.px + mask.x0, line.py + mask.y0, line.angle, mask.cx,
+                                    mask.cy, mask.radius, mask.width, mask.height);
+  if (best_votes < o.min_bar_length_fraction * hough_chord.visible) return false;
+  bar->best = best;
+  bar->votes = best_votes;
+  bar->line = line;
+  return true;
+}
 
-  // 5. Refinement.
+// 5. Refinement: the principal axis of the bright pixels near the line, each pass within half
+// the bar's width plus the margin of the last. Returns the band half-width at the end.
+double RefineBar(const OrientationOptions& o, double dark_mean, const Workspace& ws, Line* line) {
   double band = o.refine_band_px;
   if (o.refine) {
     for (int i = 0; i < o.refine_iterations; ++i) {
-      Line refined = line;
+      Line refined = *line;
       double bar_width = 0.0;
-      if (!RefineOnce(ws, stats.dark_mean, band, &refined, &bar_width)) break;
-      line = refined;
+      if (!RefineOnce(ws, dark_mean, band, &refined, &bar_width)) break;
+      *line = refined;
       band = 0.5 * bar_width + o.refine_margin_px;
     }
   }
-  const double theta = NormalizeAngle(line.angle);
+  return band;
+}
 
-  // 6. Ambiguity: the strongest distinct line, anywhere in the disk, among the bright pixels the
-  // bar does not explain.
-  ForEachBandRun(ws, line, band, [&](int y, int lo, int hi) {
+// 6. Ambiguity: the support of the strongest distinct line, anywhere in the disk, among the
+// bright pixels the bar (within `band` of it) does not explain.
+double RivalVotes(const GrainMask& mask,
+                  const OrientationOptions& o,
+                  const HoughBar& bar,
+                  double band,
+                  int binary_pixels,
+                  Workspace& ws) {
+  const double rho_res = o.hough_distance_resolution_px;
+  const double theta_res = o.hough_angle_resolution_deg * kDegree;
+  const double theta = NormalizeAngle(bar.line.angle);
+  ForEachBandRun(ws, bar.line, band, [&](int y, int lo, int hi) {
     uchar* out = ws.binary.ptr<uchar>(y);
     for (int x = lo; x <= hi; ++x) {
       binary_pixels -= out[x] != 0;
@@ -532,11 +580,11 @@ GrainOrientation MeasureOne(const cv::Mat& uv,
   // The weakest rival that matters for the confidence: 10% of the winner. Every pixel is in one
   // row run and one column run, so n pixels give at most 2 n votes.
   const int residual_threshold =
-      std::max(kMinHoughVotes, static_cast<int>(0.1 * ws.lines[best][0]));
+      std::max(kMinHoughVotes, static_cast<int>(0.1 * ws.lines[bar.best][0]));
   double second_votes = 0.0;
   if (2 * binary_pixels > residual_threshold) {
-    RunMidpoints(ws, ccx, ccy);
-    const double disk_rho = radius + 0.5 * rho_res;
+    RunMidpoints(ws, mask.ccx, mask.ccy);
+    const double disk_rho = mask.radius + 0.5 * rho_res;
     cv::HoughLinesPointSet(ws.points, ws.lines, kMaxHoughLines, residual_threshold, -disk_rho,
                            disk_rho, rho_res, 0.0, kPi, theta_res);
     for (const cv::Vec3d& l : ws.lines) {
@@ -544,12 +592,57 @@ GrainOrientation MeasureOne(const cv::Mat& uv,
       second_votes = std::max(second_votes, LineSupport(ws.points, l, rho_res));
     }
   }
+  return second_votes;
+}
 
+GrainOrientation MeasureOne(const cv::Mat& uv,
+                            double full_scale,
+                            const GrainCircle& grain,
+                            const OrientationOptions& o,
+                            Workspace& ws) {
+  GrainOrientation result;
+  result.no_bar = true;
+  const std::optional<GrainMask> found = MaskOf(uv, grain, o, &result);
+  if (!found) return result;
+  const GrainMask& mask = *found;
+  const int w = mask.w, h = mask.h;
+  uv(cv::Rect(mask.x0, mask.y0, w, h)).convertTo(ws.crop, CV_32F, 1.0 / full_scale);
+
+  // 1. Mask spans and the histogram of the masked pixels.
+  const long long mask_pixels = MaskSpansAndHistogram(mask, ws);
+  if (mask_pixels < std::max(o.min_bar_pixels, 2)) return result;
+  MergeHistograms(ws);
+
+  // 2. Otsu's classes, the noise, and Otsu's binary crop.
+  MaskStats stats;
+  if (!ComputeMaskStats(ws, &stats)) return result;
+  OtsuBinary(stats, w, h, ws);
+  const double contrast = stats.bright_mean - stats.dark_mean;
+  if (stats.bright_pixels == 0 || stats.bright_pixels == mask_pixels || contrast < o.min_contrast ||
+      contrast < o.min_contrast_to_noise * stats.noise || stats.bright_pixels < o.min_bar_pixels) {
+    return result;
+  }
+
+  // 3. Binary crop: Otsu's is made; kAdaptive replaces it.
+  int binary_pixels = static_cast<int>(stats.bright_pixels);
+  if (o.binarization == Binarization::kAdaptive)
+    binary_pixels = AdaptiveBinary(o, contrast, w, h, ws);
+  if (binary_pixels < o.min_bar_pixels) return result;
+
+  // 4. Hough, 5. refinement, 6. ambiguity.
+  HoughBar bar;
+  if (!FindBar(mask, o, ws, &bar)) return result;
+  const double band = RefineBar(o, stats.dark_mean, ws, &bar.line);
+  const double theta = NormalizeAngle(bar.line.angle);
+  const double second_votes = RivalVotes(mask, o, bar, band, binary_pixels, ws);
+
+  const double best_votes = bar.votes;
+  const Line& line = bar.line;
   result.no_bar = false;
   result.theta_rad = theta;
   result.ambiguous_bar = second_votes >= o.ambiguity_ratio * best_votes;
-  const Chord chord =
-      ChordOf(line.px + x0, line.py + y0, line.angle, cx, cy, radius, width, height);
+  const Chord chord = ChordOf(line.px + mask.x0, line.py + mask.y0, line.angle, mask.cx, mask.cy,
+                              mask.radius, mask.width, mask.height);
   result.bar_clipped = chord.visible < chord.full - 1e-9;
   const double margin = std::clamp(1.0 - second_votes / best_votes, 0.0, 1.0);
   const double contrast_score =
