@@ -418,27 +418,40 @@ double BorderGrainFraction(const Scene& scene) {
   return covered / (2.0 * (scene.image.width + scene.image.height));
 }
 
-CrowdedFrame MakeCrowdedFrame(const CrowdedFrameOptions& o) {
-  o.Check();
+namespace {
+
+// The image's rectangle for options `o`: pixel centres on integers.
+Rect ViewOf(const CrowdedFrameOptions& o) {
+  return {-0.5, -0.5, o.width_px - 0.5, o.height_px - 0.5};
+}
+
+// The packing whose best window comes nearest the request, the shift that takes that window
+// into view, and the packings made.
+struct BestWindow {
+  PackingResult packing;
+  double dx = 0.0, dy = 0.0;
+  int attempts = 0;
+};
+
+// Packings at a corrected cell fraction until the best window meets the tolerance. A loaded
+// frame takes the window closest to the request. An unloaded one (no forces to keep) wants a
+// window at most kMaxDilation^2 denser than the request, then dilates the centres about the
+// image centre until phi in view is the request: it only opens gaps.
+BestWindow FindWindow(const CrowdedFrameOptions& o) {
   const int w = o.width_px, h = o.height_px;
-  const Rect view{-0.5, -0.5, w - 0.5, h - 0.5};
+  const Rect view = ViewOf(o);
   const double view_area = static_cast<double>(w) * h;
   const double max_shift = kMaxShiftRadii * o.large_radius_px;
-
-  // Packings at a corrected cell fraction until the best window meets the tolerance. A loaded
-  // frame takes the window closest to the request. An unloaded one (no forces to keep) wants a
-  // window at most kMaxDilation^2 denser than the request, then dilates the centres about the
-  // image centre until phi in view is the request: it only opens gaps.
   const double target = o.loaded ? o.phi_in_view : kDilationAim * o.phi_in_view;
   auto window_error = [&](double phi) {
     if (o.loaded) return std::abs(phi - o.phi_in_view);
     const double hi = kMaxDilation * kMaxDilation * o.phi_in_view;
     return phi < o.phi_in_view ? o.phi_in_view - phi : std::max(0.0, phi - hi);
   };
-  PackingResult best_packing;
-  double best_dx = 0.0, best_dy = 0.0, best_error = std::numeric_limits<double>::infinity();
+  BestWindow best;
+  double best_error = std::numeric_limits<double>::infinity();
   double phi_cell = o.phi_in_view;
-  int attempts = 0;
+  int& attempts = best.attempts;
   while (attempts < o.max_attempts && best_error > o.phi_tolerance) {
     PackingResult packing = MakeVirtualPacking(o, phi_cell, attempts);
     ++attempts;
@@ -466,45 +479,50 @@ CrowdedFrame MakeCrowdedFrame(const CrowdedFrameOptions& o) {
     }
     if (attempt_error < best_error) {
       best_error = attempt_error;
-      best_dx = attempt_dx;
-      best_dy = attempt_dy;
-      best_packing = std::move(packing);
+      best.dx = attempt_dx;
+      best.dy = attempt_dy;
+      best.packing = std::move(packing);
     }
     // The mean over windows estimates the in-view fraction this cell fraction gives.
     phi_cell = std::clamp(phi_cell + (target - phi_sum / windows), 0.3, kMaxPhiCell);
   }
-  std::vector<Grain> placed = best_packing.scene.grains;
-  for (Grain& g : placed) {
-    g.x_px += best_dx;
-    g.y_px += best_dy;
-  }
-  if (!o.loaded) {
-    // Bisection on the dilation: phi(1) >= request >= phi(kMaxDilation) when the window is in
-    // range; otherwise the nearer end.
-    const double cx = 0.5 * (w - 1), cy = 0.5 * (h - 1);
-    auto phi_at = [&](double scale) {
-      const std::vector<Grain> g = Dilated(placed, scale, cx, cy);
-      return GrainAreaInRect(g, Lenses(g), 0.0, 0.0, view) / view_area;
-    };
-    double lo = 1.0, hi = kMaxDilation;
-    if (phi_at(lo) > o.phi_in_view) {
-      if (phi_at(hi) >= o.phi_in_view) {
-        lo = hi;
-      } else {
-        for (int it = 0; it < kDilationSteps; ++it) {
-          const double mid = 0.5 * (lo + hi);
-          (phi_at(mid) > o.phi_in_view ? lo : hi) = mid;
-        }
-      }
-      placed = Dilated(placed, lo, cx, cy);
-    }
-  }
+  return best;
+}
 
-  // The window: grains meeting the image, renumbered 0..n-1 in packing order.
-  const std::vector<Grain>& all = placed;
-  std::unordered_map<int, int> new_id;
+// An unloaded frame's centres dilated about the image centre until phi in view is the request.
+// Bisection on the dilation: phi(1) >= request >= phi(kMaxDilation) when the window is in
+// range; otherwise the nearer end.
+void DilateToRequest(const CrowdedFrameOptions& o, std::vector<Grain>* placed) {
+  const int w = o.width_px, h = o.height_px;
+  const Rect view = ViewOf(o);
+  const double view_area = static_cast<double>(w) * h;
+  const double cx = 0.5 * (w - 1), cy = 0.5 * (h - 1);
+  auto phi_at = [&](double scale) {
+    const std::vector<Grain> g = Dilated(*placed, scale, cx, cy);
+    return GrainAreaInRect(g, Lenses(g), 0.0, 0.0, view) / view_area;
+  };
+  double lo = 1.0, hi = kMaxDilation;
+  if (phi_at(lo) > o.phi_in_view) {
+    if (phi_at(hi) >= o.phi_in_view) {
+      lo = hi;
+    } else {
+      for (int it = 0; it < kDilationSteps; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (phi_at(mid) > o.phi_in_view ? lo : hi) = mid;
+      }
+    }
+    *placed = Dilated(*placed, lo, cx, cy);
+  }
+}
+
+// The window: grains meeting the image, renumbered 0..n-1 in packing order (new_id: packing id
+// -> scene id).
+Scene WindowScene(const CrowdedFrameOptions& o,
+                  const std::vector<Grain>& all,
+                  std::unordered_map<int, int>* new_id) {
+  const Rect view = ViewOf(o);
   Scene scene;
-  scene.image = {w, h, o.px_per_mm};
+  scene.image = {o.width_px, o.height_px, o.px_per_mm};
   for (const Grain& g : all) {
     const double x = g.x_px, y = g.y_px;
     if (!DiskMeetsRect(x, y, g.radius_px, view)) continue;
@@ -512,17 +530,22 @@ CrowdedFrame MakeCrowdedFrame(const CrowdedFrameOptions& o) {
     kept.x_px = x;
     kept.y_px = y;
     kept.id = static_cast<int>(scene.grains.size());
-    new_id[g.id] = kept.id;
+    (*new_id)[g.id] = kept.id;
     scene.grains.push_back(std::move(kept));
   }
-  CrowdedFrameReport report;
-  report.attempts = attempts;
-  report.packing = best_packing.report;
-  // Contacts: kept whole (balance), partners renumbered or -1 when off the image; none if
-  // unloaded. The margin keeps the walls away from every kept grain.
+  return scene;
+}
+
+// Contacts: kept whole (balance), partners renumbered or -1 when off the image; none if
+// unloaded. The margin keeps the walls away from every kept grain. A loaded frame's forces are
+// scaled by one common factor to the requested mean pressure.
+void KeepContacts(const CrowdedFrameOptions& o,
+                  const std::unordered_map<int, int>& new_id,
+                  Scene* scene,
+                  CrowdedFrameReport* report) {
   int bearing = 0;
   double pressure_sum = 0.0;
-  for (Grain& g : scene.grains) {
+  for (Grain& g : scene->grains) {
     if (!o.loaded) {
       g.contacts.clear();
       continue;
@@ -547,75 +570,100 @@ CrowdedFrame MakeCrowdedFrame(const CrowdedFrameOptions& o) {
     }
     // One common factor keeps every grain's balance and sets the mean pressure.
     const double factor = o.pressure_N_per_m / (pressure_sum / bearing);
-    for (Grain& g : scene.grains) {
+    for (Grain& g : scene->grains) {
       for (Contact& c : g.contacts) c.normal_N *= factor;
     }
-    report.mean_pressure_N_per_m = o.pressure_N_per_m;
+    report->mean_pressure_N_per_m = o.pressure_N_per_m;
   }
-  for (const Grain& g : scene.grains) report.loaded_grains += g.Loaded();
+  for (const Grain& g : scene->grains) report->loaded_grains += g.Loaded();
+}
 
-  // Images and effects.
+// The images asked for, and the effects: rim, illumination gradient, vignette, blur then noise.
+void AddImagesAndEffects(const CrowdedFrameOptions& o, Scene* scene) {
   if (o.white) {
     WhiteImageSpec spec;
     spec.bit_depth = o.bit_depth;
     spec.background = o.background;
     spec.grain = o.grain;
-    scene.white = spec;
+    scene->white = spec;
   }
   if (o.polarized) {
     PolarizedImageSpec spec;
     spec.bit_depth = o.bit_depth;
     spec.field = o.field;
     spec.background_level = o.polarized_background;
-    scene.polarized = spec;
+    scene->polarized = spec;
     if (o.rim_width_px > 0.0) {
       Effect rim;
       rim.type = EffectType::kRim;
       rim.images = {ImageKind::kPolarized};
       rim.width_px = o.rim_width_px;
       rim.level = o.rim_level;
-      scene.effects.push_back(rim);
+      scene->effects.push_back(rim);
     }
   }
   if (o.uv) {
     UvImageSpec spec;
     spec.bit_depth = o.bit_depth;
-    scene.uv = spec;
+    scene->uv = spec;
   }
   if (o.illumination_amplitude != 0.0) {
     Effect e;
     e.type = EffectType::kIlluminationGradient;
     e.amplitude = o.illumination_amplitude;
     e.direction_rad = o.illumination_direction_rad;
-    scene.effects.push_back(e);
+    scene->effects.push_back(e);
   }
   if (o.vignette_strength > 0.0) {
     Effect e;
     e.type = EffectType::kVignette;
     e.strength = o.vignette_strength;
-    scene.effects.push_back(e);
+    scene->effects.push_back(e);
   }
   if (o.blur_sigma_px > 0.0 || o.noise_sigma > 0.0) {
     for (const Effect& e : BlurThenNoise(o.blur_sigma_px, o.noise_sigma, o.seed)) {
       if ((e.type == EffectType::kBlur && e.sigma_px > 0.0) ||
           (e.type == EffectType::kGaussianNoise && e.sigma > 0.0)) {
-        scene.effects.push_back(e);
+        scene->effects.push_back(e);
       }
     }
   }
-  ValidateScene(scene, "MakeCrowdedFrame");
+}
 
-  // Truth.
-  report.grains = static_cast<int>(scene.grains.size());
-  report.phi_in_view = GrainAreaFractionInView(scene);
-  report.phi_within_tolerance = std::abs(report.phi_in_view - o.phi_in_view) <= o.phi_tolerance;
-  report.border_grain_fraction = BorderGrainFraction(scene);
+// The truth of the frame: grains, phi in view, the border fraction, the grains cut per edge.
+void MeasureFrame(const CrowdedFrameOptions& o, const Scene& scene, CrowdedFrameReport* report) {
+  report->grains = static_cast<int>(scene.grains.size());
+  report->phi_in_view = GrainAreaFractionInView(scene);
+  report->phi_within_tolerance = std::abs(report->phi_in_view - o.phi_in_view) <= o.phi_tolerance;
+  report->border_grain_fraction = BorderGrainFraction(scene);
   const auto edges = EdgeChords(scene);
-  int* cut[4] = {&report.grains_cut_left, &report.grains_cut_right, &report.grains_cut_top,
-                 &report.grains_cut_bottom};
+  int* cut[4] = {&report->grains_cut_left, &report->grains_cut_right, &report->grains_cut_top,
+                 &report->grains_cut_bottom};
   for (int e = 0; e < 4; ++e) {
     for (const auto& [a, b] : edges[e]) *cut[e] += b > a;
   }
+}
+
+}  // namespace
+
+CrowdedFrame MakeCrowdedFrame(const CrowdedFrameOptions& o) {
+  o.Check();
+  BestWindow best = FindWindow(o);
+  std::vector<Grain> placed = best.packing.scene.grains;
+  for (Grain& g : placed) {
+    g.x_px += best.dx;
+    g.y_px += best.dy;
+  }
+  if (!o.loaded) DilateToRequest(o, &placed);
+  std::unordered_map<int, int> new_id;
+  Scene scene = WindowScene(o, placed, &new_id);
+  CrowdedFrameReport report;
+  report.attempts = best.attempts;
+  report.packing = best.packing.report;
+  KeepContacts(o, new_id, &scene, &report);
+  AddImagesAndEffects(o, &scene);
+  ValidateScene(scene, "MakeCrowdedFrame");
+  MeasureFrame(o, scene, &report);
   return {std::move(scene), report};
 }
 
