@@ -701,44 +701,22 @@ nlohmann::json PackingReportToJson(const PackingReport& r) {
           {"target_pressure_reached", r.target_pressure_reached}};
 }
 
-PackingResult MakePacking(const PackingOptions& options) {
-  options.Check();
-  const Geometry g = ComputeGeometry(options);
-  const int n = options.grains;
-  std::mt19937_64 rng(options.seed);
+namespace {
 
-  // Sizes: n_large large grains at random ids.
-  std::vector<double> radius(n, g.r_small_px);
-  std::fill(radius.begin(), radius.begin() + g.n_large, g.r_large_px);
-  for (int i = n - 1; i > 0; --i) {
-    std::swap(radius[i], radius[UniformBelow(rng, static_cast<std::uint64_t>(i) + 1)]);
-  }
-  SoftDisks disks(radius, 0.5 * g.cell_width_px, 0.5 * g.cell_height_px);
-  std::vector<double> theta(n);
-  for (int i = 0; i < n; ++i) {
-    // Uniform in the cell, the grain inside the walls where it fits.
-    const double span_x = std::max(0.0, g.cell_width_px - 2.0 * radius[i]);
-    const double span_y = std::max(0.0, g.cell_height_px - 2.0 * radius[i]);
-    const double x = (Uniform01(rng) - 0.5) * span_x;
-    const double y = (Uniform01(rng) - 0.5) * span_y;
-    disks.SetPosition(i, x, y);
-    theta[i] = kPi * Uniform01(rng);
-  }
+// The packing being relaxed: its disks, their scale (cell side / requested cell side) and the
+// report's counters.
+struct Relaxation {
+  const PackingOptions& options;
+  SoftDisks& disks;
+  PackingReport& report;
+  double k = 0.0;      // stiffness, N/m
+  double scale = 1.0;  // cell side / requested cell side
 
-  PackingReport report;
-  report.small_grains = g.n_small;
-  report.large_grains = g.n_large;
-  report.small_radius_px = g.r_small_px;
-  report.large_radius_px = g.r_large_px;
-  report.phi_requested = options.phi;
-  report.converged = true;
+  double PhiOf(double s) const { return options.phi / (s * s); }
 
-  const double k = options.stiffness_N_per_m;
-  const double target = options.pressure_N_per_m / k;  // dimensionless, sum(overlap) / (2 pi R)
-  double scale = 1.0;                                  // cell side / requested cell side
-  auto phi_of = [&](double s) { return options.phi / (s * s); };
-
-  auto relax = [&](double new_scale) {
+  // Scales the cell to `new_scale`, relaxes, reports progress; returns the mean pressure
+  // (dimensionless, sum(overlap) / (2 pi R)).
+  double Relax(double new_scale) {
     disks.Scale(new_scale / scale);
     scale = new_scale;
     const SoftDisks::RelaxResult relaxed =
@@ -749,7 +727,7 @@ PackingResult MakePacking(const PackingOptions& options) {
     if (options.progress) {
       PackingProgress progress;
       progress.stage = report.stages;
-      progress.phi = phi_of(scale);
+      progress.phi = PhiOf(scale);
       progress.mean_pressure_N_per_m = k * pressure;
       progress.fire_iterations = relaxed.iterations;
       progress.converged = relaxed.converged;
@@ -757,108 +735,173 @@ PackingResult MakePacking(const PackingOptions& options) {
     }
     ++report.stages;
     return pressure;
-  };
+  }
+};
 
-  const double tol = options.pressure_tolerance;
-  auto within = [&](double p) { return std::abs(p - target) <= tol * target; };
-  double pressure = relax(1.0);
-  if (options.protocol == PackingProtocol::kCompress && target > 0.0 &&
-      pressure < target * (1.0 - tol)) {
-    // Root of P(phi) = target. P = 0 below jamming and grows about linearly above it (harmonic
-    // contacts). Every trial compresses the last state below the target (lo), never decompresses:
-    // a decompressed packing can rearrange and unjam, which would break the bracket. So: step phi
-    // up from lo until P > target, then regula falsi (Illinois-safeguarded by bisection) inside
-    // [lo, hi], each trial warm-started from lo's relaxed state.
-    struct Point {
-      double phi = 0.0, pressure = 0.0;
-    };
-    Point lo{options.phi, pressure};
-    Point prev_lo;  // the lo before lo, if it carried load (for extrapolation)
-    bool have_prev_lo = false;
-    double phi_unjammed = pressure > 0.0 ? -1.0 : options.phi;  // largest lo phi with P = 0
-    SoftDisks lo_state = disks;
-    double lo_scale = scale;
-    Point hi;
-    bool have_hi = false;
-    int same_side = 0;  // consecutive trials that moved the same end of the bracket
-    bool last_moved_lo = false;
-    SoftDisks best_state = disks;  // closest to the target so far
-    double best_scale = scale, best_error = std::abs(pressure - target);
-    bool done = false;
-    for (int stage = 1; stage < options.max_compression_stages && !done; ++stage) {
-      double phi_next;
-      if (have_hi) {
-        phi_next =
-            lo.phi + (target - lo.pressure) * (hi.phi - lo.phi) / (hi.pressure - lo.pressure);
-        const double margin = 0.01 * (hi.phi - lo.phi);
-        if (same_side >= 2 || !(phi_next > lo.phi + margin && phi_next < hi.phi - margin)) {
-          phi_next = 0.5 * (lo.phi + hi.phi);
-        }
-      } else {
-        if (lo.pressure > 0.0 && have_prev_lo && lo.pressure > prev_lo.pressure) {
-          phi_next = lo.phi + (target - lo.pressure) * (lo.phi - prev_lo.phi) /
-                                  (lo.pressure - prev_lo.pressure);
-        } else if (lo.pressure > 0.0 && phi_unjammed > 0.0) {
-          // P rises from 0 somewhere after phi_unjammed: the slope through (phi_unjammed, 0)
-          // underestimates it, so this step overshoots, which brackets the target.
-          phi_next = lo.phi + (target - lo.pressure) * (lo.phi - phi_unjammed) / lo.pressure;
-        } else {
-          phi_next = lo.phi + kPhiStep;
-        }
-        // Overshoot a little on purpose: a bracket is worth more than a near miss from below.
-        phi_next = lo.phi + 1.05 * (phi_next - lo.phi);
-        phi_next = std::clamp(phi_next, lo.phi + 0.01 * kPhiStep, lo.phi + 2.0 * kPhiStep);
-      }
-      phi_next = std::min(phi_next, kMaxPhi);
-      disks = lo_state;
-      scale = lo_scale;
-      pressure = relax(std::sqrt(options.phi / phi_next));
-      const Point point{phi_next, pressure};
-      if (std::abs(pressure - target) < best_error) {
-        best_error = std::abs(pressure - target);
-        best_state = disks;
-        best_scale = scale;
-      }
-      if (within(pressure)) break;
-      const bool moved_lo = pressure < target;
-      same_side = (stage > 1 && moved_lo == last_moved_lo) ? same_side + 1 : 1;
-      last_moved_lo = moved_lo;
-      if (moved_lo) {
-        if (lo.pressure > 0.0) {
-          prev_lo = lo;
-          have_prev_lo = true;
-        }
-        lo = point;
-        if (pressure == 0.0) phi_unjammed = phi_next;
-        lo_state = disks;
-        lo_scale = scale;
-        // hi was measured from an older state. If lo has since rearranged onto a softer branch
-        // (the line through the last two lo points stays below the target at hi), or the bracket
-        // has collapsed onto hi, it no longer brackets: drop it and extrapolate again.
-        if (have_hi) {
-          const bool stale = have_prev_lo && lo.pressure > prev_lo.pressure &&
-                             lo.pressure + (hi.phi - lo.phi) * (lo.pressure - prev_lo.pressure) /
-                                               (lo.phi - prev_lo.phi) <
-                                 target;
-          if (stale || hi.phi - lo.phi < 1e-7) {
-            have_hi = false;
-            same_side = 0;
-          }
-        }
-      } else {
-        hi = point;
-        have_hi = true;
-      }
-      done = phi_next >= kMaxPhi;
+// Sizes: n_large large grains at random ids.
+std::vector<double> GrainRadii(const Geometry& g, int n, std::mt19937_64& rng) {
+  std::vector<double> radius(n, g.r_small_px);
+  std::fill(radius.begin(), radius.begin() + g.n_large, g.r_large_px);
+  for (int i = n - 1; i > 0; --i) {
+    std::swap(radius[i], radius[UniformBelow(rng, static_cast<std::uint64_t>(i) + 1)]);
+  }
+  return radius;
+}
+
+// The disks placed uniformly in the cell, each inside the walls where it fits, with a random
+// orientation each.
+SoftDisks PlaceGrains(const Geometry& g,
+                      const std::vector<double>& radius,
+                      std::mt19937_64& rng,
+                      std::vector<double>* theta) {
+  const int n = static_cast<int>(radius.size());
+  SoftDisks disks(radius, 0.5 * g.cell_width_px, 0.5 * g.cell_height_px);
+  theta->resize(n);
+  for (int i = 0; i < n; ++i) {
+    // Uniform in the cell, the grain inside the walls where it fits.
+    const double span_x = std::max(0.0, g.cell_width_px - 2.0 * radius[i]);
+    const double span_y = std::max(0.0, g.cell_height_px - 2.0 * radius[i]);
+    const double x = (Uniform01(rng) - 0.5) * span_x;
+    const double y = (Uniform01(rng) - 0.5) * span_y;
+    disks.SetPosition(i, x, y);
+    (*theta)[i] = kPi * Uniform01(rng);
+  }
+  return disks;
+}
+
+struct PressurePoint {
+  double phi = 0.0, pressure = 0.0;
+};
+
+// The compression's bracket of the target pressure: lo below it (every trial starts from lo's
+// relaxed state), hi above it once found.
+struct PressureBracket {
+  PressurePoint lo;
+  PressurePoint prev_lo;  // the lo before lo, if it carried load (for extrapolation)
+  bool have_prev_lo = false;
+  double phi_unjammed = -1.0;  // largest lo phi with P = 0 (-1: none)
+  PressurePoint hi;
+  bool have_hi = false;
+  int same_side = 0;  // consecutive trials that moved the same end of the bracket
+  bool last_moved_lo = false;
+};
+
+// The next trial's phi: regula falsi inside the bracket (bisection after two moves of one end,
+// or when it falls near an end); before there is a hi, extrapolation from lo, overshooting a
+// little on purpose. At most kMaxPhi.
+double NextPhi(const PressureBracket& b, double target) {
+  const PressurePoint& lo = b.lo;
+  const PressurePoint& hi = b.hi;
+  double phi_next;
+  if (b.have_hi) {
+    phi_next = lo.phi + (target - lo.pressure) * (hi.phi - lo.phi) / (hi.pressure - lo.pressure);
+    const double margin = 0.01 * (hi.phi - lo.phi);
+    if (b.same_side >= 2 || !(phi_next > lo.phi + margin && phi_next < hi.phi - margin)) {
+      phi_next = 0.5 * (lo.phi + hi.phi);
     }
-    if (!within(pressure)) {
-      disks = best_state;
-      scale = best_scale;
+  } else {
+    if (lo.pressure > 0.0 && b.have_prev_lo && lo.pressure > b.prev_lo.pressure) {
+      phi_next = lo.phi + (target - lo.pressure) * (lo.phi - b.prev_lo.phi) /
+                              (lo.pressure - b.prev_lo.pressure);
+    } else if (lo.pressure > 0.0 && b.phi_unjammed > 0.0) {
+      // P rises from 0 somewhere after phi_unjammed: the slope through (phi_unjammed, 0)
+      // underestimates it, so this step overshoots, which brackets the target.
+      phi_next = lo.phi + (target - lo.pressure) * (lo.phi - b.phi_unjammed) / lo.pressure;
+    } else {
+      phi_next = lo.phi + kPhiStep;
+    }
+    // Overshoot a little on purpose: a bracket is worth more than a near miss from below.
+    phi_next = lo.phi + 1.05 * (phi_next - lo.phi);
+    phi_next = std::clamp(phi_next, lo.phi + 0.01 * kPhiStep, lo.phi + 2.0 * kPhiStep);
+  }
+  return std::min(phi_next, kMaxPhi);
+}
+
+// A trial below the target becomes lo. hi was measured from an older state: if lo has since
+// rearranged onto a softer branch (the line through the last two lo points stays below the
+// target at hi), or the bracket has collapsed onto hi, it no longer brackets: it is dropped, to
+// extrapolate again.
+void MoveLo(const PressurePoint& point, double target, PressureBracket* b) {
+  if (b->lo.pressure > 0.0) {
+    b->prev_lo = b->lo;
+    b->have_prev_lo = true;
+  }
+  b->lo = point;
+  if (point.pressure == 0.0) b->phi_unjammed = point.phi;
+  if (b->have_hi) {
+    const PressurePoint& lo = b->lo;
+    const PressurePoint& prev_lo = b->prev_lo;
+    const PressurePoint& hi = b->hi;
+    const bool stale = b->have_prev_lo && lo.pressure > prev_lo.pressure &&
+                       lo.pressure + (hi.phi - lo.phi) * (lo.pressure - prev_lo.pressure) /
+                                         (lo.phi - prev_lo.phi) <
+                           target;
+    if (stale || hi.phi - lo.phi < 1e-7) {
+      b->have_hi = false;
+      b->same_side = 0;
     }
   }
+}
 
-  // The scene.
-  const ContactNetwork net = MeasureContacts(disks);
+// Root of P(phi) = target. P = 0 below jamming and grows about linearly above it (harmonic
+// contacts). Every trial compresses the last state below the target (lo), never decompresses:
+// a decompressed packing can rearrange and unjam, which would break the bracket. So: step phi
+// up from lo until P > target, then regula falsi (Illinois-safeguarded by bisection) inside
+// [lo, hi], each trial warm-started from lo's relaxed state. Ends in the state closest to the
+// target when none is within the tolerance; returns the last pressure.
+double CompressToTarget(Relaxation& r, double target, double pressure) {
+  const PackingOptions& options = r.options;
+  const double tol = options.pressure_tolerance;
+  auto within = [&](double p) { return std::abs(p - target) <= tol * target; };
+  PressureBracket b;
+  b.lo = {options.phi, pressure};
+  b.phi_unjammed = pressure > 0.0 ? -1.0 : options.phi;
+  SoftDisks lo_state = r.disks;
+  double lo_scale = r.scale;
+  SoftDisks best_state = r.disks;  // closest to the target so far
+  double best_scale = r.scale, best_error = std::abs(pressure - target);
+  bool done = false;
+  for (int stage = 1; stage < options.max_compression_stages && !done; ++stage) {
+    const double phi_next = NextPhi(b, target);
+    r.disks = lo_state;
+    r.scale = lo_scale;
+    pressure = r.Relax(std::sqrt(options.phi / phi_next));
+    const PressurePoint point{phi_next, pressure};
+    if (std::abs(pressure - target) < best_error) {
+      best_error = std::abs(pressure - target);
+      best_state = r.disks;
+      best_scale = r.scale;
+    }
+    if (within(pressure)) break;
+    const bool moved_lo = pressure < target;
+    b.same_side = (stage > 1 && moved_lo == b.last_moved_lo) ? b.same_side + 1 : 1;
+    b.last_moved_lo = moved_lo;
+    if (moved_lo) {
+      MoveLo(point, target, &b);
+      lo_state = r.disks;
+      lo_scale = r.scale;
+    } else {
+      b.hi = point;
+      b.have_hi = true;
+    }
+    done = phi_next >= kMaxPhi;
+  }
+  if (!within(pressure)) {
+    r.disks = best_state;
+    r.scale = best_scale;
+  }
+  return pressure;
+}
+
+// The scene of the relaxed packing, centred in the image, with its report's figures.
+Scene PackingScene(const PackingOptions& options,
+                   const std::vector<double>& radius,
+                   const std::vector<double>& theta,
+                   const Relaxation& r,
+                   double target,
+                   PackingReport* report) {
+  const int n = options.grains;
+  const ContactNetwork net = MeasureContacts(r.disks);
   const double cx = 0.5 * (options.width_px - 1);
   const double cy = 0.5 * (options.height_px - 1);
   Scene scene;
@@ -875,11 +918,42 @@ PackingResult MakePacking(const PackingOptions& options) {
     grain.radius_px = radius[i];
     grain.theta_rad = theta[i];
   }
-  StoreRelaxedState(disks, net, cx, cy, k, &scene, &report);
-  report.phi_final = phi_of(scale);
-  report.target_pressure_reached =
-      target == 0.0 || std::abs(net.mean_pressure - target) <= tol * target;
+  StoreRelaxedState(r.disks, net, cx, cy, r.k, &scene, report);
+  report->phi_final = r.PhiOf(r.scale);
+  report->target_pressure_reached =
+      target == 0.0 || std::abs(net.mean_pressure - target) <= options.pressure_tolerance * target;
+  return scene;
+}
 
+}  // namespace
+
+PackingResult MakePacking(const PackingOptions& options) {
+  options.Check();
+  const Geometry g = ComputeGeometry(options);
+  const int n = options.grains;
+  std::mt19937_64 rng(options.seed);
+  const std::vector<double> radius = GrainRadii(g, n, rng);
+  std::vector<double> theta;
+  SoftDisks disks = PlaceGrains(g, radius, rng, &theta);
+
+  PackingReport report;
+  report.small_grains = g.n_small;
+  report.large_grains = g.n_large;
+  report.small_radius_px = g.r_small_px;
+  report.large_radius_px = g.r_large_px;
+  report.phi_requested = options.phi;
+  report.converged = true;
+
+  const double k = options.stiffness_N_per_m;
+  const double target = options.pressure_N_per_m / k;  // dimensionless, sum(overlap) / (2 pi R)
+  Relaxation relaxation{options, disks, report, k, 1.0};
+  const double tol = options.pressure_tolerance;
+  const double pressure = relaxation.Relax(1.0);
+  if (options.protocol == PackingProtocol::kCompress && target > 0.0 &&
+      pressure < target * (1.0 - tol)) {
+    CompressToTarget(relaxation, target, pressure);
+  }
+  Scene scene = PackingScene(options, radius, theta, relaxation, target, &report);
   return {std::move(scene), report};
 }
 
