@@ -350,6 +350,188 @@ cv::Mat FinishWhite(const Scene& scene,
   return QuantizeImage(out, spec.bit_depth);
 }
 
+// The grain's part of a pixel split between interior and band: contribution of shade `s` over
+// coverage c of which b is band.
+float Blend(float c, float b, double s, const Effect* rim) {
+  return rim == nullptr ? static_cast<float>(c * s)
+                        : static_cast<float>((c - b) * s + b * rim->level);
+}
+
+// What RenderScene draws the grains into: the float accumulators of the images asked for and
+// the coverage, the rims listed for them (null where none), and per-grain buffers reused from
+// grain to grain.
+class GrainPainter {
+ public:
+  GrainPainter(const Scene& scene, bool want_white, bool want_polarized, bool want_uv)
+      : scene_(scene), want_polarized_(want_polarized), want_uv_(want_uv) {
+    const int width = scene.image.width, height = scene.image.height;
+    coverage = AllocateZeroImage(height, width, CV_32F);
+    if (want_polarized) {
+      polarized = AllocateZeroImage(height, width, CV_32F);
+      model = MakePolarizedModel(scene);
+    }
+    if (want_uv) uv = AllocateZeroImage(height, width, CV_32F);
+    // Rim bands (docs/scene.md): the annulus R - width <= r <= R of every grain, at its level,
+    // over the grain's own shade. Only computed for the images that list a rim.
+    rim_white = want_white ? RimFor(scene, ImageKind::kWhite) : nullptr;
+    rim_polarized = want_polarized ? RimFor(scene, ImageKind::kPolarized) : nullptr;
+    rim_uv = want_uv ? RimFor(scene, ImageKind::kUv) : nullptr;
+    if (rim_white != nullptr) white_rim = AllocateZeroImage(height, width, CV_32F);
+  }
+
+  // Adds the grain to every image asked for (and its rim band to white_rim).
+  void Paint(const Grain& g, GrainRenderInfo* info, RenderStats* stats) {
+    const Box box = GrainBox(g, scene_.image.width, scene_.image.height);
+    if (box.empty()) return;
+    Cover(g, box, stats);
+    band_width_ = -1.0;
+    if (const float* band = BandFor(g, box, rim_white)) {
+      const int bw = box.width(), bh = box.height();
+      for (int j = 0; j < bh; ++j) {
+        float* row = white_rim.ptr<float>(box.r0 + j);
+        for (int i = 0; i < bw; ++i) row[box.c0 + i] += band[static_cast<size_t>(j) * bw + i];
+      }
+    }
+    if (want_polarized_ && info->loaded) {
+      ShadeLoaded(g, box, info, stats);
+    } else if (want_polarized_) {
+      ShadeUnloaded(g, box);
+    }
+    if (want_uv_) ShadeUv(g, box);
+  }
+
+  cv::Mat coverage, polarized, uv, white_rim;  // CV_32F
+  PolarizedModel model;                        // when the polarized image is asked for
+  const Effect* rim_white = nullptr;
+  const Effect* rim_polarized = nullptr;
+  const Effect* rim_uv = nullptr;
+
+ private:
+  // The grain's coverage of its box's pixels, added to the coverage image.
+  void Cover(const Grain& g, const Box& box, RenderStats* stats) {
+    const int bw = box.width(), bh = box.height();
+    grain_coverage_.assign(static_cast<size_t>(bw) * bh, 0.0f);
+    for (int j = 0; j < bh; ++j) {
+      float* cov_row = coverage.ptr<float>(box.r0 + j);
+      for (int i = 0; i < bw; ++i) {
+        const float c =
+            static_cast<float>(PixelCoverage(g.x_px, g.y_px, g.radius_px, box.c0 + i, box.r0 + j));
+        grain_coverage_[static_cast<size_t>(j) * bw + i] = c;
+        cov_row[box.c0 + i] += c;
+        if (c > 0.0f) ++stats->covered_pixels;
+      }
+    }
+  }
+
+  // Band coverage of the box's pixels for a rim of `width`: coverage(R) - coverage(R - w).
+  void FillBand(const Grain& g, const Box& box, double width) {
+    const int bw = box.width(), bh = box.height();
+    band_coverage_.resize(grain_coverage_.size());
+    const double inner = g.radius_px - width;
+    for (int j = 0; j < bh; ++j) {
+      for (int i = 0; i < bw; ++i) {
+        const size_t k = static_cast<size_t>(j) * bw + i;
+        const float c = grain_coverage_[k];
+        if (c <= 0.0f) {
+          band_coverage_[k] = 0.0f;
+          continue;
+        }
+        const double in =
+            inner > 0 ? PixelCoverage(g.x_px, g.y_px, inner, box.c0 + i, box.r0 + j) : 0.0;
+        band_coverage_[k] = std::clamp(static_cast<float>(c - in), 0.0f, c);
+      }
+    }
+  }
+
+  // The band coverage for `rim` (null without one), computed once per grain and width (the
+  // images' rims usually share one width).
+  const float* BandFor(const Grain& g, const Box& box, const Effect* rim) {
+    if (rim == nullptr) return nullptr;
+    if (rim->width_px != band_width_) {
+      FillBand(g, box, rim->width_px);
+      band_width_ = rim->width_px;
+    }
+    return band_coverage_.data();
+  }
+
+  // A loaded grain's fringes, with its centre fringe order and rim traction residual.
+  void ShadeLoaded(const Grain& g, const Box& box, GrainRenderInfo* info, RenderStats* stats) {
+    const int bw = box.width(), bh = box.height();
+    const DiskStress stress(g, scene_.image.px_per_mm);
+    const double fringe_value = scene_.material.fringe_value_N_per_m;
+    info->center_fringe_order = stress.PrincipalDifference(g.x_px, g.y_px) / fringe_value;
+    info->rim_traction_residual_N_per_m =
+        stress.MaxRimTraction(kRimTractionSamples, kRimTractionExclusionRad);
+    info->rim_traction_relative =
+        info->rim_traction_residual_N_per_m / std::max(stress.isotropic_N_per_m(), 1e-300);
+    order_.assign(grain_coverage_.size(), 0.0);
+    LoadedGrainShader shader(g, stress, model, *scene_.polarized, fringe_value, box,
+                             grain_coverage_, &order_, stats);
+    const float* band = BandFor(g, box, rim_polarized);
+    for (int j = 0; j < bh; ++j) {
+      float* row = polarized.ptr<float>(box.r0 + j);
+      for (int i = 0; i < bw; ++i) {
+        const size_t k = static_cast<size_t>(j) * bw + i;
+        const float c = grain_coverage_[k];
+        if (c <= 0.0f) continue;
+        if (band == nullptr) {
+          row[box.c0 + i] += static_cast<float>(c * shader.Shade(i, j, info));
+        } else {
+          // A pixel wholly in the band needs no fringe shade.
+          const double shade = band[k] < c ? shader.Shade(i, j, info) : 0.0;
+          row[box.c0 + i] += Blend(c, band[k], shade, rim_polarized);
+        }
+      }
+    }
+  }
+
+  // An unloaded grain's uniform polarized level.
+  void ShadeUnloaded(const Grain& g, const Box& box) {
+    const int bw = box.width(), bh = box.height();
+    const double value = model.Unloaded();
+    const float* band = BandFor(g, box, rim_polarized);
+    for (int j = 0; j < bh; ++j) {
+      float* row = polarized.ptr<float>(box.r0 + j);
+      for (int i = 0; i < bw; ++i) {
+        const size_t k = static_cast<size_t>(j) * bw + i;
+        if (band == nullptr) {
+          row[box.c0 + i] += static_cast<float>(grain_coverage_[k] * value);
+        } else {
+          row[box.c0 + i] += Blend(grain_coverage_[k], band[k], value, rim_polarized);
+        }
+      }
+    }
+  }
+
+  // The grain's UV shade (its fluorescent bar).
+  void ShadeUv(const Grain& g, const Box& box) {
+    const int bw = box.width(), bh = box.height();
+    const UvShader shader(g, *scene_.uv);
+    const float* band = BandFor(g, box, rim_uv);
+    for (int j = 0; j < bh; ++j) {
+      float* row = uv.ptr<float>(box.r0 + j);
+      for (int i = 0; i < bw; ++i) {
+        const size_t k = static_cast<size_t>(j) * bw + i;
+        const float c = grain_coverage_[k];
+        if (c > 0.0f) {
+          if (band == nullptr) {
+            row[box.c0 + i] += static_cast<float>(c * shader.Shade(box.c0 + i, box.r0 + j, c));
+          } else {
+            row[box.c0 + i] += Blend(c, band[k], shader.Shade(box.c0 + i, box.r0 + j, c), rim_uv);
+          }
+        }
+      }
+    }
+  }
+
+  const Scene& scene_;
+  bool want_polarized_, want_uv_;
+  std::vector<float> grain_coverage_;  // the grain's coverage of its box's pixels, row-major
+  std::vector<float> band_coverage_;   // the rim band's part of it
+  double band_width_ = -1.0;           // width band_coverage_ holds, < 0: none yet
+  std::vector<double> order_;          // the loaded shader's fringe orders
+};
+
 }  // namespace
 
 RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
@@ -367,159 +549,26 @@ RenderedScene RenderScene(const Scene& scene, const RenderOptions& options) {
   }
   if (!want_white && !want_polarized && !want_uv) return out;
 
-  const int width = scene.image.width, height = scene.image.height;
-  cv::Mat coverage = AllocateZeroImage(height, width, CV_32F);
-  cv::Mat polarized, uv;
-  PolarizedModel model;
-  if (want_polarized) {
-    polarized = AllocateZeroImage(height, width, CV_32F);
-    model = MakePolarizedModel(scene);
-  }
-  if (want_uv) uv = AllocateZeroImage(height, width, CV_32F);
-  // Rim bands (docs/scene.md): the annulus R - width <= r <= R of every grain, at its level, over
-  // the grain's own shade. Only computed for the images that list a rim.
-  const Effect* rim_white = want_white ? RimFor(scene, ImageKind::kWhite) : nullptr;
-  const Effect* rim_polarized = want_polarized ? RimFor(scene, ImageKind::kPolarized) : nullptr;
-  const Effect* rim_uv = want_uv ? RimFor(scene, ImageKind::kUv) : nullptr;
-  cv::Mat white_rim;
-  if (rim_white != nullptr) white_rim = AllocateZeroImage(height, width, CV_32F);
-  // The grain's part of a pixel split between interior and band: contribution of shade `s` over
-  // coverage c of which b is band.
-  auto blend = [](float c, float b, double s, const Effect* rim) {
-    return rim == nullptr ? static_cast<float>(c * s)
-                          : static_cast<float>((c - b) * s + b * rim->level);
-  };
-
-  std::vector<float> grain_coverage;
-  std::vector<float> band_coverage;
-  std::vector<double> order;
+  GrainPainter painter(scene, want_white, want_polarized, want_uv);
   for (size_t gi = 0; gi < scene.grains.size(); ++gi) {
-    const Grain& g = scene.grains[gi];
-    GrainRenderInfo& info = out.grains[gi];
-    const Box box = GrainBox(g, width, height);
-    if (!box.empty()) {
-      const int bw = box.width(), bh = box.height();
-      grain_coverage.assign(static_cast<size_t>(bw) * bh, 0.0f);
-      for (int j = 0; j < bh; ++j) {
-        float* cov_row = coverage.ptr<float>(box.r0 + j);
-        for (int i = 0; i < bw; ++i) {
-          const float c = static_cast<float>(
-              PixelCoverage(g.x_px, g.y_px, g.radius_px, box.c0 + i, box.r0 + j));
-          grain_coverage[static_cast<size_t>(j) * bw + i] = c;
-          cov_row[box.c0 + i] += c;
-          if (c > 0.0f) ++out.stats.covered_pixels;
-        }
-      }
-      // Band coverage of the box's pixels for a rim of `width`: coverage(R) - coverage(R - w),
-      // computed once per grain and width (the images' rims usually share one width).
-      auto fill_band = [&](double width) {
-        band_coverage.resize(grain_coverage.size());
-        const double inner = g.radius_px - width;
-        for (int j = 0; j < bh; ++j) {
-          for (int i = 0; i < bw; ++i) {
-            const size_t k = static_cast<size_t>(j) * bw + i;
-            const float c = grain_coverage[k];
-            if (c <= 0.0f) {
-              band_coverage[k] = 0.0f;
-              continue;
-            }
-            const double in =
-                inner > 0 ? PixelCoverage(g.x_px, g.y_px, inner, box.c0 + i, box.r0 + j) : 0.0;
-            band_coverage[k] = std::clamp(static_cast<float>(c - in), 0.0f, c);
-          }
-        }
-      };
-      double band_width = -1.0;  // width band_coverage holds, < 0: none yet
-      auto band_for = [&](const Effect* rim) -> const float* {
-        if (rim == nullptr) return nullptr;
-        if (rim->width_px != band_width) {
-          fill_band(rim->width_px);
-          band_width = rim->width_px;
-        }
-        return band_coverage.data();
-      };
-      if (const float* band = band_for(rim_white)) {
-        for (int j = 0; j < bh; ++j) {
-          float* row = white_rim.ptr<float>(box.r0 + j);
-          for (int i = 0; i < bw; ++i) row[box.c0 + i] += band[static_cast<size_t>(j) * bw + i];
-        }
-      }
-      if (want_polarized && info.loaded) {
-        const DiskStress stress(g, px_per_mm);
-        const double fringe_value = scene.material.fringe_value_N_per_m;
-        info.center_fringe_order = stress.PrincipalDifference(g.x_px, g.y_px) / fringe_value;
-        info.rim_traction_residual_N_per_m =
-            stress.MaxRimTraction(kRimTractionSamples, kRimTractionExclusionRad);
-        info.rim_traction_relative =
-            info.rim_traction_residual_N_per_m / std::max(stress.isotropic_N_per_m(), 1e-300);
-        order.assign(grain_coverage.size(), 0.0);
-        LoadedGrainShader shader(g, stress, model, *scene.polarized, fringe_value, box,
-                                 grain_coverage, &order, &out.stats);
-        const float* band = band_for(rim_polarized);
-        for (int j = 0; j < bh; ++j) {
-          float* row = polarized.ptr<float>(box.r0 + j);
-          for (int i = 0; i < bw; ++i) {
-            const size_t k = static_cast<size_t>(j) * bw + i;
-            const float c = grain_coverage[k];
-            if (c <= 0.0f) continue;
-            if (band == nullptr) {
-              row[box.c0 + i] += static_cast<float>(c * shader.Shade(i, j, &info));
-            } else {
-              // A pixel wholly in the band needs no fringe shade.
-              const double shade = band[k] < c ? shader.Shade(i, j, &info) : 0.0;
-              row[box.c0 + i] += blend(c, band[k], shade, rim_polarized);
-            }
-          }
-        }
-      } else if (want_polarized) {
-        const double value = model.Unloaded();
-        const float* band = band_for(rim_polarized);
-        for (int j = 0; j < bh; ++j) {
-          float* row = polarized.ptr<float>(box.r0 + j);
-          for (int i = 0; i < bw; ++i) {
-            const size_t k = static_cast<size_t>(j) * bw + i;
-            if (band == nullptr) {
-              row[box.c0 + i] += static_cast<float>(grain_coverage[k] * value);
-            } else {
-              row[box.c0 + i] += blend(grain_coverage[k], band[k], value, rim_polarized);
-            }
-          }
-        }
-      }
-      if (want_uv) {
-        const UvShader shader(g, *scene.uv);
-        const float* band = band_for(rim_uv);
-        for (int j = 0; j < bh; ++j) {
-          float* row = uv.ptr<float>(box.r0 + j);
-          for (int i = 0; i < bw; ++i) {
-            const size_t k = static_cast<size_t>(j) * bw + i;
-            const float c = grain_coverage[k];
-            if (c > 0.0f) {
-              if (band == nullptr) {
-                row[box.c0 + i] += static_cast<float>(c * shader.Shade(box.c0 + i, box.r0 + j, c));
-              } else {
-                row[box.c0 + i] +=
-                    blend(c, band[k], shader.Shade(box.c0 + i, box.r0 + j, c), rim_uv);
-              }
-            }
-          }
-        }
-      }
-    }
+    painter.Paint(scene.grains[gi], &out.grains[gi], &out.stats);
     if (options.progress) options.progress(gi + 1, scene.grains.size());
   }
 
+  const Effect* rim_white = painter.rim_white;
   if (want_white) {
-    out.white = FinishWhite(scene, options, coverage, rim_white ? &white_rim : nullptr,
-                            rim_white ? static_cast<float>(rim_white->level) : 0.0f);
+    out.white =
+        FinishWhite(scene, options, painter.coverage, rim_white ? &painter.white_rim : nullptr,
+                    rim_white ? static_cast<float>(rim_white->level) : 0.0f);
   }
   if (want_polarized) {
-    out.polarized = FinishGray(scene, options, ImageKind::kPolarized, coverage, polarized,
-                               model.background, scene.polarized->bit_depth);
+    out.polarized =
+        FinishGray(scene, options, ImageKind::kPolarized, painter.coverage, painter.polarized,
+                   painter.model.background, scene.polarized->bit_depth);
   }
   if (want_uv) {
-    out.uv = FinishGray(scene, options, ImageKind::kUv, coverage, uv, scene.uv->background_level,
-                        scene.uv->bit_depth);
+    out.uv = FinishGray(scene, options, ImageKind::kUv, painter.coverage, painter.uv,
+                        scene.uv->background_level, scene.uv->bit_depth);
   }
   return out;
 }
