@@ -25,7 +25,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 // Equal-force starts: centre fringe orders on a log grid (docs/physics.md, "Stress in a disk
-// loaded at its rim": N = 8F / (pi D f_sigma) for a diametral pair).
+// under point loads": N = 8F / (pi D f_sigma) for a diametral pair).
 constexpr double kGridLowestOrder = 0.02, kGridHighestOrder = 30.0;
 constexpr int kGridPoints = 40;
 // A fit is poor when its residual exceeds the noise by this factor in chi^2.
