@@ -2,6 +2,13 @@
 fringe_library(imaging
   SOURCES
     circle_coverage.cc
+    codecs/bmp_codec.cc
+    codecs/codec.cc
+    codecs/jpeg_codec.cc
+    codecs/opencv_codec.cc
+    codecs/png_codec.cc
+    codecs/raw_codec.cc
+    codecs/tiff_codec.cc
     detection_stages.cc
     disk_finder.cc
     image_buffer.cc
@@ -12,8 +19,8 @@ fringe_library(imaging
     orientation.cc
   LINKS
     fringe::util opencv_core opencv_imgproc opencv_imgcodecs TIFF::TIFF nlohmann_json::nlohmann_json)
-# Camera raw and JPEG decoding are implementation details of image_io.cc: no header exposes
-# LibRaw or libjpeg.
+# Camera raw and JPEG decoding are implementation details of codecs/raw_codec.cc and
+# codecs/jpeg_codec.cc: no header, public or internal, exposes LibRaw or libjpeg.
 target_link_libraries(fringe_imaging PRIVATE PkgConfig::LIBRAW JPEG::JPEG)
 
 add_subdirectory(synthetic)
