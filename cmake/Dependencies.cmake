@@ -31,16 +31,16 @@ endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(TIFF 4.0 REQUIRED)
-# libjpeg decodes JPEG for imaging/image_io.cc directly (not through cv::imdecode), so that a
-# warning about corrupt data refuses the file instead of being printed. Debian's libjpeg-dev is
-# libjpeg-turbo (62 API), the library OpenCV's own JPEG codec links; image_io.cc needs its
-# JCS_EXT_BGR output and checks for it.
+# libjpeg decodes JPEG for imaging/codecs/jpeg_codec.cc directly (not through cv::imdecode), so
+# that a warning about corrupt data refuses the file instead of being printed. Debian's
+# libjpeg-dev is libjpeg-turbo (62 API), the library OpenCV's own JPEG codec links; jpeg_codec.cc
+# needs its JCS_EXT_BGR output and checks for it.
 find_package(JPEG 62 REQUIRED)
 # zlib reads gzip-compressed DEM dumps (tracking/dem_dump.cc); libtiff links it already.
 find_package(ZLIB REQUIRED)
-# LibRaw decodes camera raw files and DNG for imaging/image_io.cc: dozens of vendor formats,
-# compressions and sensor layouts, kept up to date with new cameras. Decoding them is a large,
-# well-kept library's job, not ours. The thread-safe build (libraw_r) is used; Debian ships
+# LibRaw decodes camera raw files and DNG for imaging/codecs/raw_codec.cc: dozens of vendor
+# formats, compressions and sensor layouts, kept up to date with new cameras. Decoding them is a
+# large, well-kept library's job, not ours. The thread-safe build (libraw_r) is used; Debian ships
 # pkg-config files only, no CMake config.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBRAW REQUIRED IMPORTED_TARGET libraw_r>=0.20)

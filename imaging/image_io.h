@@ -1,7 +1,13 @@
 // Image I/O: TIFF through libtiff (8/16-bit gray and RGB, 32-bit float gray, bit depth kept),
 // camera raw and DNG through LibRaw (linear 16-bit, below), JPEG through libjpeg (below),
-// everything else OpenCV decodes through cv::imdecode (BMP after Fringe's own header checks), and
-// image references with a channel ("frame.jpg:red", "shot.nef:green").
+// everything else OpenCV decodes through cv::imdecode (PNG and BMP after Fringe's own header
+// checks), and image references with a channel ("frame.jpg:red", "shot.nef:green").
+//
+// Each format is a codec of its own behind one internal interface (imaging/codecs/codec.h, as in
+// OpenCV's imgcodecs): imaging/codecs/tiff_codec.cc, raw_codec.cc, jpeg_codec.cc, png_codec.cc,
+// bmp_codec.cc, and opencv_codec.cc for the rest. image_io.cc tells a file's codec from its first
+// bytes (and a raw extension) and an output's codec from its extension, through one table.
+// Neither this header nor codec.h includes libtiff's, libjpeg's or LibRaw's.
 //
 // JPEG. Decoded with libjpeg exactly as cv::imdecode(IMREAD_UNCHANGED) decodes it (the same
 // libjpeg-turbo, its default DCT and fancy upsampling; the result is bit-identical): gray is
@@ -34,7 +40,7 @@
 // says what is wrong. Writes are atomic (see util/atomic_file.h): a failed write leaves no
 // partial file and the previous file untouched.
 //
-// Hostile input (issue 17). Before opening a file the reader stats it and refuses anything but a
+// Hostile input. Before opening a file the reader stats it and refuses anything but a
 // regular, non-empty file (a folder, a FIFO that would block the read, a device). Before
 // allocating pixels it reads the image size from the header (libtiff for TIFF, Fringe's own
 // bounds-checked parsers for PNG's IHDR, JPEG's SOF and the BMP headers) and refuses an image of
