@@ -7,6 +7,8 @@
 #include <functional>
 #include <string>
 
+#include "util/output_folder.h"  // CreateOutputFolder, for the commands that write a folder
+
 namespace fringe {
 
 constexpr int kExitOk = 0;
@@ -20,11 +22,6 @@ int RunCommand(CLI::App& app, int argc, char** argv, const std::function<void()>
 
 // The command's name as shown in messages, e.g. "fringe synth render".
 std::string CommandName(const CLI::App& app);
-
-// Creates the output folder `dir`, given by `option` ("--out"), if it is missing. Throws
-// std::runtime_error naming the option and the folder when it exists as something else (a file),
-// cannot be created, or cannot be written into (a read-only file system, no permission).
-void CreateOutputFolder(const std::string& option, const std::string& dir);
 
 }  // namespace fringe
 
