@@ -7,6 +7,7 @@ fringe_library(pipeline
   SOURCES
     step_runner.cc
     process.cc
+    forces_run.cc
     shards.cc
     forces_stage.cc
     avalanche_stage.cc

@@ -39,6 +39,10 @@ Wall SceneWall(WallSide side) {
   return Wall::kNone;
 }
 
+int PolarizedBitDepth(const cv::Mat& image) {
+  return image.depth() == CV_8U ? 8 : image.depth() == CV_16U ? 16 : 32;
+}
+
 ForcesStageConfig ForcesStageConfigFromJson(const nlohmann::json& json,
                                             const std::string& source,
                                             const std::string& base_dir) {
@@ -116,9 +120,7 @@ ForcesStepSummary ForcesStage::Run(const cv::Mat& polarized,
   optics.image.height = polarized.rows;
   optics.image.px_per_mm = px_per_mm_;
   if (!optics.polarized) optics.polarized = PolarizedImageSpec{};
-  optics.polarized->bit_depth = polarized.depth() == CV_8U    ? 8
-                                : polarized.depth() == CV_16U ? 16
-                                                              : 32;
+  optics.polarized->bit_depth = PolarizedBitDepth(polarized);
   Scene scene = SceneFromDetection(grains, guess, optics);
   // Warm start: the previous step's forces of the same contacts.
   for (Grain& g : scene.grains) {

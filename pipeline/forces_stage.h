@@ -26,6 +26,10 @@ namespace fringe {
 // The scene's wall for a tracking wall side (kNone for none).
 Wall SceneWall(WallSide side);
 
+// The bit depth a scene's polarized image spec gives an image of `image`'s depth: 8 (CV_8U), 16
+// (CV_16U), else 32 (float).
+int PolarizedBitDepth(const cv::Mat& image);
+
 struct ForcesStageConfig {
   ForceFitOptions fit;  // warm_start on unless the config sets it
   // Image scale, material, the polarized image's description and effects; the experiment's scale
