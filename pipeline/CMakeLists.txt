@@ -8,6 +8,7 @@ fringe_library(pipeline
     step_runner.cc
     process.cc
     forces_run.cc
+    slurm.cc
     shards.cc
     forces_stage.cc
     avalanche_stage.cc
