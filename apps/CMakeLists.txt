@@ -3,7 +3,6 @@ add_executable(fringe
   fringe_main.cc
   avalanches_command.cc
   calibrate_command.cc
-  calibration_report.cc
   calibration_study_command.cc
   command_util.cc
   detect_command.cc

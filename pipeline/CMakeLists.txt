@@ -8,6 +8,8 @@ fringe_library(pipeline
     step_runner.cc
     process.cc
     forces_run.cc
+    calibrate.cc
+    calibration_report.cc
     slurm.cc
     shards.cc
     forces_stage.cc

@@ -1,4 +1,4 @@
-#include "apps/calibration_report.h"
+#include "pipeline/calibration_report.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,8 +1,8 @@
 // The calibration report figure: the points and the fitted curve P(G^2) with its 95 % band
 // (curve) and the point-scatter band, the valid range (outside it shaded), the excluded points
 // marked, and the relative residuals below.
-#ifndef FRINGE_APPS_CALIBRATION_REPORT_H_
-#define FRINGE_APPS_CALIBRATION_REPORT_H_
+#ifndef FRINGE_PIPELINE_CALIBRATION_REPORT_H_
+#define FRINGE_PIPELINE_CALIBRATION_REPORT_H_
 
 #include <string>
 #include <vector>
@@ -18,4 +18,4 @@ void WriteCalibrationReport(const Calibration& calibration,
 
 }  // namespace fringe
 
-#endif  // FRINGE_APPS_CALIBRATION_REPORT_H_
+#endif  // FRINGE_PIPELINE_CALIBRATION_REPORT_H_
