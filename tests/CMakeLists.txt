@@ -108,3 +108,19 @@ target_link_libraries(apps_test PRIVATE fringe_accuracy fringe::pipeline)
 add_dependencies(apps_test fringe)
 target_compile_definitions(apps_test PRIVATE FRINGE_BINARY="$<TARGET_FILE:fringe>"
   FRINGE_LOCAL_SLURM="${PROJECT_SOURCE_DIR}/tests/cluster/local_slurm.sh")
+
+# The pipeline called as a library, not through the command line: the run of an experiment and
+# its stages, shards, SLURM scripts, the forces fit of one image and the calibration run. The
+# fringe binary renders the small sequence the process tests share (testing::RenderSmallSequence)
+# and is what the SLURM scripts name.
+fringe_test(pipeline_test
+  pipeline/avalanche_stage_test.cc
+  pipeline/calibrate_test.cc
+  pipeline/forces_run_test.cc
+  pipeline/process_test.cc
+  pipeline/shards_test.cc
+  pipeline/slurm_test.cc
+  pipeline/step_runner_test.cc)
+target_link_libraries(pipeline_test PRIVATE fringe::pipeline fringe::avalanche)
+add_dependencies(pipeline_test fringe)
+target_compile_definitions(pipeline_test PRIVATE FRINGE_BINARY="$<TARGET_FILE:fringe>")
