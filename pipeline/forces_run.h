@@ -34,7 +34,7 @@ struct ForcesRunOptions {
   std::string config;   // JSON with a "forces" object (ForceFitOptions); "" = the defaults
   std::string csv;      // the per-contact table; "" = none
   std::string overlay;  // PNG: measured | fitted, redrawn noise-free | difference x4; "" = none
-  int threads = 0;      // grains fitted in parallel, >= 0; 0 = the config's
+  int threads = 0;      // grains fitted in parallel (ForceFitOptions.threads); 0 = the config's
 
   void Check() const;  // throws std::invalid_argument "ForcesRunOptions.field = value: must be ..."
 };

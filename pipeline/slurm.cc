@@ -231,7 +231,7 @@ long long Submit(const std::string& sbatch,
 }
 
 struct ScriptParts {
-  std::string binary;                     // the running fringe, absolute
+  std::string binary;                     // the fringe the scripts run, absolute
   std::string manifest;                   // absolute
   std::string out;                        // absolute
   std::string options;                    // " --config ... --calibration ..." (bash-quoted), or ""
