@@ -19,11 +19,11 @@ target_include_directories(fringe_benchmarks PRIVATE ${PROJECT_SOURCE_DIR})
 # (studies/accuracy_baselines.h); the reference scenes are in fringe::synthetic
 # (imaging/synthetic/reference_scenes.h).
 target_link_libraries(fringe_benchmarks PRIVATE fringe::studies)
-# avalanche_benchmark.cc: issue 6 §6, the whole avalanche analysis of an 8000-step run.
+# avalanche_benchmark.cc: the whole avalanche analysis of an 8000-step run.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::avalanche)
-# process_benchmark.cc: issue 7 §6, the detection stage of fringe process on full frames.
+# process_benchmark.cc: the detection stage of fringe process on full frames.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::pipeline fringe::synthetic)
-# forces_benchmark.cc: issue 14 §4, contact forces per grain.
+# forces_benchmark.cc: contact forces per grain.
 target_link_libraries(fringe_benchmarks PRIVATE fringe::forces)
-# dem_import_benchmark.cc: issue 15 §6, fringe import dem of 8000 snapshots x 1000 atoms.
+# dem_import_benchmark.cc: fringe import dem of 8000 snapshots x 1000 atoms.
 target_link_libraries(fringe_benchmarks PRIVATE ZLIB::ZLIB)

@@ -1,6 +1,6 @@
 // Whole-step detection (centres + G2 + theta) on the rig's full frame: 5184 x 3456 px, 1000
 // grains from `fringe synth packing` (seed 1), rendered with blur 1 px and noise 0.02. Images are
-// in memory: decoding is not counted (issue 3, §6).
+// in memory: decoding is not counted.
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
@@ -43,7 +43,7 @@ void BM_FindGrains(benchmark::State& state) {
 }
 BENCHMARK(BM_FindGrains)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
-// Issue 13 §7: one-shot detection of an 18 MP crowded triplet (grains cut by all four edges,
+// One-shot detection of an 18 MP crowded triplet (grains cut by all four edges,
 // phi 0.8 in view, +-40 % illumination, blur 1 px, noise 0.02, radii 59.69 / 74.61 px), decode
 // included, against decoding its white image and running the tuned cv::HoughCircles (centres
 // only) in the same run. Files: 8-bit RGB white, 16-bit polarized and 8-bit UV TIFF in a

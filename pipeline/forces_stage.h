@@ -1,4 +1,4 @@
-// The forces stage of `fringe process` (issue 14 §2): off by default, on with a "forces" object
+// The forces stage of `fringe process`: off by default, on with a "forces" object
 // in the config. Each step's contacts (the tracking rule, confirmed on the step's polarized
 // image) and its grains become a guess scene whose grain ids are the track ids; the contact
 // forces are fitted to the polarized image (forces/contact_forces.h), warm-started from the

@@ -1,4 +1,4 @@
-// A run split across processes (issue 16 §1): `fringe process --shard I/N` does the per-step work
+// A run split across processes: `fringe process --shard I/N` does the per-step work
 // of one contiguous block of steps into the shared output folder, exactly as a single run writes
 // it; the merge (`fringe process` without --shard) checks that every step is done once, with the
 // same options and inputs, before tracking. What ties the shards together:

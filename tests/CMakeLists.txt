@@ -21,7 +21,7 @@ target_compile_definitions(fringe_testing PUBLIC
 target_compile_definitions(fringe_testing PRIVATE
   FRINGE_TEST_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}/cache")
 
-# The hostile-input corpus (issue 17): a library that writes it (images, JSON, CSV), and
+# The hostile-input corpus: a library that writes it (images, JSON, CSV), and
 # fringe_hostile_corpus DIR that writes it for fuzzers and people. No GoogleTest in either.
 add_library(fringe_hostile_corpus_lib hostile/image_corpus.cc hostile/text_corpus.cc)
 target_include_directories(fringe_hostile_corpus_lib PUBLIC ${PROJECT_SOURCE_DIR})
