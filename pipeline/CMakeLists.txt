@@ -1,8 +1,9 @@
 # fringe::pipeline: the run of an experiment without the command line. The per-step detection
 # (resumable, shardable), the forces stage, the avalanche stage, the whole run (process), the
 # forces fit of one image (forces_run), the calibration run and its report plot, the SLURM batch
-# scripts, the HTML report, overlays, plots and progress. Between tracking/avalanche/forces and
-# apps: the fringe command, the benchmarks and later language bindings link it.
+# scripts, the HTML report, overlays, plots and progress. Above tracking, forces, calibration and
+# avalanche; below studies/ and apps/: the fringe command, the studies, the benchmarks and later
+# language bindings link it.
 fringe_library(pipeline
   SOURCES
     step_runner.cc

@@ -1,5 +1,5 @@
-# fringe::tracking: linking grains across shear steps, contacts and coordination. Built
-# on imaging (grain tables, JSON, atomic files); no synthetic code.
+# fringe::tracking: linking grains across shear steps, contacts and coordination, and the DEM
+# import. Built on imaging (grain tables) and util (JSON, CSV, atomic files); no synthetic code.
 fringe_library(tracking
   SOURCES
     experiment.cc
