@@ -4,19 +4,18 @@
 // The fit (FitCalibration):
 //  1. Every point is checked (finite, G^2 >= 0, P >= 0, sigma > 0); a bad point is an error
 //     naming its row. Fewer than 3 points, or all G^2 equal, is an error.
-//  2. Valid range (docs/physics.md, "Grain pressure, energy and G²": G^2 saturates, then falls,
-//  once fringes come closer than a few
-//     pixels). Points are grouped into load bins (equal P, or runs of `bin_points` points in P
-//     order) and the bins walked upwards in P. A bin is accepted when its mean G^2 has risen
-//     from the last accepted bin's with a log-log slope e = d ln G^2 / d ln P of at least
-//     min_elasticity (a 1 % error in G^2 is then at most a 1/min_elasticity % error in P) and at
-//     least relative_elasticity x the median e of the steps accepted so far (the onset of the
-//     saturation, where the response bends away from its low-load law). A bin that fails does
-//     not end the walk: later bins are compared with the last accepted one, so a single noisy
-//     bin is bridged. The range ends at the last accepted bin; points beyond it are excluded from
-//     the fit and counted, and the calibration's valid G^2 range is [min G^2, max G^2] of the
-//     points kept. Bins at loads so small that G^2 is not yet above the noise (mean G^2 <= 0 after
-//     noise correction) take no part in the walk but stay in the fit.
+//  2. Valid range (docs/physics.md, "Grain pressure, energy and G²": G^2 saturates, then
+//     falls, once fringes come closer than a few pixels). Points are grouped into load bins (equal
+//     P, or runs of `bin_points` points in P order) and the bins walked upwards in P. A bin is
+//     accepted when its mean G^2 has risen from the last accepted bin's with a log-log slope e = d
+//     ln G^2 / d ln P of at least min_elasticity (a 1 % error in G^2 is then at most a
+//     1/min_elasticity % error in P) and at least relative_elasticity x the median e of the steps
+//     accepted so far (the onset of the saturation, where the response bends away from its low-load
+//     law). A bin that fails does not end the walk: later bins are compared with the last accepted
+//     one, so a single noisy bin is bridged. The range ends at the last accepted bin; points beyond
+//     it are excluded from the fit and counted, and the calibration's valid G^2 range is [min G^2,
+//     max G^2] of the points kept. Bins at loads so small that G^2 is not yet above the noise (mean
+//     G^2 <= 0 after noise correction) take no part in the walk but stay in the fit.
 //  3. Models: linear P = a G^2; affine P = a G^2 + b; power P = a (G^2)^b; monotone, a monotone
 //     piecewise-cubic (Fritsch-Carlson) through the knots of a weighted isotonic regression;
 //     auto, the model with the least cross-validated error (within 2 % of the best, the one
