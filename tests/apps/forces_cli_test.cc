@@ -29,34 +29,9 @@ testing::CommandResult Fringe(const std::string& args) {
   return testing::RunCommandLine(std::string(FRINGE_BINARY) + " " + args);
 }
 
-// Two loaded grains (three balanced contacts each) and an unloaded one, rig optics.
-Scene ThreeGrains() {
-  Scene s;
-  s.image.width = 200;
-  s.image.height = 90;
-  s.image.px_per_mm = 9.4;
-  s.polarized = PolarizedImageSpec{};
-  s.effects = BlurThenNoise(1.0, 0.02, 3);
-  for (int i = 0; i < 3; ++i) {
-    Grain g;
-    g.id = 10 + i;
-    g.x_px = 35 + 65 * i;
-    g.y_px = 45;
-    g.radius_px = 25;
-    for (int k = 0; k < 3; ++k) {
-      Contact c;
-      c.angle_rad = 0.4 + 2 * 3.14159265358979 / 3 * k;
-      c.normal_N = i < 2 ? 0.3 * (i + 1) : 0.0;
-      g.contacts.push_back(c);
-    }
-    s.grains.push_back(g);
-  }
-  return s;
-}
-
 TEST(ForcesCli, FitsARenderedSceneBack) {
   testing::TempDir tmp;
-  const Scene truth = ThreeGrains();
+  const Scene truth = testing::ThreeGrainsScene();
   WriteImage(tmp.File("polarized.tiff"), RenderScene(truth).polarized);
   Scene guess = truth;
   for (Grain& g : guess.grains) {
@@ -162,7 +137,7 @@ TEST(ForcesCli, FitsTheRealPegsFrameFromItsDetectedStep) {
 
 TEST(ForcesCli, BadInputsFailWithOneLineAndWriteNothing) {
   testing::TempDir tmp;
-  const Scene truth = ThreeGrains();
+  const Scene truth = testing::ThreeGrainsScene();
   WriteImage(tmp.File("polarized.tiff"), RenderScene(truth).polarized);
   SaveScene(truth, tmp.File("guess.json"));
   Scene outside = truth;

@@ -14,6 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "imaging/synthetic/effects.h"
 #include "util/content_hash.h"
 
 namespace fringe {
@@ -43,6 +44,30 @@ std::string Slurp(const std::string& path) {
 void Spit(const std::string& path, const std::string& bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out << bytes;
+}
+
+Scene ThreeGrainsScene() {
+  Scene s;
+  s.image.width = 200;
+  s.image.height = 90;
+  s.image.px_per_mm = 9.4;
+  s.polarized = PolarizedImageSpec{};
+  s.effects = BlurThenNoise(1.0, 0.02, 3);
+  for (int i = 0; i < 3; ++i) {
+    Grain g;
+    g.id = 10 + i;
+    g.x_px = 35 + 65 * i;
+    g.y_px = 45;
+    g.radius_px = 25;
+    for (int k = 0; k < 3; ++k) {
+      Contact c;
+      c.angle_rad = 0.4 + 2 * 3.14159265358979 / 3 * k;
+      c.normal_N = i < 2 ? 0.3 * (i + 1) : 0.0;
+      g.contacts.push_back(c);
+    }
+    s.grains.push_back(g);
+  }
+  return s;
 }
 
 std::string TestDataPath(const std::string& relative) {

@@ -59,6 +59,10 @@ std::string RenderSmallSequence(const std::string& fringe_binary, const std::str
 // Path of a real test image under tests/data (their licences and provenance: tests/data/README.md).
 std::string TestDataPath(const std::string& relative);
 
+// Two loaded grains (three balanced contacts each, 0.3 and 0.6 N) and an unloaded one, radius
+// 25 px, rig optics (9.4 px/mm, blur 1 px, noise 0.02): the forces fit's small known scene.
+Scene ThreeGrainsScene();
+
 // BrazilianDiskScene lives in imaging/synthetic/calibration_scenes.h (the calibration uses it).
 using ::fringe::BrazilianDiskScene;
 
