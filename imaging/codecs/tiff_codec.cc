@@ -34,7 +34,7 @@ constexpr uint64_t kBigTiffThresholdBytes = uint64_t{3} << 30;
 // The TIFF reader's caps besides the pixel cap, checked before anything is allocated (a
 // compressed file, or its tiles, can claim any size in a few bytes): an image's decoded samples
 // at most 8 bytes a pixel under the pixel cap (four 16-bit samples), and a tile at most 2^29
-// bytes (512 MiB).
+// bytes (512 MiB) and at most what that allows an image.
 constexpr uint64_t kMaxTiffBytesPerPixel = 8;
 constexpr uint64_t kMaxTiffDecodedBytes = uint64_t{1} << 29;
 
@@ -362,11 +362,15 @@ void ReadTiffTiles(TIFF* tif, const std::string& path, const TiffLayout& l, cv::
                    std::to_string(tile_height));
   }
   // The tile buffer is allocated before a byte is decoded, and a tile may be far larger than the
-  // image (fuzz/regressions.md: 134217744 x 16 tiles for a 20 x 18 image asked for 2 GiB).
-  if (static_cast<uint64_t>(tile_bytes) > kMaxTiffDecodedBytes) {
+  // image (fuzz/regressions.md: 134217744 x 16 tiles for a 20 x 18 image asked for 2 GiB). A tile
+  // is never allowed more bytes than the largest image the pixel cap admits, so lowering
+  // FRINGE_MAX_PIXELS bounds every allocation of the reader.
+  const uint64_t max_tile_bytes =
+      std::min(kMaxTiffDecodedBytes, MaxImagePixels() * kMaxTiffBytesPerPixel);
+  if (static_cast<uint64_t>(tile_bytes) > max_tile_bytes) {
     Fail(path, "unsupported TIFF: tiles of " + std::to_string(tile_width) + " x " +
                    std::to_string(tile_height) + " pixels (" + std::to_string(tile_bytes) +
-                   " bytes) are above the reader's cap of " + std::to_string(kMaxTiffDecodedBytes) +
+                   " bytes) are above the reader's cap of " + std::to_string(max_tile_bytes) +
                    " bytes");
   }
   std::vector<uint8_t> tile(static_cast<size_t>(tile_bytes));

@@ -914,25 +914,35 @@ TEST(ImageIoErrors, UnsupportedTiffs) {
   }
 }
 
+// A 20 x 18 8-bit gray PackBits TIFF in 190 bytes whose tiles are `tile_width` x 16 pixels (the
+// input fuzz_tiff found with 134217744: fuzz/regressions.md).
+std::string TiledGrayTiff(uint32_t tile_width) {
+  std::string bytes = std::string(
+      "\x49\x49\x2a\x00\x08\x00\x00\x00\x0c\x00\x00\x01\x04\x00\x01\x00"
+      "\x00\x00\x14\x00\x00\x00\x01\x01\x04\x00\x01\x00\x00\x00\x12\x00"
+      "\x00\x00\x02\x01\x03\x00\x01\x00\x00\x00\x08\x00\x00\x00\x03\x01"
+      "\x03\x00\x01\x00\x00\x00\x05\x80\x00\x00\x06\x01\x03\x00\x01\x00"
+      "\x00\x00\x01\x00\x00\x00\x15\x01\x03\x00\x01\x00\x00\x00\x01\x00"
+      "\x00\x00\x1c\x01\x03\x00\x01\x00\x00\x00\x01\x00\x00\x00\x42\x01"
+      "\x04\x00\x01\x00\x00\x00\x10\x00\x00\x08\x43\x01\x04\x00\x01\x00"
+      "\x00\x00\x10\x00\x00\x00\x44\x01\x04\x00\x04\x00\x00\x00\x9e\x00"
+      "\x00\x00\x45\x01\x04\x00\x04\x00\x00\x00\xae\x00\x00\x00\x53\x01"
+      "\x03\x00\x01\x00\x00\x00\x01\x00\x00\x00\x00\x00\x00\x00\xbe\x00"
+      "\x00\x00\xbe\x01\x00\x00\xbe\x02\x00\x00\xbe\x03\x00\x00\x00\x01"
+      "\x00\x00\x00\x01\x00\x00\x00\x01\x00\x00\x00\x01\x00\x00",
+      190);
+  const size_t at = 0x66;  // the TileWidth entry's value, little-endian
+  for (int i = 0; i < 4; ++i) bytes[at + i] = static_cast<char>(tile_width >> (8 * i));
+  return bytes;
+}
+
 // fuzz_tiff found it (fuzz/regressions.md): a 20 x 18 PackBits TIFF whose tiles are 134217744 x
 // 16 pixels. The tile buffer (2 GiB) was allocated before a byte was decoded; now the tile, like
 // the image, is refused by the reader's cap before anything is allocated.
 TEST(ImageIoErrors, HugeTilesAreRefusedBeforeAllocating) {
   TempDir dir;
   const std::string path = dir.File("huge_tiles.tif");
-  Spit(path, std::string("\x49\x49\x2a\x00\x08\x00\x00\x00\x0c\x00\x00\x01\x04\x00\x01\x00"
-                         "\x00\x00\x14\x00\x00\x00\x01\x01\x04\x00\x01\x00\x00\x00\x12\x00"
-                         "\x00\x00\x02\x01\x03\x00\x01\x00\x00\x00\x08\x00\x00\x00\x03\x01"
-                         "\x03\x00\x01\x00\x00\x00\x05\x80\x00\x00\x06\x01\x03\x00\x01\x00"
-                         "\x00\x00\x01\x00\x00\x00\x15\x01\x03\x00\x01\x00\x00\x00\x01\x00"
-                         "\x00\x00\x1c\x01\x03\x00\x01\x00\x00\x00\x01\x00\x00\x00\x42\x01"
-                         "\x04\x00\x01\x00\x00\x00\x10\x00\x00\x08\x43\x01\x04\x00\x01\x00"
-                         "\x00\x00\x10\x00\x00\x00\x44\x01\x04\x00\x04\x00\x00\x00\x9e\x00"
-                         "\x00\x00\x45\x01\x04\x00\x04\x00\x00\x00\xae\x00\x00\x00\x53\x01"
-                         "\x03\x00\x01\x00\x00\x00\x01\x00\x00\x00\x00\x00\x00\x00\xbe\x00"
-                         "\x00\x00\xbe\x01\x00\x00\xbe\x02\x00\x00\xbe\x03\x00\x00\x00\x01"
-                         "\x00\x00\x00\x01\x00\x00\x00\x01\x00\x00\x00\x01\x00\x00",
-                         190));
+  Spit(path, TiledGrayTiff(134217744));
   EXPECT_TRUE(FailsWith([&] { ReadImage(path); }, path,
                         "unsupported TIFF: tiles of 134217744 x 16 pixels (2147483904 bytes) are "
                         "above the reader's cap of 536870912 bytes"));
@@ -963,6 +973,25 @@ class ScopedMaxPixels {
  private:
   std::optional<std::string> old_;
 };
+
+// A lower pixel cap lowers the tile cap too: no tile may hold more bytes than the largest image
+// the cap admits (8 bytes a pixel), so FRINGE_MAX_PIXELS bounds all the TIFF reader allocates.
+TEST(ImageIoPixelCap, TilesAreBoundedByTheLargestImageTheCapAdmits) {
+  TempDir dir;
+  const std::string path = dir.File("tiles.tif");
+  Spit(path, TiledGrayTiff(65536));  // tiles of 65536 x 16 = 1 MiB
+  {
+    ScopedMaxPixels cap("65536");  // images of at most 65536 px: 512 KiB of samples
+    EXPECT_TRUE(FailsWith([&] { ReadImage(path); }, path,
+                          "unsupported TIFF: tiles of 65536 x 16 pixels (1048576 bytes) are above "
+                          "the reader's cap of 524288 bytes"));
+  }
+  // The default cap admits the tile: the reader goes on to decode it, and the tile's bytes are
+  // not a tile of that size.
+  ScopedMaxPixels unset(nullptr);
+  EXPECT_TRUE(
+      FailsWith([&] { ReadImage(path); }, path, "truncated or corrupt TIFF: cannot read tile 0"));
+}
 
 void SetBigEndian(std::string* bytes, size_t at, uint32_t value, int n) {
   for (int i = 0; i < n; ++i) (*bytes)[at + i] = static_cast<char>(value >> (8 * (n - 1 - i)));
