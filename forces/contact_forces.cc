@@ -52,10 +52,10 @@ std::vector<double> PolarizedBlurs(const Scene& scene) {
   for (const Effect& e : scene.effects) {
     if (!e.AppliesTo(ImageKind::kPolarized)) continue;
     if (e.type == EffectType::kBlur && e.sigma_px > 0) out.push_back(e.sigma_px);
-    if (e.type == EffectType::kGamma || e.type == EffectType::kJpeg) {
+    if (e.type == EffectType::kJpeg) {
       throw std::runtime_error("forces: the scene's " + ToString(e.type) +
                                " effect on the polarized image is not part of the force model "
-                               "(blur, noise, illumination, white light and rim are)");
+                               "(blur, noise, illumination, white light, rim and gamma are)");
     }
   }
   return out;
@@ -184,6 +184,8 @@ class GrainModel {
       for (int t = 0; t < (tangential_ ? 2 : 1); ++t) {
         Grain one = g0;
         one.contacts.assign(1, g0.contacts[k]);
+        if (o.contact_half_width_px >= 0) one.contacts[0].half_width_px = o.contact_half_width_px;
+        one.contacts[0].half_width_px = std::min(one.contacts[0].half_width_px, 0.5 * g0.radius_px);
         one.contacts[0].normal_N = t == 0 ? 1.0 : 0.0;
         one.contacts[0].tangential_N = t == 0 ? 0.0 : 1.0;
         unit_loads.emplace_back(one, px_per_mm);
@@ -742,16 +744,100 @@ void ForceFitOptions::Check() const {
     Fail("coarse_radius_px", FormatValue(coarse_radius_px), "in [0, 1000]");
   if (!(angle_bound_rad >= 0 && angle_bound_rad <= 0.3))
     Fail("angle_bound_rad", FormatValue(angle_bound_rad), "in [0, 0.3]");
+  if (!(contact_half_width_px >= -1 && contact_half_width_px <= 1000))
+    Fail("contact_half_width_px", FormatValue(contact_half_width_px), "in [-1, 1000]");
+  if (!(camera_exponent > 0 && camera_exponent <= 10))
+    Fail("camera_exponent", FormatValue(camera_exponent), "in (0, 10]");
+}
+
+std::string ToString(CameraResponse response) {
+  switch (response) {
+    case CameraResponse::kAuto:
+      return "auto";
+    case CameraResponse::kLinear:
+      return "linear";
+    case CameraResponse::kSrgb:
+      return "srgb";
+    case CameraResponse::kPower:
+      return "power";
+  }
+  return "?";
+}
+
+CameraResponse CameraResponseFromString(const std::string& name) {
+  return EnumFromName(name,
+                      {CameraResponse::kAuto, CameraResponse::kLinear, CameraResponse::kSrgb,
+                       CameraResponse::kPower},
+                      "camera response");
+}
+
+cv::Mat ToLinearLight(const cv::Mat& unit, CameraResponse response, double exponent) {
+  if (unit.depth() != CV_32F || unit.channels() != 1)
+    throw std::invalid_argument("ToLinearLight: the image must be one float channel");
+  switch (response) {
+    case CameraResponse::kLinear:
+      return unit;
+    case CameraResponse::kAuto:
+      throw std::invalid_argument("ToLinearLight: resolve the camera response first");
+    case CameraResponse::kSrgb:
+    case CameraResponse::kPower:
+      break;
+  }
+  // A table over [0, 1] in 2^16 steps, interpolated: exact for 8- and 16-bit input.
+  constexpr int kSteps = 65535;
+  std::vector<float> table(kSteps + 1);
+  for (int k = 0; k <= kSteps; ++k) {
+    const double v = static_cast<double>(k) / kSteps;
+    table[k] =
+        static_cast<float>(response == CameraResponse::kSrgb
+                               ? (v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4))
+                               : std::pow(v, 1.0 / exponent));
+  }
+  cv::Mat out(unit.size(), CV_32F);
+  for (int r = 0; r < unit.rows; ++r) {
+    const float* in = unit.ptr<float>(r);
+    float* o = out.ptr<float>(r);
+    for (int c = 0; c < unit.cols; ++c) {
+      const double x = std::clamp(static_cast<double>(in[c]), 0.0, 1.0) * kSteps;
+      const int k = std::min(kSteps - 1, static_cast<int>(x));
+      const double t = x - k;
+      o[c] = static_cast<float>((1.0 - t) * table[k] + t * table[k + 1]);
+    }
+  }
+  return out;
+}
+
+CameraResponse ResolveCameraResponse(CameraResponse response,
+                                     const Scene& scene,
+                                     double* exponent) {
+  if (response != CameraResponse::kAuto) return response;
+  for (const Effect& e : scene.effects) {
+    if (e.type == EffectType::kGamma && e.AppliesTo(ImageKind::kPolarized) && e.gamma != 1.0) {
+      *exponent = e.gamma;
+      return CameraResponse::kPower;
+    }
+  }
+  return CameraResponse::kLinear;
 }
 
 nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& o) {
-  return {{"tangential", o.tangential},   {"sampling", o.sampling},
-          {"rim_pad_px", o.rim_pad_px},   {"balance_tolerance", o.balance_tolerance},
-          {"restarts", o.restarts},       {"max_iterations", o.max_iterations},
-          {"fit_light", o.fit_light},     {"ambiguity_tolerance", o.ambiguity_tolerance},
-          {"noise_sigma", o.noise_sigma}, {"threads", o.threads},
-          {"network", o.network},         {"coarse_radius_px", o.coarse_radius_px},
-          {"warm_start", o.warm_start},   {"angle_bound_rad", o.angle_bound_rad}};
+  return {{"tangential", o.tangential},
+          {"sampling", o.sampling},
+          {"rim_pad_px", o.rim_pad_px},
+          {"balance_tolerance", o.balance_tolerance},
+          {"restarts", o.restarts},
+          {"max_iterations", o.max_iterations},
+          {"fit_light", o.fit_light},
+          {"ambiguity_tolerance", o.ambiguity_tolerance},
+          {"noise_sigma", o.noise_sigma},
+          {"threads", o.threads},
+          {"network", o.network},
+          {"coarse_radius_px", o.coarse_radius_px},
+          {"warm_start", o.warm_start},
+          {"angle_bound_rad", o.angle_bound_rad},
+          {"contact_half_width_px", o.contact_half_width_px},
+          {"camera_response", ToString(o.camera_response)},
+          {"camera_exponent", o.camera_exponent}};
 }
 
 ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::string& source) {
@@ -771,6 +857,11 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
   o.coarse_radius_px = r.Number("coarse_radius_px", o.coarse_radius_px, Bounds::Any());
   o.warm_start = r.Bool("warm_start", o.warm_start);
   o.angle_bound_rad = r.Number("angle_bound_rad", o.angle_bound_rad, Bounds::Any());
+  o.contact_half_width_px =
+      r.Number("contact_half_width_px", o.contact_half_width_px, Bounds::Any());
+  o.camera_response = CameraResponseFromString(r.Choice(
+      "camera_response", ToString(o.camera_response), {"auto", "linear", "srgb", "power"}));
+  o.camera_exponent = r.Number("camera_exponent", o.camera_exponent, Bounds::Any());
   r.Finish();
   try {
     o.Check();
@@ -1096,7 +1187,10 @@ void FitFigures(const GrainFitInput& in,
     const Eigen::MatrixXd cov = best.jtj.completeOrthogonalDecomposition().pseudoInverse() * scale;
     for (int q = 0; q < fm->params(); ++q) se[q] = std::sqrt(std::max(0.0, cov(q, q)));
   }
+  const std::vector<ContactForceFit> guessed = fit->contacts;  // angles and patch widths
   fit->contacts = ToContacts(*fm, best.p, se);
+  for (size_t k = 0; k < fit->contacts.size() && k < guessed.size(); ++k)
+    fit->contacts[k].half_width_px = guessed[k].half_width_px;
   fit->imbalance = Imbalance(fitted_grain, fit->contacts);
   // Per contact: the angle, and the residual RMS near it.
   std::vector<int> row(static_cast<size_t>(fm->pixel_count()), -1);
@@ -1143,6 +1237,14 @@ void FitFlags(const GrainFitInput& in,
   if (signal < kUnloadedSignal * in.noise) fit->flags.push_back("unloaded");
 }
 
+// The polarized image in [0, 1] and in linear light (options.camera_response for `scene`).
+cv::Mat LinearUnitImage(const cv::Mat& polarized, const Scene& scene, const ForceFitOptions& o) {
+  const cv::Mat unit = polarized.depth() == CV_32F ? polarized : ToUnitFloat(polarized);
+  double exponent = o.camera_exponent;
+  const CameraResponse response = ResolveCameraResponse(o.camera_response, scene, &exponent);
+  return ToLinearLight(unit, response, exponent);
+}
+
 }  // namespace
 
 GrainForceFit FitGrainForces(const cv::Mat& polarized,
@@ -1155,14 +1257,19 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     throw std::out_of_range("forces: no grain " + std::to_string(index));
   if (polarized.empty() || polarized.channels() != 1)
     throw std::runtime_error("forces: the polarized image must be one gray channel");
-  const cv::Mat unit = polarized.depth() == CV_32F ? polarized : ToUnitFloat(polarized);
+  const cv::Mat unit = LinearUnitImage(polarized, scene, options);
   const Grain& g = scene.grains[index];
   GrainForceFit fit;
   fit.grain_index = static_cast<int>(index);
   fit.id = g.id;
   fit.contacts.assign(g.contacts.size(), ContactForceFit{});
-  for (size_t k = 0; k < g.contacts.size(); ++k)
+  for (size_t k = 0; k < g.contacts.size(); ++k) {
     fit.contacts[k].angle_rad = g.contacts[k].angle_rad;
+    fit.contacts[k].half_width_px =
+        std::min(options.contact_half_width_px >= 0 ? options.contact_half_width_px
+                                                    : g.contacts[k].half_width_px,
+                 0.5 * g.radius_px);
+  }
   if (g.contacts.empty()) return fit;
   if (g.contacts.size() == 1) fit.flags.push_back("one_contact");
   // The noise: given, or the scene's when it lists Gaussian noise (a render), or the image's.
@@ -1247,8 +1354,9 @@ std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
     if (!scene.grains[i].contacts.empty()) todo.push_back(i);
   }
   std::vector<GrainForceFit> out(todo.size());
-  const cv::Mat unit = polarized.depth() == CV_32F ? polarized : ToUnitFloat(polarized);
+  const cv::Mat unit = LinearUnitImage(polarized, scene, options);
   ForceFitOptions o = options;
+  o.camera_response = CameraResponse::kLinear;  // the frame is in linear light from here on
   // Estimated once for the frame, unless given or listed by the scene (FitGrainForces).
   if (o.noise_sigma <= 0 && SceneNoise(scene) <= 0)
     o.noise_sigma = std::max(1e-4, detection::PixelNoiseSigma(unit));
@@ -1297,6 +1405,7 @@ Scene WithFittedForces(const Scene& scene, const std::vector<GrainForceFit>& fit
       g.contacts[k].normal_N = f.contacts[k].normal_N;
       g.contacts[k].tangential_N = f.contacts[k].tangential_N;
       g.contacts[k].angle_rad = f.contacts[k].angle_rad;
+      g.contacts[k].half_width_px = f.contacts[k].half_width_px;
     }
   }
   return out;
@@ -1311,6 +1420,7 @@ nlohmann::json GrainForceFitToJson(const GrainForceFit& f) {
                         {"tangential_se_N", c.tangential_se_N},
                         {"angle_rad", c.angle_rad},
                         {"residual_rms", c.residual_rms}});
+    if (c.half_width_px > 0) contacts.back()["half_width_px"] = c.half_width_px;
   }
   nlohmann::json j = {{"grain", f.grain_index},
                       {"id", f.id},

@@ -37,6 +37,24 @@
 
 namespace fringe {
 
+// How the stored pixel values relate to light. I = sin^2(pi N) holds for light, so the fit works in
+// linear light: the image is first mapped through the inverse of the camera's response.
+enum class CameraResponse {
+  kAuto,    // the scene's gamma effect when it lists one (a power), else linear; the file-level
+            // call (FitForcesFromFiles) makes a JPEG without such a scene sRGB
+  kLinear,  // values are light (a raw-developed 16-bit TIFF, a render)
+  kSrgb,    // the sRGB curve (IEC 61966-2-1) of consumer cameras' JPEGs
+  kPower,   // stored = light^camera_exponent (the renderer's gamma effect)
+};
+std::string ToString(CameraResponse response);
+CameraResponse CameraResponseFromString(const std::string& name);  // std::invalid_argument
+
+// The image (one channel, [0, 1] float) in linear light under `response` (not kAuto).
+cv::Mat ToLinearLight(const cv::Mat& unit, CameraResponse response, double exponent);
+// kAuto resolved for `scene`: kPower with the exponent of its polarized image's gamma effect, or
+// kLinear; any other response is returned as it is. `exponent` is set for kPower.
+CameraResponse ResolveCameraResponse(CameraResponse response, const Scene& scene, double* exponent);
+
 struct ForceFitOptions {
   bool tangential = true;             // fit tangential forces (off: normal forces only)
   int sampling = 2;                   // forward-model sub-samples per pixel axis, 1..8
@@ -60,6 +78,12 @@ struct ForceFitOptions {
   // Contact angles: fixed (0), or each refined within +- this of the scene's (coordinate descent
   // on the full-resolution fit, steps of a half, a quarter and an eighth of it), rad, [0, 0.3].
   double angle_bound_rad = 0.0;
+  // Half-width of every contact's patch (Contact::half_width_px, Hertz pressure), px; < 0: each
+  // contact's own from the scene (0 there: point loads). At most half the grain's radius.
+  // [-1, 1000].
+  double contact_half_width_px = -1.0;
+  CameraResponse camera_response = CameraResponse::kAuto;
+  double camera_exponent = 1.0 / 2.2;  // with kPower: stored = light^exponent, (0, 10]
 
   // Throws std::invalid_argument "ForceFitOptions.<field> = <value>: must be <bound>".
   void Check() const;
@@ -75,6 +99,7 @@ struct ContactForceFit {
   double tangential_se_N = 0.0;  // reduced chi^2 when above 1)
   double angle_rad = 0.0;        // the contact's angle: the scene's, or refined (angle_bound_rad)
   double residual_rms = 0.0;     // pixel residual RMS within 0.45 R of the contact, full scale
+  double half_width_px = 0.0;    // the patch half-width the fit modelled (0: a point load)
 };
 
 struct GrainForceFit {

@@ -1,5 +1,6 @@
 #include "forces/scene_guess.h"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <stdexcept>
@@ -82,6 +83,28 @@ Scene SceneFromDetection(const std::vector<GrainRecord>& grains,
     b.contacts.push_back(cb);
   }
   return scene;
+}
+
+double EstimateLightLevel(const cv::Mat& linear, const Scene& scene) {
+  std::vector<float> values;
+  for (const Grain& g : scene.grains) {
+    if (g.contacts.empty()) continue;
+    const double r = 0.9 * g.radius_px;
+    const int y0 = std::max(0, static_cast<int>(std::floor(g.y_px - r)));
+    const int y1 = std::min(linear.rows - 1, static_cast<int>(std::ceil(g.y_px + r)));
+    const int x0 = std::max(0, static_cast<int>(std::floor(g.x_px - r)));
+    const int x1 = std::min(linear.cols - 1, static_cast<int>(std::ceil(g.x_px + r)));
+    for (int y = y0; y <= y1; ++y) {
+      const float* row = linear.ptr<float>(y);
+      for (int x = x0; x <= x1; ++x) {
+        if (std::hypot(x - g.x_px, y - g.y_px) <= r) values.push_back(row[x]);
+      }
+    }
+  }
+  if (values.empty()) return 0.0;
+  const size_t k = static_cast<size_t>(0.99 * static_cast<double>(values.size() - 1));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
+  return std::max(0.01, static_cast<double>(values[k]));
 }
 
 }  // namespace fringe

@@ -5,6 +5,7 @@
 #ifndef FRINGE_FORCES_SCENE_GUESS_H_
 #define FRINGE_FORCES_SCENE_GUESS_H_
 
+#include <opencv2/core.hpp>
 #include <vector>
 
 #include "imaging/step_detector.h"
@@ -29,6 +30,13 @@ struct ContactGuess {
 Scene SceneFromDetection(const std::vector<GrainRecord>& grains,
                          const std::vector<ContactGuess>& contacts,
                          const Scene& optics);
+
+// The light level I0 of a dark-field frame in linear light, for a guess whose optics are the
+// defaults: the 99th percentile of the pixels within 0.9 R of the scene's grains that have
+// contacts (the brightest fringes, sin^2 = 1 at half orders), at least 0.01. The per-grain gain
+// of the fit then starts from, and is pulled towards, the frame's own light rather than full
+// scale. 0 when the scene has no such grain in view.
+double EstimateLightLevel(const cv::Mat& linear, const Scene& scene);
 
 }  // namespace fringe
 

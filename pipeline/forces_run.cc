@@ -160,16 +160,32 @@ ForcesGuess LoadGuess(const ForcesRunOptions& options, const cv::Mat& image) {
   return guess;
 }
 
-// The overlay: measured | fitted (rendered with the scene's optics, no noise, each fitted grain's
-// light as the fit found it: gain x model + offset inside the grain) | difference (x4, mid-gray =
-// 0), 8-bit.
-cv::Mat ForcesOverlay(const cv::Mat& image,
+// The camera response the fit uses for the file `reference`: the options', kAuto resolved by the
+// scene's gamma effect, else sRGB for a JPEG (the colour space of JFIF and of cameras' JPEGs),
+// else linear. `exponent` is set for kPower.
+CameraResponse FileCameraResponse(const ForceFitOptions& o,
+                                  const Scene& scene,
+                                  const std::string& reference,
+                                  double* exponent) {
+  *exponent = o.camera_exponent;
+  const CameraResponse by_scene = ResolveCameraResponse(o.camera_response, scene, exponent);
+  if (o.camera_response != CameraResponse::kAuto || by_scene != CameraResponse::kLinear)
+    return by_scene;
+  const std::string path = ParseImageReference(reference).path;
+  return ReadImageHeader(path).format == "JPEG" ? CameraResponse::kSrgb : CameraResponse::kLinear;
+}
+
+// The overlay, 8-bit: measured (in linear light, as fitted) | fitted (rendered with the scene's
+// optics, no noise and no gamma, each fitted grain's light as the fit found it: gain x model +
+// offset inside the grain) | difference (x4, mid-gray = 0).
+cv::Mat ForcesOverlay(const cv::Mat& linear,
                       const Scene& fitted,
                       const std::vector<GrainForceFit>& fits) {
   Scene redraw = fitted;
   std::vector<Effect> kept;
   for (const Effect& e : redraw.effects) {
-    if (e.type != EffectType::kGaussianNoise && e.type != EffectType::kPoissonNoise)
+    if (e.type != EffectType::kGaussianNoise && e.type != EffectType::kPoissonNoise &&
+        e.type != EffectType::kGamma)
       kept.push_back(e);
   }
   redraw.effects = kept;
@@ -191,7 +207,7 @@ cv::Mat ForcesOverlay(const cv::Mat& image,
       }
     }
   }
-  const cv::Mat measured = ToUnitFloat(image);
+  const cv::Mat& measured = linear;
   cv::Mat diff = (measured - model) * 4.0 + 0.5;
   cv::Mat strip, overlay;
   cv::hconcat(std::vector<cv::Mat>{measured, model, diff}, strip);
@@ -294,9 +310,27 @@ ForcesRunSummary FitForcesFromFiles(const ForcesRunOptions& options) {
     throw std::runtime_error(options.polarized + ": " + std::to_string(image.channels()) +
                              " channels; name one (" + options.polarized + ":green)");
   const ForcesGuess guess = LoadGuess(options, image);
-  const Scene& scene = guess.scene;
+  // The camera's response, and the frame in linear light: the fit's input and the overlay's.
+  ForceFitOptions linear_options = fit_options;
+  linear_options.camera_response = FileCameraResponse(fit_options, guess.scene, options.polarized,
+                                                      &linear_options.camera_exponent);
+  const cv::Mat linear = ToLinearLight(ToUnitFloat(image), linear_options.camera_response,
+                                       linear_options.camera_exponent);
+  const CameraResponse used = linear_options.camera_response;
+  linear_options.camera_response = CameraResponse::kLinear;
+  // Default optics (no --scene): the frame's light level from the image, not full scale.
+  Scene scene_lit = guess.scene;
+  json light = nullptr;
+  if (options.scene.empty() && scene_lit.polarized->field == Field::kDark) {
+    const double level = EstimateLightLevel(linear, scene_lit);
+    if (level > 0) {
+      scene_lit.polarized->light_level = level;
+      light = level;
+    }
+  }
+  const Scene& scene = scene_lit;
 
-  std::vector<GrainForceFit> fits = FitForces(image, scene, fit_options);
+  std::vector<GrainForceFit> fits = FitForces(linear, scene, linear_options);
   NetworkReport network;
   if (fit_options.network) network = ReconcileContacts(scene, fit_options, &fits);
   const Scene fitted = WithFittedForces(scene, fits);
@@ -317,9 +351,14 @@ ForcesRunSummary FitForcesFromFiles(const ForcesRunOptions& options) {
       {"scene", guess.source},
       {"guess", guess.report},
       {"options", ForceFitOptionsToJson(fit_options)},
+      {"camera_response",
+       {{"used", ToString(used)},
+        {"exponent",
+         used == CameraResponse::kPower ? json(linear_options.camera_exponent) : json(nullptr)}}},
+      {"light_level_from_image", light},
       {"network", fit_options.network ? NetworkReportToJson(network) : json(nullptr)},
       {"grains", per_grain}};
-  const cv::Mat overlay = options.overlay.empty() ? cv::Mat() : ForcesOverlay(image, fitted, fits);
+  const cv::Mat overlay = options.overlay.empty() ? cv::Mat() : ForcesOverlay(linear, fitted, fits);
   const std::string csv = ForcesCsv(scene, fits);
   // Every output under a temporary name first, renamed together at the end.
   PendingFiles pending;

@@ -22,14 +22,37 @@ DiskStress::DiskStress(const Grain& grain, double px_per_mm)
   for (const Contact& c : grain.contacts) {
     contact_angles_.push_back(c.angle_rad);
     if (c.normal_N == 0.0 && c.tangential_N == 0.0) continue;
-    const double ca = std::cos(c.angle_rad), sa = std::sin(c.angle_rad);
-    Load l;
-    l.ax = grain.x_px + grain.radius_px * ca;
-    l.ay = grain.y_px + grain.radius_px * sa;
-    l.fx = -c.normal_N * ca - c.tangential_N * sa;
-    l.fy = -c.normal_N * sa + c.tangential_N * ca;
-    loads_.push_back(l);
-    sum_normal += c.normal_N;
+    // A point load, or the Hertz patch as point loads at the nodes of Gauss-Chebyshev quadrature
+    // of the second kind (weight sqrt(1 - s^2)): s_i = a cos(i pi / (K + 1)), w_i ~ sin^2 of
+    // the same, each along the rim's own normal and tangent there, so the rim stays free of
+    // traction outside the patch. K puts the nodes about 1 px apart at the patch's centre, so
+    // the field is smooth beyond a pixel inside the rim. The weights are scaled so that the
+    // patch's resultant is the contact's force exactly.
+    const double a = c.half_width_px;
+    const int nodes = a > 0 ? std::clamp(static_cast<int>(std::ceil(kPi * a)), 3, 96) : 1;
+    std::vector<double> offset(nodes, 0.0), weight(nodes, 1.0);
+    double resultant = 1.0;
+    if (nodes > 1) {
+      resultant = 0.0;
+      for (int i = 0; i < nodes; ++i) {
+        const double t = kPi * (i + 1) / (nodes + 1);
+        offset[i] = a * std::cos(t) / grain.radius_px;  // rim angle offset, rad
+        weight[i] = std::sin(t) * std::sin(t);
+        resultant += weight[i] * std::cos(offset[i]);
+      }
+    }
+    for (int i = 0; i < nodes; ++i) {
+      const double angle = c.angle_rad + offset[i];
+      const double ca = std::cos(angle), sa = std::sin(angle);
+      const double share = weight[i] / resultant;
+      Load l;
+      l.ax = grain.x_px + grain.radius_px * ca;
+      l.ay = grain.y_px + grain.radius_px * sa;
+      l.fx = share * (-c.normal_N * ca - c.tangential_N * sa);
+      l.fy = share * (-c.normal_N * sa + c.tangential_N * ca);
+      loads_.push_back(l);
+      sum_normal += share * c.normal_N;
+    }
   }
   const double diameter_m = 2.0 * grain.radius_px / px_per_m;
   isotropic_ = sum_normal / (kPi * diameter_m);

@@ -44,6 +44,7 @@ Contact ParseContact(JsonObjectReader r) {
   c.normal_N = r.Number("normal", 0.0, Bounds::Closed(0.0, kMaxForceN));
   c.tangential_N = r.Number("tangential", 0.0, Bounds::Closed(-kMaxForceN, kMaxForceN));
   c.partner_id = r.Integer("partner", -1, -1, std::numeric_limits<int>::max());
+  c.half_width_px = r.Number("half_width_px", 0.0, Bounds::Closed(0.0, kMaxRadiusPx));
   const std::string wall = r.Choice("wall", "none", {"none", "left", "right", "top", "bottom"});
   c.wall = WallFromString(wall);
   r.Finish();
@@ -63,8 +64,14 @@ Grain ParseGrain(JsonObjectReader r) {
   if (const nlohmann::json* contacts = r.Get("contacts")) {
     if (!contacts->is_array()) r.Fail("contacts", "expected an array of contacts");
     for (size_t i = 0; i < contacts->size(); ++i) {
-      g.contacts.push_back(ParseContact(JsonObjectReader(
-          (*contacts)[i], r.PointerOf("contacts") + "/" + std::to_string(i), r.source())));
+      const std::string pointer = r.PointerOf("contacts") + "/" + std::to_string(i);
+      g.contacts.push_back(ParseContact(JsonObjectReader((*contacts)[i], pointer, r.source())));
+      if (g.contacts.back().half_width_px > 0.5 * g.radius_px) {
+        throw std::runtime_error(r.source() + ": " + pointer + "/half_width_px = " +
+                                 FormatValue(g.contacts.back().half_width_px) +
+                                 ": must be at most half the grain's radius (" +
+                                 FormatValue(0.5 * g.radius_px) + " px)");
+      }
     }
   }
   r.Finish();
@@ -471,6 +478,7 @@ nlohmann::json SceneToJson(const Scene& scene) {
       if (c.tangential_N != 0.0) cj["tangential"] = c.tangential_N;
       if (c.partner_id >= 0) cj["partner"] = c.partner_id;
       if (c.wall != Wall::kNone) cj["wall"] = ToString(c.wall);
+      if (c.half_width_px > 0.0) cj["half_width_px"] = c.half_width_px;
       gj["contacts"].push_back(cj);
     }
     j["grains"].push_back(gj);

@@ -24,6 +24,10 @@ struct Contact {
   double tangential_N = 0.0;  // tangential force, N, along (-sin alpha, cos alpha)
   int partner_id = -1;        // id of the touching grain, -1 if none or a wall
   Wall wall = Wall::kNone;    // the wall touched, if the partner is a wall
+  // Half-width a of the contact patch along the rim, px: the forces spread over it as a Hertz
+  // pressure, p(s) ~ sqrt(1 - s^2 / a^2) (soft disks touch over a patch; a point load's stress
+  // diverges where the real one is smooth). 0: a point load. [0, R / 2].
+  double half_width_px = 0.0;
 };
 
 struct Grain {

@@ -99,6 +99,12 @@ TEST(ForcesCli, FitsTheRealPegsFrameFromItsDetectedStep) {
   EXPECT_LE(report["guess"]["confirmed"].get<int>(), 42);
   EXPECT_EQ(report["guess"]["contacts"], report["guess"]["candidates"]);  // every one fitted
   EXPECT_LT(report["network"]["imbalance_after"].get<double>(), 0.1);
+  // A consumer camera's JPEG: fitted in linear light through the sRGB curve, with the frame's
+  // own light level (its green channel peaks near 0.27 of full scale once linear).
+  EXPECT_EQ(report["camera_response"]["used"], "srgb");
+  const double light = report["light_level_from_image"].get<double>();
+  EXPECT_GT(light, 0.1);
+  EXPECT_LT(light, 0.35);
   // Spearman rank correlation of each grain's sum F_n / R and its G^2.
   const nlohmann::json grains = nlohmann::json::parse(Slurp(tmp.File("grains.json")));
   std::map<int, double> g2;

@@ -627,6 +627,107 @@ TEST(ContactForces, AnUnloadedGrainGivesForcesNearZero) {
   EXPECT_NE(std::find(fit.flags.begin(), fit.flags.end(), "unloaded"), fit.flags.end());
 }
 
+// The worst relative normal-force error of a fit against the truth of `truth`'s grain 0.
+double WorstNormalError(const GrainForceFit& fit, const Grain& truth) {
+  double worst = 0.0;
+  for (size_t k = 0; k < truth.contacts.size(); ++k) {
+    std::printf("  contact %zu: truth %.4f fitted %.4f +- %.4f\n", k, truth.contacts[k].normal_N,
+                fit.contacts[k].normal_N, fit.contacts[k].normal_se_N);
+    worst = std::max(worst, Relative(fit.contacts[k].normal_N, truth.contacts[k].normal_N));
+  }
+  return worst;
+}
+
+// Three balanced contacts on one grain of radius 40 px, 0.3 to 6 N.
+std::vector<Contact> ThreeBalancedContacts(unsigned seed) {
+  std::vector<Contact> contacts(3);
+  contacts[0].angle_rad = 0.2;
+  contacts[1].angle_rad = 2.3;
+  contacts[2].angle_rad = 4.1;
+  std::mt19937 rng(seed);
+  EXPECT_TRUE(BalancedLoads(&rng, &contacts, 6.0));
+  return contacts;
+}
+
+// Contacts of finite width (a Hertz patch of half-width 5 px on r 40 px): the fit that models
+// the patch recovers the loads; point loads, whose fringes crowd into the contact, do not.
+TEST(ContactForces, FiniteWidthContactsAreFittedWithTheirPatch) {
+  std::vector<Contact> contacts = ThreeBalancedContacts(3);
+  for (Contact& c : contacts) c.half_width_px = 5.0;
+  const Scene s = OneGrain(40, contacts);
+  const cv::Mat image = RenderScene(s).polarized;
+  ForceFitOptions patch;
+  patch.contact_half_width_px = 5.0;
+  const GrainForceFit with_patch = FitGrainForces(image, s, 0, patch);
+  ForceFitOptions point;
+  point.contact_half_width_px = 0.0;
+  const GrainForceFit with_points = FitGrainForces(image, s, 0, point);
+  const double e_patch = WorstNormalError(with_patch, s.grains[0]);
+  const double e_point = WorstNormalError(with_points, s.grains[0]);
+  std::printf(
+      "patch a = 5 px: worst normal error %.4f (chi2 %.2f) fitted with the patch, %.4f "
+      "(chi2 %.2f) with point loads\n",
+      e_patch, with_patch.chi2, e_point, with_points.chi2);
+  EXPECT_LT(e_patch, 0.01);  // 0.10 % here, against 10 % with point loads (chi2 9.2)
+  EXPECT_LT(with_patch.chi2, 1.3);
+  EXPECT_GT(e_point, 5 * e_patch);
+  EXPECT_EQ(with_patch.contacts[0].half_width_px, 5.0);
+  EXPECT_GT(with_points.chi2, 3 * with_patch.chi2);
+  // The scene's own patch widths (contact_half_width_px < 0) are the default.
+  const GrainForceFit from_scene = FitGrainForces(image, s, 0, ForceFitOptions{});
+  EXPECT_NEAR(from_scene.contacts[1].normal_N, with_patch.contacts[1].normal_N,
+              1e-6 * with_patch.contacts[1].normal_N);
+}
+
+// A camera with a response (the renderer's gamma effect, stored = light^0.45): fitted in linear
+// light through the inverse response, the loads come back; read as if linear, they do not.
+TEST(ContactForces, AGammaEncodedFrameIsFittedInLinearLight) {
+  const std::vector<Contact> contacts = ThreeBalancedContacts(5);
+  Scene s = OneGrain(40, contacts);
+  Effect gamma;
+  gamma.type = EffectType::kGamma;
+  gamma.gamma = 1.0 / 2.2;
+  s.effects.push_back(gamma);
+  const cv::Mat image = RenderScene(s).polarized;
+  const GrainForceFit fit = FitGrainForces(image, s, 0, ForceFitOptions{});  // auto: the effect
+  ForceFitOptions linear;
+  linear.camera_response = CameraResponse::kLinear;
+  const GrainForceFit as_linear = FitGrainForces(image, s, 0, linear);
+  const double e = WorstNormalError(fit, s.grains[0]);
+  const double e_linear = WorstNormalError(as_linear, s.grains[0]);
+  std::printf("gamma 1/2.2: worst normal error %.4f in linear light, %.4f read as linear\n", e,
+              e_linear);
+  EXPECT_LT(e, 0.01);  // 0.27 % here, against 15 % read as linear
+  EXPECT_GT(e_linear, 5 * e);
+}
+
+TEST(CameraResponse, InverseCurves) {
+  cv::Mat unit(1, 4, CV_32F);
+  unit.at<float>(0) = 0.0f;
+  unit.at<float>(1) = 0.03f;  // the sRGB curve's linear toe
+  unit.at<float>(2) = 0.5f;
+  unit.at<float>(3) = 1.0f;
+  const cv::Mat srgb = ToLinearLight(unit, CameraResponse::kSrgb, 1.0);
+  EXPECT_NEAR(srgb.at<float>(0), 0.0, 1e-7);
+  EXPECT_NEAR(srgb.at<float>(1), 0.03 / 12.92, 1e-6);
+  EXPECT_NEAR(srgb.at<float>(2), std::pow((0.5 + 0.055) / 1.055, 2.4), 1e-6);  // 0.2140
+  EXPECT_NEAR(srgb.at<float>(3), 1.0, 1e-7);
+  const cv::Mat power = ToLinearLight(unit, CameraResponse::kPower, 0.5);
+  EXPECT_NEAR(power.at<float>(2), 0.25, 1e-6);
+  EXPECT_NEAR(ToLinearLight(unit, CameraResponse::kLinear, 1.0).at<float>(2), 0.5, 0.0);
+  EXPECT_THROW(ToLinearLight(unit, CameraResponse::kAuto, 1.0), std::invalid_argument);
+  Scene s = OneGrain(10, {});
+  double exponent = 0.0;
+  EXPECT_EQ(ResolveCameraResponse(CameraResponse::kAuto, s, &exponent), CameraResponse::kLinear);
+  Effect gamma;
+  gamma.type = EffectType::kGamma;
+  gamma.gamma = 0.4;
+  s.effects.push_back(gamma);
+  EXPECT_EQ(ResolveCameraResponse(CameraResponse::kAuto, s, &exponent), CameraResponse::kPower);
+  EXPECT_EQ(exponent, 0.4);
+  EXPECT_EQ(ResolveCameraResponse(CameraResponse::kSrgb, s, &exponent), CameraResponse::kSrgb);
+}
+
 TEST(ForceFitOptions, BoundsAndStrictJson) {
   ForceFitOptions{}.Check();
   ForceFitOptions o;
@@ -640,9 +741,26 @@ TEST(ForceFitOptions, BoundsAndStrictJson) {
     EXPECT_NE(std::string(e.what()).find("ForceFitOptions.restarts = 0"), std::string::npos);
   }
   EXPECT_THROW(ForceFitOptionsFromJson(nlohmann::json{{"speed", 1}}, "c.json"), std::runtime_error);
+  for (const auto& [bad, words] : std::vector<std::pair<nlohmann::json, std::string>>{
+           {{{"camera_response", "gamma"}}, "camera_response"},
+           {{{"camera_exponent", 0}}, "ForceFitOptions.camera_exponent = 0: must be in (0, 10]"},
+           {{{"contact_half_width_px", -2}},
+            "ForceFitOptions.contact_half_width_px = -2: must be in [-1, 1000]"}}) {
+    try {
+      ForceFitOptionsFromJson(bad, "c.json");
+      ADD_FAILURE() << bad.dump();
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  }
   const ForceFitOptions back = ForceFitOptionsFromJson(ForceFitOptionsToJson(o = {}), "x");
   EXPECT_EQ(back.sampling, o.sampling);
   EXPECT_EQ(back.tangential, o.tangential);
+  o.camera_response = CameraResponse::kSrgb;
+  o.contact_half_width_px = 3.5;
+  const ForceFitOptions again = ForceFitOptionsFromJson(ForceFitOptionsToJson(o), "x");
+  EXPECT_EQ(again.camera_response, CameraResponse::kSrgb);
+  EXPECT_EQ(again.contact_half_width_px, 3.5);
 }
 
 TEST(ContactForces, BadInputsNameTheProblem) {

@@ -145,5 +145,70 @@ TEST(DiskStress, IsotropicTermIsSumOfNormalsOverPiD) {
   EXPECT_NEAR(stress.isotropic_N_per_m(), 4.0 / (kPi * 100 / kPxPerMm * 1e-3), 1e-9);
 }
 
+// Contacts of finite width (Contact::half_width_px: a Hertz pressure over the patch).
+
+// Under a Hertz line contact on a half-plane the largest principal difference lies on the axis,
+// at depth 0.786 a, and is 0.601 p0 (twice the maximal shear 0.300 p0; K. L. Johnson, Contact
+// Mechanics, 1985, ch. 4), p0 = 2F / (pi a). On a disk far larger than the patch the half-plane
+// holds to O(a / D) (here 1 %), and the principal difference ignores the isotropic term.
+TEST(DiskStress, HertzPatchHasTheLineContactsSubsurfaceMaximum) {
+  const double force = 2.0, radius = 300.0, a_px = 6.0;
+  Grain g = BrazilianGrain(force, radius);
+  for (Contact& c : g.contacts) c.half_width_px = a_px;
+  const DiskStress stress(g, kPxPerMm);
+  const double a_m = a_px / kPxPerMm * 1e-3;
+  const double p0 = 2 * force / (kPi * a_m);
+  double best = 0.0, best_depth = 0.0;
+  for (double z = 0.2 * a_px; z <= 2.0 * a_px; z += 0.005 * a_px) {
+    const double d = stress.PrincipalDifference(g.x_px, g.y_px + radius - z);
+    if (d > best) {
+      best = d;
+      best_depth = z;
+    }
+  }
+  EXPECT_NEAR(best / p0, 0.601, 0.02) << "at depth " << best_depth / a_px << " a";
+  EXPECT_NEAR(best_depth / a_px, 0.786, 0.03);
+  // A point load's difference grows without bound towards the contact.
+  Grain point = BrazilianGrain(force, radius);
+  const DiskStress point_stress(point, kPxPerMm);
+  EXPECT_GT(point_stress.PrincipalDifference(g.x_px, g.y_px + radius - 0.2 * a_px), 5 * best);
+}
+
+// Far from the patch its field is the point load's: the patch's resultant is the contact's
+// force, so the difference falls as (a / d)^2.
+TEST(DiskStress, HertzPatchFarFieldIsThePointLoads) {
+  const double force = 1.0, radius = 60.0, a_px = 4.0;
+  Grain patch = BrazilianGrain(force, radius);
+  for (Contact& c : patch.contacts) c.half_width_px = a_px;
+  const DiskStress with_patch(patch, kPxPerMm);
+  const DiskStress point(BrazilianGrain(force, radius), kPxPerMm);
+  EXPECT_NEAR(with_patch.isotropic_N_per_m(), point.isotropic_N_per_m(),
+              1e-3 * point.isotropic_N_per_m());
+  for (double d : {10.0 * a_px, 15.0 * a_px}) {
+    for (double off : {-0.5, 0.0, 0.5}) {
+      const double x = patch.x_px + off * d, y = patch.y_px + radius - d;
+      const double p = point.PrincipalDifference(x, y), q = with_patch.PrincipalDifference(x, y);
+      EXPECT_LT(std::abs(q - p) / p, 2.0 * (a_px / d) * (a_px / d)) << "d " << d << " off " << off;
+    }
+  }
+}
+
+// Radial pressure over each patch, the patches' resultants in balance: the rim is free of
+// traction outside the patches.
+TEST(DiskStress, HertzPatchesLeaveTheRimFreeOutsideThem) {
+  std::mt19937_64 rng(11);  // seed 11: 10 random load sets
+  for (int trial = 0; trial < 10; ++trial) {
+    Grain g = RandomBalancedGrain(rng, 3 + trial % 3, false);
+    const double a_px = 2.0 + trial % 4;
+    for (Contact& c : g.contacts) c.half_width_px = a_px;
+    const DiskStress stress(g, kPxPerMm);
+    double scale = 0.0;
+    for (const Contact& c : g.contacts) scale += std::abs(c.normal_N);
+    scale /= kPi * 2 * g.radius_px / kPxPerMm * 1e-3;
+    EXPECT_LT(stress.MaxRimTraction(720, 1.2 * a_px / g.radius_px), 1e-6 * scale)
+        << "trial " << trial;
+  }
+}
+
 }  // namespace
 }  // namespace fringe

@@ -49,6 +49,17 @@ TEST(Scene, ParsesTheSchemaExample) {
   EXPECT_EQ(s.effects[1].seed, 3u);
 }
 
+TEST(Scene, ContactPatchWidthRoundTrips) {
+  nlohmann::json j = Example();
+  j["grains"][0]["contacts"][0]["half_width_px"] = 4.5;
+  const Scene s = SceneFromJson(j, "scene.json");
+  EXPECT_EQ(s.grains[0].contacts[0].half_width_px, 4.5);
+  EXPECT_EQ(s.grains[0].contacts[1].half_width_px, 0.0);  // a point load by default
+  const nlohmann::json back = SceneToJson(s);
+  EXPECT_EQ(back["grains"][0]["contacts"][0]["half_width_px"], 4.5);
+  EXPECT_FALSE(back["grains"][0]["contacts"][1].contains("half_width_px"));
+}
+
 TEST(Scene, RoundTripsThroughJson) {
   const Scene a = SceneFromJson(Example(), "a");
   const Scene b = SceneFromJson(SceneToJson(a), "b");
@@ -102,6 +113,11 @@ TEST(Scene, ValuesOutOfBoundsNameFieldAndBound) {
        "poisson_noise, illumination_gradient, vignette, gamma, jpeg, white_light, rim)"},
       {"/schema", "fringe.scene/2",
        "scene.json: /schema = \"fringe.scene/2\": expected \"fringe.scene/1\""},
+      {"/grains/0/contacts/1/half_width_px", -1.0,
+       "scene.json: /grains/0/contacts/1/half_width_px = -1: must be in [0, 100000]"},
+      {"/grains/0/contacts/1/half_width_px", 31.0,
+       "scene.json: /grains/0/contacts/1/half_width_px = 31: must be at most half the grain's "
+       "radius (30 px)"},
   };
   for (const Case& c : cases) {
     nlohmann::json j = Example();
