@@ -37,6 +37,10 @@ constexpr int kScanPoints = 40;
 constexpr int kScanSweeps = 2;
 // Fitted fringes fainter than this many noise levels everywhere: unloaded.
 constexpr double kUnloadedSignal = 2.0;
+// A grain's redrawn G^2 over its measured G^2 more than this times the frame's median ratio:
+// fringes the image does not have (invented_fringes), judged over at least this many grains.
+constexpr double kInventedRatio = 3.0;
+constexpr size_t kInventedMinGrains = 5;
 // More than this share of the pad's pixels unresolved: saturated.
 constexpr double kSaturatedShare = 0.25;
 
@@ -438,6 +442,22 @@ class GrainModel {
     }
     return out;
   }
+
+  // G^2 (mean squared Sobel gradient, the same 1/8 scale) of a patch image over the inner pixels
+  // (centres within R - pad): the redrawn grain's against the measured one's.
+  double InnerG2(const cv::Mat& image) const {
+    cv::Mat patch = image, gx, gy;
+    if (image.depth() != CV_32F) image.convertTo(patch, CV_32F);
+    cv::Sobel(patch, gx, CV_32F, 1, 0, 3, 0.125);
+    cv::Sobel(patch, gy, CV_32F, 0, 1, 3, 0.125);
+    double sum = 0.0;
+    for (int pix : inner_) {
+      const float a = gx.ptr<float>()[pix], b = gy.ptr<float>()[pix];
+      sum += static_cast<double>(a) * a + static_cast<double>(b) * b;
+    }
+    return inner_.empty() ? 0.0 : sum / static_cast<double>(inner_.size());
+  }
+  const cv::Mat& observed_patch() const { return observed_; }
 
   double f_sigma() const { return f_sigma_; }
   int pixel_count() const { return w_ * h_; }  // of the model's patch
@@ -1170,6 +1190,11 @@ void FitFigures(const GrainFitInput& in,
   fit->excluded = fm->UnresolvedInner(best.p);
   fit->gain = best.gain;
   fit->offset = best.offset;
+  // The redrawn grain's fringe energy against the measured: fringes the image does not have show
+  // as a ratio far above the frame's.
+  cv::Mat redrawn = fm->Render(best.p, nullptr) * best.gain + best.offset;
+  fit->g2_measured = fm->InnerG2(fm->observed_patch());
+  fit->g2_fitted = fm->InnerG2(redrawn);
   // Pixel residual alone (without the balance rows), and the covariance.
   double f_ref = 0.0;
   for (int q = 0; q < fm->params(); ++q) {
@@ -1345,6 +1370,19 @@ void KeepBetterFit(GrainForceFit* first, GrainForceFit second) {
   if (second.chi2 < first->chi2) *first = std::move(second);
 }
 
+void FlagInventedFringes(std::vector<GrainForceFit>* fits) {
+  std::vector<double> ratios;
+  for (const GrainForceFit& f : *fits) {
+    if (f.g2_measured > 0 && f.g2_fitted > 0) ratios.push_back(f.g2_fitted / f.g2_measured);
+  }
+  if (ratios.size() < kInventedMinGrains) return;
+  const double bar = kInventedRatio * detection::Median(ratios);
+  for (GrainForceFit& f : *fits) {
+    if (f.g2_measured > 0 && f.g2_fitted > bar * f.g2_measured)
+      f.flags.push_back("invented_fringes");
+  }
+}
+
 std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
                                      const Scene& scene,
                                      const ForceFitOptions& options) {
@@ -1393,6 +1431,7 @@ std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
     fit_all(again, SecondSearchOptions(o), &second);
     for (size_t k = 0; k < again.size(); ++k) KeepBetterFit(&out[again[k]], std::move(second[k]));
   }
+  FlagInventedFringes(&out);
   return out;
 }
 
@@ -1433,6 +1472,8 @@ nlohmann::json GrainForceFitToJson(const GrainForceFit& f) {
                       {"gain", f.gain},
                       {"offset", f.offset},
                       {"imbalance", f.imbalance},
+                      {"g2_measured", f.g2_measured},
+                      {"g2_fitted", f.g2_fitted},
                       {"flags", f.flags}};
   if (!f.alternative.empty()) {
     nlohmann::json alt = nlohmann::json::array();

@@ -116,7 +116,12 @@ struct GrainForceFit {
   double gain = 1.0;   // per-grain light gain and offset (1 and 0 without fit_light)
   double offset = 0.0;
   double imbalance = 0.0;          // |sum f| / sum F_n after the fit
-  std::vector<std::string> flags;  // one_contact, ambiguous, poor_fit, saturated, unloaded
+  // G^2 (mean squared intensity gradient, full scale per px) of the grain's inner pixels,
+  // measured and redrawn from the fit (noise-free, with its gain and offset).
+  double g2_measured = 0.0;
+  double g2_fitted = 0.0;
+  // one_contact, ambiguous, poor_fit, saturated, unloaded, invented_fringes
+  std::vector<std::string> flags;
 };
 
 // Fits the forces of scene grain `index` to `polarized` (gray, any depth; the scene's polarized
@@ -136,6 +141,11 @@ std::vector<size_t> SecondSearchFits(const Scene& scene,
                                      const ForceFitOptions& options);
 ForceFitOptions SecondSearchOptions(const ForceFitOptions& options);
 void KeepBetterFit(GrainForceFit* first, GrainForceFit second);
+
+// Flags `invented_fringes` on the fits whose redrawn G^2 over measured G^2 exceeds 3 x the
+// frame's median ratio (with at least 5 grains to judge by): the fit drew fringes the image does
+// not have. FitForces calls it last.
+void FlagInventedFringes(std::vector<GrainForceFit>* fits);
 
 // Every grain with at least one contact, in parallel over `options.threads`, then the second
 // search of the poorly explained ones.
