@@ -1055,22 +1055,44 @@ std::vector<cv::Point2d> RimPoints(const cv::Mat& gray,
     min_edge = std::max(0.3 * std::abs(mean[best]), 4.0 * noise);
   }
   const double level_tol = 0.5 * std::abs(rim_level - outside_level) + 3.0 * 0.2 * pixel_noise;
+  // Under uneven light a rim's level follows the light: dimmer than the frame's rim where the
+  // light is weak, brighter where it is strong. Such an edge still belongs to the rim when the
+  // gap's level lies just outside it (2 px out, past the blurred edge). A dimmer one is then
+  // taken like a rim of the frame's level (a fringe inside is brighter than the rim, not
+  // dimmer); a brighter one only when no edge of the rim's sign lies further out on the ray, as
+  // the inner boundary of a rim over a bright fringe always has the rim's own boundary there.
+  constexpr int kGapOffset = 4;  // samples, 2 px
+  const double contrast = std::abs(rim_level - outside_level);
+  const double gap_tol = 0.3 * contrast + 3.0 * 0.2 * pixel_noise;
   // +-10 % of the radius, at least +-3 px: the coarse centre's error (a coarse pixel or two).
   const int window = std::max(6, static_cast<int>(0.1 * radius / RayProfiles::kStep));
   std::vector<cv::Point2d> points;
   for (size_t k = 0; k < p.deriv.size(); ++k) {
     if (!p.usable[k]) continue;
     const std::vector<float>& d = p.deriv[k];
+    const std::vector<float>& value = p.value[k];
     // Of the edges of the rim's sign and level on this ray, the one nearest the grain's edge.
-    int arg = -1;
+    int arg = -1, outermost = -1, bright = -1;
     for (int i = std::max(1, best - window); i <= std::min(n - 2, best + window); ++i) {
       const double v = sign * d[i];
       if (v < min_edge || v < sign * d[i - 1] || v < sign * d[i + 1]) continue;
-      if (std::abs(p.value[k][std::max(0, i + 1 - kLevelOffset)] - rim_level) > level_tol) continue;
+      outermost = i;
+      const double inside = value[std::max(0, i + 1 - kLevelOffset)];
+      const double outside = value[std::min(n + 1, i + 1 + kGapOffset)];
+      // Signed heights above the gap, in the rim's direction.
+      const double above_gap = (inside - outside_level) * (rim_level - outside_level);
+      const bool gap_outside = std::abs(outside - outside_level) <= gap_tol;
+      const bool rim_like = std::abs(inside - rim_level) <= level_tol;
+      const bool dimmer = gap_outside && above_gap > 0.0 && above_gap < contrast * contrast;
+      if (gap_outside && !rim_like && above_gap > contrast * contrast) bright = i;
+      if (!rim_like && !dimmer) continue;
       if (arg < 0 || std::abs(i - best) < std::abs(arg - best) ||
           (std::abs(i - best) == std::abs(arg - best) && v > sign * d[arg]))
         arg = i;
     }
+    if (bright >= 0 && bright == outermost &&
+        (arg < 0 || std::abs(bright - best) < std::abs(arg - best)))
+      arg = bright;
     if (arg < 1) continue;
     const double l = sign * d[arg - 1], c = sign * d[arg], r = sign * d[arg + 1];
     const double curv = l - 2 * c + r;
