@@ -37,6 +37,13 @@ constexpr double kPoorRadiusSpread = 0.1;
 // taken for grains in fill mode: 21 %; noise and a wrong background: 94-97 %.
 constexpr double kNonCircularRms = 0.02;
 constexpr double kPoorNonCircular = 0.1;
+// Rim mode: a real disk's outline seen through a lens is not quite a circle (away from the
+// optical axis the camera sees past the face onto the side wall, which widens the outline
+// radially): on the PeGS2 dark-field frame (r 125 px) the rim fits leave 0.3-6 px rms, most of
+// them 1-4 px, at centres agreeing with PeGS2's to 2.7 px (median). The rim points are edges of
+// the rim's sign and level, so a region between grains does not make a rim; the bound only
+// has to reject fits through scattered edges.
+constexpr double kNonCircularRimRms = 0.04;
 // Rim mode: the found circles must cover this share of the frame. Rim-only frames are dense
 // packings (a dark-field frame alone is read for forces): good rendered ones, loaded or not, give
 // 0.74-0.81 at phi 0.75-0.86; a size class missed by the radius estimate, 0.37-0.50. A sparse
@@ -738,6 +745,47 @@ std::vector<double> EstimateRimRadii(const cv::Mat& gray, double max_radius) {
   return radii;
 }
 
+// Each class radius from the median of the first fits of its candidates (at least 8): a given
+// radius a few per cent off the grains' (120 px given for rims of 125 px) would centre the
+// search window of every ray off their edge.
+void RefineRimRadii(const std::vector<detection::Circle>& fitted, std::vector<double>* radii) {
+  for (size_t k = 0; k < radii->size(); ++k) {
+    std::vector<double> r;
+    for (const detection::Circle& c : fitted) {
+      if (ClassOfRadius(c.r, *radii) == static_cast<int>(k)) r.push_back(c.r);
+    }
+    if (r.size() >= 8) (*radii)[k] = Median(r);
+  }
+  std::sort(radii->begin(), radii->end());
+}
+
+// Share of the part of the frame the grains occupy that their circles cover: the convex hull of
+// the circles (inside the region), not the whole frame, so that a cell narrower than the frame
+// (a wedge, a round tray) or the dark surround of an image does not count as missed grains.
+double RimCoverage(cv::Size size,
+                   const cv::Mat& inside_region,
+                   const std::vector<DetectedGrain>& grains) {
+  if (grains.empty()) return 0.0;
+  std::vector<cv::Point> rim;
+  std::vector<detection::Circle> circles;
+  for (const DetectedGrain& g : grains) {
+    circles.push_back({g.x_px, g.y_px, g.radius_px});
+    for (int k = 0; k < 32; ++k) {
+      const double a = 2.0 * kPi * k / 32;
+      rim.emplace_back(static_cast<int>(std::lround(g.x_px + g.radius_px * std::cos(a))),
+                       static_cast<int>(std::lround(g.y_px + g.radius_px * std::sin(a))));
+    }
+  }
+  std::vector<cv::Point> hull;
+  cv::convexHull(rim, hull);
+  cv::Mat occupied = cv::Mat::zeros(size, CV_8U);
+  cv::fillConvexPoly(occupied, hull, cv::Scalar(255));
+  if (!inside_region.empty()) occupied &= inside_region;
+  double coverage = 0.0, unused = 0.0;
+  detection::ExplainedAndPurity(occupied, inside_region, circles, &coverage, &unused);
+  return coverage;
+}
+
 DetectionResult DetectRim(const cv::Mat& image,
                           const DetectOptions& options,
                           const cv::Rect2d& region,
@@ -809,6 +857,7 @@ DetectionResult DetectRim(const cv::Mat& image,
     if (region.contains(cv::Point2d(c.x, c.y)) && fit_candidate(c, {}, 32, &g) && !g.edge)
       first.push_back({g.x_px, g.y_px, g.radius_px});
   }
+  RefineRimRadii(first, &radii);
   std::vector<detection::Circle> everywhere;
   for (const Candidate& c : accepted) everywhere.push_back({c.x, c.y, radii[c.size_class]});
   const detection::RimModel model =
@@ -824,13 +873,7 @@ DetectionResult DetectRim(const cv::Mat& image,
   // read with the frame's rim model, which neighbours' rims do not pass); fill mode's rays meet
   // neighbours by design, so there the fit's own checks decide.
   FinishGrains(radii, region, options, rim_points_cut, kMinCutShare, &result);
-  {
-    std::vector<detection::Circle> circles;
-    for (const DetectedGrain& g : result.grains) circles.push_back({g.x_px, g.y_px, g.radius_px});
-    const cv::Mat all(image.size(), CV_8U, cv::Scalar(255));
-    double unused = 0.0;
-    detection::ExplainedAndPurity(all, inside_region, circles, &result.quality.coverage, &unused);
-  }
+  result.quality.coverage = RimCoverage(image.size(), inside_region, result.grains);
   std::vector<double> support;
   for (const DetectedGrain& g : result.grains) {
     support.push_back(g.edge_points / (options.edge_rays * std::max(0.05, g.visible_rim)));
@@ -841,12 +884,13 @@ DetectionResult DetectRim(const cv::Mat& image,
 
 void FlagQuality(DetectionResult* r) {
   DetectionQuality& q = r->quality;
+  const double circular_rms = r->mode == DetectionMode::kRim ? kNonCircularRimRms : kNonCircularRms;
   {
     int fitted = 0, off = 0;
     for (const DetectedGrain& g : r->grains) {
       if (g.edge_points <= 0) continue;
       ++fitted;
-      off += g.fit_rms_px > kNonCircularRms * g.radius_px;
+      off += g.fit_rms_px > circular_rms * g.radius_px;
     }
     q.noncircular = fitted > 0 ? static_cast<double>(off) / fitted : 0.0;
   }
@@ -876,8 +920,7 @@ void FlagQuality(DetectionResult* r) {
     if (q.noncircular > kPoorNonCircular)
       why.push_back(FormatValue(std::round(q.noncircular * 100) / 100) +
                     " of the grains' edge fits are not circles (rms above " +
-                    FormatValue(kNonCircularRms) + " r; bound " + FormatValue(kPoorNonCircular) +
-                    ")");
+                    FormatValue(circular_rms) + " r; bound " + FormatValue(kPoorNonCircular) + ")");
     for (size_t k = 0; k < q.radius_spread.size(); ++k) {
       if (q.radius_spread[k] > kPoorRadiusSpread)
         why.push_back("the fitted radii of class " + std::to_string(k) + " spread by " +
