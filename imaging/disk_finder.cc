@@ -675,9 +675,16 @@ cv::Mat GrayUnit(const cv::Mat& image) {
 constexpr double kLadderStep = 1.06;         // ratio of successive radii tried
 constexpr size_t kSpectrumSide = 3;          // ladder steps either side of a radius peak
 constexpr double kSecondClassExcess = 0.25;  // a second class's excess / the first's
+constexpr double kRadiusCopyPixels =
+    0.15e6;  // size of the copy the radii are estimated on  // size of the copy the radii are
+             // estimated on  // size of the copy the radii are estimated on  // size of the copy
+             // the radii are estimated on
 
 std::vector<double> EstimateRimRadii(const cv::Mat& gray, double max_radius) {
-  const int f = std::max(1, static_cast<int>(std::sqrt(gray.total() / 0.5e6)));
+  // A copy of about 0.15 MP: the ladder's smallest radius, 6 px there, is a radius of 6 f px in
+  // the frame. Each radius costs a few FFTs of the copy; at 0.5 MP the 10 MP PeGS2 frame took
+  // 7 s for the ladder alone.
+  const int f = std::max(1, static_cast<int>(std::sqrt(gray.total() / kRadiusCopyPixels)));
   cv::Mat small = gray;
   if (f > 1) cv::resize(gray, small, cv::Size(gray.cols / f, gray.rows / f), 0, 0, cv::INTER_AREA);
   std::vector<double> ladder;
@@ -687,10 +694,13 @@ std::vector<double> EstimateRimRadii(const cv::Mat& gray, double max_radius) {
   // fill 40 % of the frame (missing peaks count 0). Fringes draw circles too (isochromatics are
   // circles tangent to the rim at a contact), but a few per loaded grain: they cannot supply the
   // peaks a whole frame of grains of their radius would.
+  // One call for the whole ladder: the gradients and the spectra of the orientation maps are
+  // then computed once.
   std::vector<std::vector<Candidate>> peaks_at;
-  for (double r : ladder) {
-    const std::vector<detection::ScoreMap> m = detection::RimScores(small, cv::Mat(), {r}, 1);
-    peaks_at.push_back(detection::PickPeaks(m, {r}, 0.05, 0.15));
+  {
+    const std::vector<detection::ScoreMap> maps = detection::RimScores(small, cv::Mat(), ladder, 1);
+    for (size_t i = 0; i < ladder.size(); ++i)
+      peaks_at.push_back(detection::PickPeaks({maps[i]}, {ladder[i]}, 0.05, 0.15));
   }
   auto strength_of = [&](size_t i, size_t k) {
     double sum = 0;
@@ -811,12 +821,13 @@ DetectionResult DetectRim(const cv::Mat& image,
     while (s < 8 && r_min / (2 * s) >= 8.0) s *= 2;
   }
   result.coarse_scale = s;
-  const std::vector<detection::ScoreMap> scores =
-      detection::RimScores(gray, inside_region, radii, s);
   // Rim scores are edge fills of a thin ring (a perfect rim ~0.2-0.5 at the coarse level):
   // candidates from a quarter of the options' min_score, the fits sort out the rest.
-  const std::vector<Candidate> accepted =
-      detection::PickPeaks(scores, radii, 0.25 * options.min_score, options.max_overlap);
+  auto candidates = [&] {
+    return detection::PickPeaks(detection::RimScores(gray, inside_region, radii, s), radii,
+                                0.25 * options.min_score, options.max_overlap);
+  };
+  std::vector<Candidate> accepted = candidates();
   cv::Mat smooth;
   cv::GaussianBlur(gray, smooth, cv::Size(0, 0), 1.0, 1.0, cv::BORDER_REFLECT);
   const double noise = detection::PixelNoiseSigma(gray);
@@ -857,7 +868,16 @@ DetectionResult DetectRim(const cv::Mat& image,
     if (region.contains(cv::Point2d(c.x, c.y)) && fit_candidate(c, {}, 32, &g) && !g.edge)
       first.push_back({g.x_px, g.y_px, g.radius_px});
   }
+  // Candidates again when the fits moved a class radius by more than 1.5 %: a ring of the
+  // wrong radius peaks off the centre of crowded grains (neighbours' rims pull it).
+  const std::vector<double> before = radii;
   RefineRimRadii(first, &radii);
+  for (size_t k = 0; k < radii.size(); ++k) {
+    if (std::abs(std::log(radii[k] / before[k])) > 0.015) {
+      accepted = candidates();
+      break;
+    }
+  }
   std::vector<detection::Circle> everywhere;
   for (const Candidate& c : accepted) everywhere.push_back({c.x, c.y, radii[c.size_class]});
   const detection::RimModel model =
