@@ -65,6 +65,7 @@ fringe_test(imaging_test
   imaging/circle_coverage_test.cc
   imaging/detection_stages_test.cc
   imaging/disk_finder_test.cc
+  imaging/darkfield_test.cc
   imaging/disk_finder_frames_test.cc
   imaging/image_io_test.cc
   imaging/raw_image_test.cc

@@ -74,6 +74,14 @@ std::string TestDataPath(const std::string& relative) {
   return std::string(FRINGE_TEST_DATA_DIR) + "/" + relative;
 }
 
+std::string ExtraDataPath(const std::string& name) {
+  const char* folder = std::getenv("FRINGE_EXTRA_DATA");
+  if (folder == nullptr || *folder == '\0') return "";
+  const std::string path = std::string(folder) + "/" + name;
+  std::error_code error;
+  return std::filesystem::is_regular_file(path, error) ? path : "";
+}
+
 CommandResult RunCommandLine(const std::string& command_line) {
   TempDir tmp;
   const std::string out = tmp.File("out.txt"), err = tmp.File("err.txt");

@@ -59,6 +59,11 @@ std::string RenderSmallSequence(const std::string& fringe_binary, const std::str
 // Path of a real test image under tests/data (their licences and provenance: tests/data/README.md).
 std::string TestDataPath(const std::string& relative);
 
+// Path of `name` in the folder named by the environment variable FRINGE_EXTRA_DATA (data whose
+// licence keeps it out of the repository: tests/data/README.md), or "" when the variable is
+// unset or empty or the file is not there: the test then skips, saying what is missing.
+std::string ExtraDataPath(const std::string& name);
+
 // Two loaded grains (three balanced contacts each, 0.3 and 0.6 N) and an unloaded one, radius
 // 25 px, rig optics (9.4 px/mm, blur 1 px, noise 0.02): the forces fit's small known scene.
 Scene ThreeGrainsScene();
