@@ -37,6 +37,17 @@ constexpr int kScanPoints = 40;
 constexpr int kScanSweeps = 2;
 // Fitted fringes fainter than this many noise levels everywhere: unloaded.
 constexpr double kUnloadedSignal = 2.0;
+// The noise of a frame whose noise is not known, from its grains: the robust spread (1.4826 MAD)
+// of the image about a Gaussian smoothing of kTextureScale x R, within (1 - kTextureRimShare) R
+// of the centre and farther than kTextureContactShare x R from every contact; the median over the
+// grains with contacts. It holds the camera noise and the disks' own texture (scratches,
+// residual birefringence, JPEG blocks) at scales below the smoothing, which the stress field does
+// not have away from the contacts: the residual a right model leaves.
+// Pixels whose fringe term (the smoothing's Laplacian residue) exceeds kTextureFringeShare x the
+// spread are left out: fringes are signal, not noise. At least kTextureMinPixels pixels a grain.
+constexpr double kTextureScale = 0.08, kTextureRimShare = 0.15, kTextureContactShare = 0.35;
+constexpr double kTextureFringeShare = 0.5;
+constexpr size_t kTextureMinPixels = 50;
 // A grain's redrawn G^2 over its measured G^2 more than this times the frame's median ratio:
 // fringes the image does not have (invented_fringes), judged over at least this many grains.
 constexpr double kInventedRatio = 3.0;
@@ -1270,6 +1281,28 @@ cv::Mat LinearUnitImage(const cv::Mat& polarized, const Scene& scene, const Forc
   return ToLinearLight(unit, response, exponent);
 }
 
+// fn(k) for k in [0, n) over `threads` threads; the first exception is rethrown after all stop.
+template <typename Fn>
+void InParallel(size_t n, int threads, Fn&& fn) {
+  std::atomic<size_t> next{0};
+  std::exception_ptr error;
+  std::atomic<bool> failed{false};
+  auto work = [&] {
+    for (size_t k = next++; k < n && !failed; k = next++) {
+      try {
+        fn(k);
+      } catch (...) {
+        if (!failed.exchange(true)) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
 }  // namespace
 
 GrainForceFit FitGrainForces(const cv::Mat& polarized,
@@ -1370,6 +1403,58 @@ void KeepBetterFit(GrainForceFit* first, GrainForceFit second) {
   if (second.chi2 < first->chi2) *first = std::move(second);
 }
 
+double GrainNoiseSigma(const cv::Mat& unit, const Scene& scene) {
+  std::vector<double> per_grain;
+  for (const Grain& g : scene.grains) {
+    if (g.contacts.empty()) continue;
+    const int reach = static_cast<int>(std::ceil(g.radius_px)) + 2;
+    const cv::Rect box =
+        cv::Rect(static_cast<int>(std::floor(g.x_px)) - reach,
+                 static_cast<int>(std::floor(g.y_px)) - reach, 2 * reach + 1, 2 * reach + 1) &
+        cv::Rect(0, 0, unit.cols, unit.rows);
+    if (box.width < 8 || box.height < 8) continue;
+    cv::Mat patch, smooth, wider;
+    unit(box).convertTo(patch, CV_32F);
+    const double s = std::max(1.5, kTextureScale * g.radius_px);
+    cv::GaussianBlur(patch, smooth, cv::Size(0, 0), s, s, cv::BORDER_REFLECT);
+    cv::GaussianBlur(patch, wider, cv::Size(0, 0), std::sqrt(2.0) * s, std::sqrt(2.0) * s,
+                     cv::BORDER_REFLECT);
+    // Per pixel the residual about the smoothing, and the fringes' share of it: the smoothing
+    // leaves -(s^2 / 2) Laplacian of the light, which smooth - wider estimates.
+    std::vector<double> residual, fringe;
+    for (int y = 0; y < box.height; ++y) {
+      for (int x = 0; x < box.width; ++x) {
+        const double px = box.x + x - g.x_px, py = box.y + y - g.y_px;
+        if (std::hypot(px, py) > (1.0 - kTextureRimShare) * g.radius_px) continue;
+        bool near_contact = false;
+        for (const Contact& c : g.contacts) {
+          near_contact = near_contact || std::hypot(px - g.radius_px * std::cos(c.angle_rad),
+                                                    py - g.radius_px * std::sin(c.angle_rad)) <
+                                             kTextureContactShare * g.radius_px;
+        }
+        if (near_contact) continue;
+        residual.push_back(patch.at<float>(y, x) - smooth.at<float>(y, x));
+        fringe.push_back(std::abs(smooth.at<float>(y, x) - wider.at<float>(y, x)));
+      }
+    }
+    // The spread over the pixels whose fringe term is well below it, found by iteration.
+    double sigma = std::numeric_limits<double>::infinity();
+    for (int pass = 0; pass < 4; ++pass) {
+      std::vector<double> kept;
+      for (size_t k = 0; k < residual.size(); ++k) {
+        if (fringe[k] < kTextureFringeShare * sigma) kept.push_back(residual[k]);
+      }
+      if (kept.size() < kTextureMinPixels) break;
+      const double median = detection::Median(kept);
+      for (double& r : kept) r = std::abs(r - median);
+      sigma = 1.4826 * detection::Median(kept);
+    }
+    if (std::isfinite(sigma)) per_grain.push_back(sigma);
+  }
+  if (per_grain.empty()) return std::max(1e-4, detection::PixelNoiseSigma(unit));
+  return std::max(1e-4, detection::Median(per_grain));
+}
+
 void FlagInventedFringes(std::vector<GrainForceFit>* fits) {
   std::vector<double> ratios;
   for (const GrainForceFit& f : *fits) {
@@ -1396,28 +1481,12 @@ std::vector<GrainForceFit> FitForces(const cv::Mat& polarized,
   ForceFitOptions o = options;
   o.camera_response = CameraResponse::kLinear;  // the frame is in linear light from here on
   // Estimated once for the frame, unless given or listed by the scene (FitGrainForces).
-  if (o.noise_sigma <= 0 && SceneNoise(scene) <= 0)
-    o.noise_sigma = std::max(1e-4, detection::PixelNoiseSigma(unit));
+  if (o.noise_sigma <= 0 && SceneNoise(scene) <= 0) o.noise_sigma = GrainNoiseSigma(unit, scene);
   // Grains `which` (positions in todo) fitted with `opts` into `into`, over options.threads.
   auto fit_all = [&](const std::vector<size_t>& which, const ForceFitOptions& opts,
                      std::vector<GrainForceFit>* into) {
-    std::atomic<size_t> next{0};
-    std::exception_ptr error;
-    std::atomic<bool> failed{false};
-    auto work = [&] {
-      for (size_t k = next++; k < which.size() && !failed; k = next++) {
-        try {
-          (*into)[k] = FitGrainForces(unit, scene, todo[which[k]], opts);
-        } catch (...) {
-          if (!failed.exchange(true)) error = std::current_exception();
-        }
-      }
-    };
-    std::vector<std::thread> pool;
-    for (int t = 1; t < options.threads; ++t) pool.emplace_back(work);
-    work();
-    for (std::thread& t : pool) t.join();
-    if (error) std::rethrow_exception(error);
+    InParallel(which.size(), options.threads,
+               [&](size_t k) { (*into)[k] = FitGrainForces(unit, scene, todo[which[k]], opts); });
   };
   std::vector<size_t> every(todo.size());
   for (size_t k = 0; k < todo.size(); ++k) every[k] = k;

@@ -115,7 +115,7 @@ struct GrainForceFit {
   double chi2 = 0.0;   // rms^2 / noise^2: ~1 for a fit down to the noise
   double gain = 1.0;   // per-grain light gain and offset (1 and 0 without fit_light)
   double offset = 0.0;
-  double imbalance = 0.0;          // |sum f| / sum F_n after the fit
+  double imbalance = 0.0;  // |sum f| / sum F_n after the fit
   // G^2 (mean squared intensity gradient, full scale per px) of the grain's inner pixels,
   // measured and redrawn from the fit (noise-free, with its gain and offset).
   double g2_measured = 0.0;
@@ -141,6 +141,13 @@ std::vector<size_t> SecondSearchFits(const Scene& scene,
                                      const ForceFitOptions& options);
 ForceFitOptions SecondSearchOptions(const ForceFitOptions& options);
 void KeepBetterFit(GrainForceFit* first, GrainForceFit second);
+
+// The noise (fraction of full scale) of a frame whose noise is not known, from the pixels of the
+// scene's grains with contacts away from their contacts and rims: the spread of the image about
+// its smoothing at 0.08 R (camera noise and the disks' texture, which no stress field explains).
+// FitForces uses it when neither the options nor the scene give the noise; the whole-frame pixel
+// noise when no grain qualifies.
+double GrainNoiseSigma(const cv::Mat& unit, const Scene& scene);
 
 // Flags `invented_fringes` on the fits whose redrawn G^2 over measured G^2 exceeds 3 x the
 // frame's median ratio (with at least 5 grains to judge by): the fit drew fringes the image does

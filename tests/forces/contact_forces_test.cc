@@ -9,10 +9,12 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
 
 #include "forces/scene_guess.h"
+#include "imaging/image_io.h"
 #include "imaging/step_detector.h"
 #include "imaging/synthetic/crowded_frame.h"
 #include "imaging/synthetic/effects.h"
@@ -699,6 +701,47 @@ TEST(ContactForces, AGammaEncodedFrameIsFittedInLinearLight) {
               e_linear);
   EXPECT_LT(e, 0.01);  // 0.27 % here, against 15 % read as linear
   EXPECT_GT(e_linear, 5 * e);
+}
+
+// A frame whose noise nobody states: estimated from the grains' own pixels away from their
+// contacts and rims (camera noise and the disks' texture), so a right fit reads chi^2 near 1.
+TEST(ContactForces, NoiseEstimatedFromTheGrainsGivesAnHonestChi2) {
+  Scene s = OneGrain(40, ThreeBalancedContacts(7));
+  const cv::Mat image = RenderScene(s).polarized;  // noise 0.02 after a 1 px blur
+  Scene unstated = s;
+  unstated.effects = {s.effects.front()};  // the blur only: the noise is not listed
+  ASSERT_EQ(unstated.effects.front().type, EffectType::kBlur);
+  const double sigma = GrainNoiseSigma(ToUnitFloat(image), unstated);
+  EXPECT_NEAR(sigma, 0.02, 0.003);  // 0.0221: some fringe light leaks into the spread
+  const std::vector<GrainForceFit> fits = FitForces(image, unstated, ForceFitOptions{});
+  ASSERT_EQ(fits.size(), 1u);
+  EXPECT_GT(fits[0].chi2, 0.7);
+  EXPECT_LT(fits[0].chi2, 1.25);
+  EXPECT_LT(WorstNormalError(fits[0], s.grains[0]), 0.01);
+  // Texture the stress does not have (a mottling of about 4 % at 1.5 px) adds to the estimate.
+  cv::Mat mottle(image.size(), CV_32F), textured;
+  cv::randn(mottle, 0.0, 0.2);
+  cv::GaussianBlur(mottle, mottle, cv::Size(0, 0), 1.5);
+  cv::add(ToUnitFloat(image), mottle, textured);
+  EXPECT_GT(GrainNoiseSigma(textured, unstated), 1.5 * sigma);
+}
+
+TEST(ContactForces, InventedFringesAreFlaggedAgainstTheFramesMedianRatio) {
+  std::vector<GrainForceFit> fits(7);
+  for (size_t k = 0; k < fits.size(); ++k) {
+    fits[k].g2_measured = 1e-4 * (k + 1);
+    fits[k].g2_fitted = 1.2 * fits[k].g2_measured;  // the frame's ratio: 1.2
+  }
+  fits[5].g2_fitted = 3.5 * fits[5].g2_measured;  // within 3 x 1.2
+  fits[6].g2_fitted = 4.0 * fits[6].g2_measured;  // beyond: fringes the image does not have
+  FlagInventedFringes(&fits);
+  for (size_t k = 0; k < 6; ++k) EXPECT_TRUE(fits[k].flags.empty()) << k;
+  ASSERT_EQ(fits[6].flags.size(), 1u);
+  EXPECT_EQ(fits[6].flags[0], "invented_fringes");
+  std::vector<GrainForceFit> few(fits.begin(), fits.begin() + 4);  // too few grains to judge
+  few[3].g2_fitted = 100 * few[3].g2_measured;
+  FlagInventedFringes(&few);
+  EXPECT_TRUE(few[3].flags.empty());
 }
 
 TEST(CameraResponse, InverseCurves) {

@@ -141,7 +141,7 @@ TEST_P(CrowdedFrames, EveryGrainFoundWithDefaults) {
 }
 
 INSTANTIATE_TEST_SUITE_P(
-    Issue13,
+    CrowdedBorders,
     CrowdedFrames,
     ::testing::Values(CrowdedCase{"phi 0.5 dark gray", 0.5, true, 0.0, 0.0, false},
                       CrowdedCase{"phi 0.6 bright gray +-40 %", 0.6, false, 0.4, 0.0, false},
