@@ -48,6 +48,8 @@ constexpr double kUnloadedSignal = 2.0;
 constexpr double kTextureScale = 0.08, kTextureRimShare = 0.15, kTextureContactShare = 0.35;
 constexpr double kTextureFringeShare = 0.5;
 constexpr size_t kTextureMinPixels = 50;
+// Lags of the residual's autocorrelation summed into its correlation area, px.
+constexpr int kCorrelationLagPx = 8;
 // A grain's redrawn G^2 over its measured G^2 more than this times the frame's median ratio:
 // fringes the image does not have (invented_fringes), judged over at least this many grains.
 constexpr double kInventedRatio = 3.0;
@@ -472,6 +474,7 @@ class GrainModel {
 
   double f_sigma() const { return f_sigma_; }
   int pixel_count() const { return w_ * h_; }  // of the model's patch
+  int patch_width() const { return w_; }
 
  private:
   Grain grain_;  // in the model's pixels (binned when bin > 1)
@@ -1189,6 +1192,49 @@ void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grai
 
 // The fit's figures from the kept solution: pixels, light, chi^2 and RMS, the forces with their
 // standard errors, the imbalance, and per contact its angle and the residual RMS near it.
+// The residual's correlation area, px: the sum of its normalised autocorrelation over lags within
+// +-kCorrelationLagPx on each axis (pairs of used pixels only), at least 1. Independent pixels give
+// 1; a residual of texture, blurred noise or a smooth misfit shares each pixel's error with its
+// neighbours, and the least-squares covariance (which counts every pixel as independent) is too
+// small by about this factor.
+double CorrelationArea(const Eigen::VectorXd& r, const std::vector<int>& pixels, int w, int count) {
+  const int h = count / w;
+  double mean = 0.0;
+  for (size_t i = 0; i < pixels.size(); ++i) mean += r[static_cast<Eigen::Index>(i)];
+  mean /= std::max<size_t>(1, pixels.size());
+  // Residual and mask on a zero-padded grid: their autocorrelations (inverse FFT of the power
+  // spectra) give per lag the sum of products and the number of pixel pairs.
+  const int pw = cv::getOptimalDFTSize(w + kCorrelationLagPx);
+  const int ph = cv::getOptimalDFTSize(h + kCorrelationLagPx);
+  cv::Mat image(ph, pw, CV_64F, cv::Scalar(0.0)), mask(ph, pw, CV_64F, cv::Scalar(0.0));
+  double var = 0.0;
+  for (size_t i = 0; i < pixels.size(); ++i) {
+    const double v = r[static_cast<Eigen::Index>(i)] - mean;
+    image.at<double>(pixels[i] / w, pixels[i] % w) = v;
+    mask.at<double>(pixels[i] / w, pixels[i] % w) = 1.0;
+    var += v * v;
+  }
+  var /= std::max<size_t>(1, pixels.size());
+  if (!(var > 0)) return 1.0;
+  auto autocorrelation = [](const cv::Mat& m) {
+    cv::Mat f, out;
+    cv::dft(m, f, cv::DFT_COMPLEX_OUTPUT);
+    cv::mulSpectrums(f, f, f, 0, true);
+    cv::idft(f, out, cv::DFT_REAL_OUTPUT | cv::DFT_SCALE);
+    return out;
+  };
+  const cv::Mat products = autocorrelation(image), pairs = autocorrelation(mask);
+  double area = 0.0;
+  for (int dy = -kCorrelationLagPx; dy <= kCorrelationLagPx; ++dy) {
+    for (int dx = -kCorrelationLagPx; dx <= kCorrelationLagPx; ++dx) {
+      const int y = (dy + ph) % ph, x = (dx + pw) % pw;  // circular lags: the padding keeps
+      const double n = pairs.at<double>(y, x);           // them from wrapping onto pixels
+      if (n >= 1.0) area += products.at<double>(y, x) / n / var;
+    }
+  }
+  return std::max(1.0, area);
+}
+
 void FitFigures(const GrainFitInput& in,
                 const FineModel& fine,
                 const Solution& best,
@@ -1217,7 +1263,9 @@ void FitFigures(const GrainFitInput& in,
   fit->chi2 = pixel_cost / std::max<size_t>(1, best.pixels.size());
   fit->rms = std::sqrt(fit->chi2) * noise;
   const int dof = std::max(1, static_cast<int>(best.pixels.size() - best.jtj.rows()));
-  const double scale = std::max(1.0, pixel_cost / dof);
+  fit->correlation_area = CorrelationArea(r.head(best.pixels.size()), best.pixels,
+                                          fm->patch_width(), fm->pixel_count());
+  const double scale = std::max(1.0, pixel_cost / dof) * fit->correlation_area;
   std::vector<double> se(fm->params(), 0.0);
   {
     const Eigen::MatrixXd cov = best.jtj.completeOrthogonalDecomposition().pseudoInverse() * scale;
@@ -1543,6 +1591,7 @@ nlohmann::json GrainForceFitToJson(const GrainForceFit& f) {
                       {"imbalance", f.imbalance},
                       {"g2_measured", f.g2_measured},
                       {"g2_fitted", f.g2_fitted},
+                      {"correlation_area", f.correlation_area},
                       {"flags", f.flags}};
   if (!f.alternative.empty()) {
     nlohmann::json alt = nlohmann::json::array();

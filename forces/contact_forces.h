@@ -95,8 +95,9 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
 struct ContactForceFit {
   double normal_N = 0.0;
   double tangential_N = 0.0;
-  double normal_se_N = 0.0;      // standard errors from the covariance (scaled by the fit's
-  double tangential_se_N = 0.0;  // reduced chi^2 when above 1)
+  double normal_se_N = 0.0;      // standard errors from the covariance, scaled by the fit's
+  double tangential_se_N = 0.0;  // reduced chi^2 when above 1 and by the residual's
+                                 // correlation area (GrainForceFit::correlation_area)
   double angle_rad = 0.0;        // the contact's angle: the scene's, or refined (angle_bound_rad)
   double residual_rms = 0.0;     // pixel residual RMS within 0.45 R of the contact, full scale
   double half_width_px = 0.0;    // the patch half-width the fit modelled (0: a point load)
@@ -120,6 +121,9 @@ struct GrainForceFit {
   // measured and redrawn from the fit (noise-free, with its gain and offset).
   double g2_measured = 0.0;
   double g2_fitted = 0.0;
+  // The residual's correlation area, px (>= 1): how many pixels share one pixel's error (1 for
+  // white noise). The standard errors count pixels / this as independent.
+  double correlation_area = 1.0;
   // one_contact, ambiguous, poor_fit, saturated, unloaded, invented_fringes
   std::vector<std::string> flags;
 };

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
@@ -742,6 +743,54 @@ TEST(ContactForces, InventedFringesAreFlaggedAgainstTheFramesMedianRatio) {
   few[3].g2_fitted = 100 * few[3].g2_measured;
   FlagInventedFringes(&few);
   EXPECT_TRUE(few[3].flags.empty());
+}
+
+// Noise blurred after it was added (as a lens or a demosaic does) is shared by neighbouring
+// pixels: the standard errors count the residual's correlation area once, so they match the
+// forces' actual spread over noise seeds; counting every pixel as independent they would be
+// sqrt(4 pi 1.5^2) = 5.3 times too small.
+TEST(ContactForces, StandardErrorsCountCorrelatedPixelsOnce) {
+  const std::vector<Contact> contacts = ThreeBalancedContacts(9);
+  std::vector<double> fitted, se, area;
+  for (int seed = 1; seed <= 8; ++seed) {
+    Scene s = OneGrain(40, contacts);
+    s.effects = {};
+    Effect noise;
+    noise.type = EffectType::kGaussianNoise;
+    noise.sigma = 0.1;
+    noise.seed = static_cast<std::uint64_t>(seed);
+    Effect blur;
+    blur.type = EffectType::kBlur;
+    blur.sigma_px = 1.5;
+    s.effects = {noise, blur};
+    const cv::Mat image = RenderScene(s).polarized;
+    ForceFitOptions o;
+    o.noise_sigma = 0.1 / (2 * std::sqrt(kPi) * 1.5);  // the blurred noise's per-pixel sigma
+    const GrainForceFit fit = FitGrainForces(image, s, 0, o);
+    fitted.push_back(fit.contacts[1].normal_N);
+    se.push_back(fit.contacts[1].normal_se_N);
+    area.push_back(fit.correlation_area);
+  }
+  double mean = 0.0, spread = 0.0;
+  for (double f : fitted) mean += f / fitted.size();
+  for (double f : fitted) spread += (f - mean) * (f - mean) / (fitted.size() - 1);
+  spread = std::sqrt(spread);
+  const double se_mean = std::accumulate(se.begin(), se.end(), 0.0) / se.size();
+  const double area_mean = std::accumulate(area.begin(), area.end(), 0.0) / area.size();
+  std::printf(
+      "blurred noise: correlation area %.1f px (4 pi 1.5^2 = 28.3), spread of F_n %.4f N, "
+      "mean standard error %.4f N\n",
+      area_mean, spread, se_mean);
+  // 36.9 here: a little above the continuous 28.3, the dark field's clipping at 0 under the
+  // noise adds correlation of its own.
+  EXPECT_GT(area_mean, 18.0);
+  EXPECT_LT(area_mean, 45.0);
+  EXPECT_GT(se_mean, 0.5 * spread);  // 8 seeds: the spread itself is known to about 25 %
+  EXPECT_LT(se_mean, 2.0 * spread);
+  // White noise: no correlation to count.
+  const GrainForceFit white = FitGrainForces(RenderScene(OneGrain(40, contacts)).polarized,
+                                             OneGrain(40, contacts), 0, ForceFitOptions{});
+  EXPECT_LT(white.correlation_area, 1.6);
 }
 
 TEST(CameraResponse, InverseCurves) {
