@@ -48,6 +48,8 @@ constexpr double kUnloadedSignal = 2.0;
 constexpr double kTextureScale = 0.08, kTextureRimShare = 0.15, kTextureContactShare = 0.35;
 constexpr double kTextureFringeShare = 0.5;
 constexpr size_t kTextureMinPixels = 50;
+// Levenberg-Marquardt iterations that judge one trial contact angle.
+constexpr int kAngleTrialIterations = 3;
 // Lags of the residual's autocorrelation summed into its correlation area, px.
 constexpr int kCorrelationLagPx = 8;
 // A grain's redrawn G^2 over its measured G^2 more than this times the frame's median ratio:
@@ -146,6 +148,7 @@ class GrainModel {
              const ForceFitOptions& o,
              int bin = 1)
       : grain_(g0),
+        full_grain_(g0),
         model_(MakePolarizedModel(scene)),
         blurs_(PolarizedBlurs(scene)),
         f_sigma_(scene.material.fringe_value_N_per_m),
@@ -195,18 +198,11 @@ class GrainModel {
     pad_ = std::max(o.rim_pad_px, RimWidth(scene) > 0 ? RimWidth(scene) + 1.0 : 0.0) / bin;
     if (bin > 1) pad_ = std::max(pad_, 1.0);
     // Sub-samples inside the disk, and per sub-sample and parameter the basis (sxx - syy, 2 sxy).
-    const double px_per_mm = scene.image.px_per_mm;
+    px_per_mm_ = scene.image.px_per_mm;
+    half_width_override_ = o.contact_half_width_px;
     std::vector<DiskStress> unit_loads;
     for (int k = 0; k < contacts_; ++k) {
-      for (int t = 0; t < (tangential_ ? 2 : 1); ++t) {
-        Grain one = g0;
-        one.contacts.assign(1, g0.contacts[k]);
-        if (o.contact_half_width_px >= 0) one.contacts[0].half_width_px = o.contact_half_width_px;
-        one.contacts[0].half_width_px = std::min(one.contacts[0].half_width_px, 0.5 * g0.radius_px);
-        one.contacts[0].normal_N = t == 0 ? 1.0 : 0.0;
-        one.contacts[0].tangential_N = t == 0 ? 0.0 : 1.0;
-        unit_loads.emplace_back(one, px_per_mm);
-      }
+      for (int t = 0; t < (tangential_ ? 2 : 1); ++t) unit_loads.push_back(UnitLoad(k, t));
     }
     params_ = static_cast<int>(unit_loads.size());
     const double r2 = g.radius_px * g.radius_px;
@@ -220,6 +216,8 @@ class GrainModel {
             if (dx * dx + dy * dy > r2) continue;
             pixel_of_.push_back(j * w_ + i);
             const double fx = (x + 0.5) * bin - 0.5 + ox_, fy = (y + 0.5) * bin - 0.5 + oy_;
+            sample_xy_.push_back(fx);
+            sample_xy_.push_back(fy);
             for (const DiskStress& d : unit_loads) {
               const Stress2 st = d.At(fx, fy);
               basis_.push_back(st.xx - st.yy);
@@ -242,6 +240,24 @@ class GrainModel {
       for (int i = 0; i < w_; ++i) {
         const double dx = c0_ + i - g.x_px, dy = r0_ + j - g.y_px;
         if (std::hypot(dx, dy) <= g.radius_px - pad_) inner_.push_back(j * w_ + i);
+      }
+    }
+  }
+
+  // Moves contact k to rim angle `angle` (full-resolution model, bin 1): only its basis columns
+  // are recomputed, so an angle trial costs one contact's stress, not the grain's.
+  void SetContactAngle(int k, double angle) {
+    full_grain_.contacts[k].angle_rad = angle;
+    grain_.contacts[k].angle_rad = angle;
+    const int per_contact = tangential_ ? 2 : 1;
+    std::vector<DiskStress> loads;
+    for (int t = 0; t < per_contact; ++t) loads.push_back(UnitLoad(k, t));
+    for (size_t s = 0; s < pixel_of_.size(); ++s) {
+      for (int t = 0; t < per_contact; ++t) {
+        const Stress2 st = loads[t].At(sample_xy_[2 * s], sample_xy_[2 * s + 1]);
+        const size_t at = s * 2 * params_ + 2 * (k * per_contact + t);
+        basis_[at] = st.xx - st.yy;
+        basis_[at + 1] = 2.0 * st.xy;
       }
     }
   }
@@ -474,10 +490,30 @@ class GrainModel {
 
   double f_sigma() const { return f_sigma_; }
   int pixel_count() const { return w_ * h_; }  // of the model's patch
+
+ private:
+  // The unit load of contact k of the full-resolution grain: normal (t 0) or tangential (t 1),
+  // over the contact's patch (the options' half-width when given, at most R / 2).
+  DiskStress UnitLoad(int k, int t) const {
+    Grain one = full_grain_;
+    one.contacts.assign(1, full_grain_.contacts[k]);
+    if (half_width_override_ >= 0) one.contacts[0].half_width_px = half_width_override_;
+    one.contacts[0].half_width_px =
+        std::min(one.contacts[0].half_width_px, 0.5 * full_grain_.radius_px);
+    one.contacts[0].normal_N = t == 0 ? 1.0 : 0.0;
+    one.contacts[0].tangential_N = t == 0 ? 0.0 : 1.0;
+    return DiskStress(one, px_per_mm_);
+  }
+
+ public:
   int patch_width() const { return w_; }
 
  private:
-  Grain grain_;  // in the model's pixels (binned when bin > 1)
+  Grain grain_;       // in the model's pixels (binned when bin > 1)
+  Grain full_grain_;  // at full resolution
+  double px_per_mm_ = 1.0;
+  double half_width_override_ = -1.0;
+  std::vector<double> sample_xy_;  // full-resolution position of each sub-sample
   PolarizedModel model_;
   std::vector<double> blurs_;
   double f_sigma_;
@@ -943,6 +979,7 @@ struct FineModel {
   const Solver* s = nullptr;
   std::unique_ptr<GrainModel> full_model, angle_model;
   std::unique_ptr<Solver> full_solver, angle_solver;
+  ForceFitOptions trial_options;  // the angle trials' (their solvers refer to it)
 };
 
 // The equal-normal-force grid: each force's cost on the pixels it resolves and its light, and
@@ -1164,6 +1201,11 @@ void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grai
   const ForceFitOptions& options = in.options;
   const Grain& g = in.grain;
   if (!(options.angle_bound_rad > 0 && fine->m->params() > 0)) return;
+  // Each trial angle is judged after a few iterations from the kept forces (a moved angle needs
+  // few); the kept model is refined to convergence at the end.
+  fine->trial_options = options;
+  fine->trial_options.max_iterations = std::min(options.max_iterations, kAngleTrialIterations);
+  bool moved = false;
   for (double step = 0.5 * options.angle_bound_rad; step > 0.1 * options.angle_bound_rad;
        step *= 0.5) {
     for (size_t k = 0; k < g.contacts.size(); ++k) {
@@ -1172,8 +1214,9 @@ void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grai
         const double a = trial.contacts[k].angle_rad + sign * step;
         if (std::abs(a - g.contacts[k].angle_rad) > options.angle_bound_rad + 1e-12) continue;
         trial.contacts[k].angle_rad = a;
-        auto model = std::make_unique<GrainModel>(in.unit, in.scene, trial, options, 1);
-        auto solver_k = std::make_unique<Solver>(*model, options, in.noise, in.noise);
+        auto model = std::make_unique<GrainModel>(*fine->m);
+        model->SetContactAngle(static_cast<int>(k), a);
+        auto solver_k = std::make_unique<Solver>(*model, fine->trial_options, in.noise, in.noise);
         Solution s2 = solver_k->Run(best->p, best->gain, best->offset);
         if (s2.cost < best->cost) {
           s2.iterations += best->iterations;
@@ -1183,11 +1226,18 @@ void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grai
           fine->angle_solver = std::move(solver_k);
           fine->m = fine->angle_model.get();
           fine->s = fine->angle_solver.get();
+          moved = true;
           break;  // this contact moved: on to the next
         }
       }
     }
   }
+  if (!moved) return;
+  fine->angle_solver = std::make_unique<Solver>(*fine->m, options, in.noise, in.noise);
+  fine->s = fine->angle_solver.get();
+  Solution refined = fine->s->Run(best->p, best->gain, best->offset);
+  refined.iterations += best->iterations;
+  if (refined.cost <= best->cost) *best = std::move(refined);
 }
 
 // The fit's figures from the kept solution: pixels, light, chi^2 and RMS, the forces with their
