@@ -136,6 +136,12 @@ double Imbalance(const Grain& g, const std::vector<ContactForceFit>& f) {
   return sn > 0 ? std::hypot(sx, sy) / sn : 0.0;
 }
 
+// The patch half-width contact k of `g` is fitted with: `override_px` when >= 0 (the options'
+// contact_half_width_px), else the contact's own; at most half the radius.
+double FittedHalfWidth(const Grain& g, size_t k, double override_px) {
+  return std::min(override_px >= 0 ? override_px : g.contacts[k].half_width_px, 0.5 * g.radius_px);
+}
+
 // One grain's forward model on its patch of the image.
 class GrainModel {
  public:
@@ -497,9 +503,8 @@ class GrainModel {
   DiskStress UnitLoad(int k, int t) const {
     Grain one = full_grain_;
     one.contacts.assign(1, full_grain_.contacts[k]);
-    if (half_width_override_ >= 0) one.contacts[0].half_width_px = half_width_override_;
     one.contacts[0].half_width_px =
-        std::min(one.contacts[0].half_width_px, 0.5 * full_grain_.radius_px);
+        FittedHalfWidth(full_grain_, static_cast<size_t>(k), half_width_override_);
     one.contacts[0].normal_N = t == 0 ? 1.0 : 0.0;
     one.contacts[0].tangential_N = t == 0 ? 0.0 : 1.0;
     return DiskStress(one, px_per_mm_);
@@ -1288,6 +1293,7 @@ double CorrelationArea(const Eigen::VectorXd& r, const std::vector<int>& pixels,
 void FitFigures(const GrainFitInput& in,
                 const FineModel& fine,
                 const Solution& best,
+                const cv::Mat& loaded,
                 const Grain& fitted_grain,
                 GrainForceFit* fit) {
   const GrainModel* fm = fine.m;
@@ -1299,7 +1305,7 @@ void FitFigures(const GrainFitInput& in,
   fit->offset = best.offset;
   // The redrawn grain's fringe energy against the measured: fringes the image does not have show
   // as a ratio far above the frame's.
-  cv::Mat redrawn = fm->Render(best.p, nullptr) * best.gain + best.offset;
+  const cv::Mat redrawn = loaded * best.gain + best.offset;
   fit->g2_measured = fm->InnerG2(fm->observed_patch());
   fit->g2_fitted = fm->InnerG2(redrawn);
   // Pixel residual alone (without the balance rows), and the covariance.
@@ -1346,6 +1352,7 @@ void FitFigures(const GrainFitInput& in,
 void FitFlags(const GrainFitInput& in,
               const GrainModel& fm,
               const Solution& best,
+              const cv::Mat& loaded,
               const std::vector<Solution>& solutions,
               GrainForceFit* fit) {
   // Two solutions of the search (on one model: costs compare) that fit equally well.
@@ -1361,7 +1368,6 @@ void FitFlags(const GrainFitInput& in,
   if (fit->excluded > kSaturatedShare * fm.inner_pixels()) fit->flags.push_back("saturated");
   // Unloaded: the fitted forces draw no fringe that stands 2 noise levels above the unloaded
   // grain anywhere in it (they fit the noise, not a load).
-  const cv::Mat loaded = fm.Render(best.p, nullptr);
   const cv::Mat unloaded = fm.Render(std::vector<double>(fm.params(), 0.0), nullptr);
   double signal = 0.0;
   for (int pix : fm.inner()) {
@@ -1421,18 +1427,16 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   fit.contacts.assign(g.contacts.size(), ContactForceFit{});
   for (size_t k = 0; k < g.contacts.size(); ++k) {
     fit.contacts[k].angle_rad = g.contacts[k].angle_rad;
-    fit.contacts[k].half_width_px =
-        std::min(options.contact_half_width_px >= 0 ? options.contact_half_width_px
-                                                    : g.contacts[k].half_width_px,
-                 0.5 * g.radius_px);
+    fit.contacts[k].half_width_px = FittedHalfWidth(g, k, options.contact_half_width_px);
   }
   if (g.contacts.empty()) return fit;
   if (g.contacts.size() == 1) fit.flags.push_back("one_contact");
-  // The noise: given, or the scene's when it lists Gaussian noise (a render), or the image's.
+  // The noise: given, or the scene's when it lists Gaussian noise (a render), or estimated from
+  // the grains (GrainNoiseSigma, as FitForces does once for the frame).
   const double scene_noise = SceneNoise(scene);
   const double noise = options.noise_sigma > 0 ? options.noise_sigma
                        : scene_noise > 0       ? scene_noise
-                                               : std::max(1e-4, detection::PixelNoiseSigma(unit));
+                                               : GrainNoiseSigma(unit, scene);
   // The search on a binned copy when the grain is large (each bin holding the pixels of a grain
   // of coarse_radius_px), then Levenberg-Marquardt at full resolution from its best solution.
   const int bin = options.coarse_radius_px > 0 && g.radius_px >= 1.5 * options.coarse_radius_px
@@ -1468,8 +1472,9 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
   Solution best = KeptSolution(in, fine, std::move(warm), warm_fits, &solutions);
   Grain fitted_grain = g;
   RefineAngles(in, &fine, &best, &fitted_grain);
-  FitFigures(in, fine, best, fitted_grain, &fit);
-  FitFlags(in, *fine.m, best, solutions, &fit);
+  const cv::Mat loaded = fine.m->Render(best.p, nullptr);  // the kept forces, noise-free
+  FitFigures(in, fine, best, loaded, fitted_grain, &fit);
+  FitFlags(in, *fine.m, best, loaded, solutions, &fit);
   return fit;
 }
 
@@ -1519,16 +1524,19 @@ double GrainNoiseSigma(const cv::Mat& unit, const Scene& scene) {
                      cv::BORDER_REFLECT);
     // Per pixel the residual about the smoothing, and the fringes' share of it: the smoothing
     // leaves -(s^2 / 2) Laplacian of the light, which smooth - wider estimates.
+    std::vector<cv::Point2d> rim_points;  // the contacts, relative to the centre
+    for (const Contact& c : g.contacts)
+      rim_points.emplace_back(g.radius_px * std::cos(c.angle_rad),
+                              g.radius_px * std::sin(c.angle_rad));
     std::vector<double> residual, fringe;
     for (int y = 0; y < box.height; ++y) {
       for (int x = 0; x < box.width; ++x) {
         const double px = box.x + x - g.x_px, py = box.y + y - g.y_px;
         if (std::hypot(px, py) > (1.0 - kTextureRimShare) * g.radius_px) continue;
         bool near_contact = false;
-        for (const Contact& c : g.contacts) {
-          near_contact = near_contact || std::hypot(px - g.radius_px * std::cos(c.angle_rad),
-                                                    py - g.radius_px * std::sin(c.angle_rad)) <
-                                             kTextureContactShare * g.radius_px;
+        for (const cv::Point2d& c : rim_points) {
+          near_contact =
+              near_contact || std::hypot(px - c.x, py - c.y) < kTextureContactShare * g.radius_px;
         }
         if (near_contact) continue;
         residual.push_back(patch.at<float>(y, x) - smooth.at<float>(y, x));

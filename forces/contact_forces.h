@@ -149,8 +149,8 @@ void KeepBetterFit(GrainForceFit* first, GrainForceFit second);
 // The noise (fraction of full scale) of a frame whose noise is not known, from the pixels of the
 // scene's grains with contacts away from their contacts and rims: the spread of the image about
 // its smoothing at 0.08 R (camera noise and the disks' texture, which no stress field explains).
-// FitForces uses it when neither the options nor the scene give the noise; the whole-frame pixel
-// noise when no grain qualifies.
+// FitForces and FitGrainForces use it when neither the options nor the scene give the noise; the
+// whole-frame pixel noise when no grain qualifies.
 double GrainNoiseSigma(const cv::Mat& unit, const Scene& scene);
 
 // Flags `invented_fringes` on the fits whose redrawn G^2 over measured G^2 exceeds 3 x the
