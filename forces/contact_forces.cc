@@ -49,7 +49,7 @@ constexpr double kTextureScale = 0.08, kTextureRimShare = 0.15, kTextureContactS
 constexpr double kTextureFringeShare = 0.5;
 constexpr size_t kTextureMinPixels = 50;
 // Levenberg-Marquardt iterations that judge one trial contact angle.
-constexpr int kAngleTrialIterations = 3;
+constexpr int kAngleTrialIterations = 2;
 // Lags of the residual's autocorrelation summed into its correlation area, px.
 constexpr int kCorrelationLagPx = 8;
 // A grain's redrawn G^2 over its measured G^2 more than this times the frame's median ratio:
@@ -98,16 +98,26 @@ double RimWidth(const Scene& scene) {
 
 // The camera clips to [0, 1] after the noise: the mean of clip(v + n) for Gaussian n of sigma,
 // and its derivative in v. A dark-field pixel near 0 reads brighter than its light on average.
+// Each bound's term is exact to 1e-15 sigma (the Gaussian's tail beyond 8 sigma) without erfc
+// when v lies more than 8 sigma from it: most pixels of a grain.
+constexpr double kClipTail = 8.0;
 double ClippedMean(double v, double sigma) {
   auto part = [&](double a) {  // E[max(a + n, 0)] = a Phi(a / s) + s phi(a / s)
     const double z = a / sigma;
+    if (z > kClipTail) return a;
+    if (z < -kClipTail) return 0.0;
     return a * 0.5 * std::erfc(-z / std::sqrt(2.0)) +
            sigma * std::exp(-0.5 * z * z) / std::sqrt(2.0 * kPi);
   };
   return part(v) - part(v - 1.0);
 }
 double ClippedSlope(double v, double sigma) {
-  auto phi = [&](double a) { return 0.5 * std::erfc(-a / (sigma * std::sqrt(2.0))); };
+  auto phi = [&](double a) {
+    const double z = a / sigma;
+    if (z > kClipTail) return 1.0;
+    if (z < -kClipTail) return 0.0;
+    return 0.5 * std::erfc(-z / std::sqrt(2.0));
+  };
   return phi(v) - phi(v - 1.0);
 }
 
@@ -326,6 +336,19 @@ class GrainModel {
     const double inv = 1.0 / (s_ * s_);
     const uchar* sk = skip.ptr<uchar>();
     double* mv = m.ptr<double>();
+    // A pixel's sub-samples are consecutive: their derivatives are summed here and written to
+    // the Jacobian images once a pixel.
+    thread_local std::vector<double> acc;
+    acc.assign(params_, 0.0);
+    int open = -1;  // the pixel acc holds
+    auto flush = [&] {
+      if (open < 0) return;
+      for (int q = 0; q < params_; ++q) {
+        jp[q][open] += acc[q];
+        acc[q] = 0.0;
+      }
+      open = -1;
+    };
     for (size_t k = 0; k < pixel_of_.size(); ++k) {
       const int pix = pixel_of_[k];
       if (sk[pix] || outside(pix)) continue;
@@ -333,11 +356,16 @@ class GrainModel {
       const double n = mag / f_sigma_;
       mv[pix] += inv * model_.Intensity(n);
       if (jac && mag > 0.0) {
+        if (pix != open) {
+          flush();
+          open = pix;
+        }
         const double* b = &basis_[k * 2 * params_];
         const double dn = inv * model_.Derivative(n) / (mag * f_sigma_);
-        for (int q = 0; q < params_; ++q) jp[q][pix] += dn * (u0 * b[2 * q] + u1 * b[2 * q + 1]);
+        for (int q = 0; q < params_; ++q) acc[q] += dn * (u0 * b[2 * q] + u1 * b[2 * q + 1]);
       }
     }
+    if (jac) flush();
     for (int j = box.y; j < box.y + box.height; ++j) {
       for (int i = box.x; i < box.x + box.width; ++i) {
         const int pix = j * w_ + i;
@@ -636,18 +664,38 @@ class Solver {
       for (int k = 0; k < o_.max_iterations; ++k, ++it) {
         const Eigen::MatrixXd jtj = j.transpose() * j;
         const Eigen::VectorXd g = j.transpose() * r;
+        // Projected Levenberg-Marquardt: a normal force held at 0, or the gain held at its
+        // bound, with the gradient pushing it beyond, is fixed for this iteration. A step
+        // solved with it free would move it where the projection cannot follow, and the other
+        // parameters' share of that step is then wrong: the fit crawls (0.5 of a predicted 250
+        // per iteration on real frames) until the iteration cap.
+        std::vector<int> free;
+        for (int q = 0; q < jtj.rows(); ++q) {
+          const bool normal_at_zero = q < np && m_.IsNormal(q) && p[q] <= 0.0 && g[q] > 0.0;
+          const bool gain_at_bound =
+              nl && q == np &&
+              ((gain <= kMinGain && g[q] > 0.0) || (gain >= kMaxGain && g[q] < 0.0));
+          if (!normal_at_zero && !gain_at_bound) free.push_back(q);
+        }
+        const Eigen::MatrixXd jf = jtj(free, free);
+        const Eigen::VectorXd gf = g(free);
         // Converged when a full Gauss-Newton step would lower the cost by less than
-        // kConvergedCost (the Newton decrement, in noise units: the forces are within ~0.03
-        // standard errors of the minimum).
+        // kConvergedCost times the misfit (the Newton decrement, in noise units scaled by chi^2
+        // when above 1, as the standard errors are: the forces are within ~0.03 standard errors
+        // of the minimum). A grain the model explains only to chi^2 20 is not refined to a
+        // precision 20 times finer than its errors.
         if (k > 0) {
-          const Eigen::VectorXd newton = jtj.ldlt().solve(-g);
-          if (newton.allFinite() && -g.dot(newton) < kConvergedCost) break;
+          const Eigen::VectorXd newton = jf.ldlt().solve(-gf);
+          const double misfit = std::max(1.0, cost / static_cast<double>(pixels.size()));
+          if (newton.allFinite() && -gf.dot(newton) < kConvergedCost * misfit) break;
         }
         bool improved = false;
         for (int tries = 0; tries < 12 && !improved; ++tries) {
-          Eigen::MatrixXd a = jtj;
-          for (int d = 0; d < a.rows(); ++d) a(d, d) += lambda * std::max(jtj(d, d), 1e-12);
-          const Eigen::VectorXd step = a.ldlt().solve(-g);
+          Eigen::MatrixXd a = jf;
+          for (int d = 0; d < a.rows(); ++d) a(d, d) += lambda * std::max(jf(d, d), 1e-12);
+          const Eigen::VectorXd free_step = a.ldlt().solve(-gf);
+          Eigen::VectorXd step = Eigen::VectorXd::Zero(jtj.rows());
+          step(free) = free_step;
           std::vector<double> p2 = p;
           for (int q = 0; q < np; ++q) {
             p2[q] += step[q];
@@ -1200,8 +1248,9 @@ Solution KeptSolution(const GrainFitInput& in,
   return best;
 }
 
-// Contact angles within the bound: coordinate descent at full resolution, each trial angle a
-// new model refitted from the kept forces, kept when the cost drops.
+// Contact angles within the bound: coordinate descent at full resolution on one copy of the
+// model, each trial angle moved into it (only that contact's basis is recomputed) and refitted
+// from the kept forces, kept when the cost drops and moved back otherwise.
 void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grain* fitted_grain) {
   const ForceFitOptions& options = in.options;
   const Grain& g = in.grain;
@@ -1210,34 +1259,32 @@ void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grai
   // few); the kept model is refined to convergence at the end.
   fine->trial_options = options;
   fine->trial_options.max_iterations = std::min(options.max_iterations, kAngleTrialIterations);
+  auto model = std::make_unique<GrainModel>(*fine->m);
+  const Solver trial_solver(*model, fine->trial_options, in.noise, in.noise);
   bool moved = false;
   for (double step = 0.5 * options.angle_bound_rad; step > 0.1 * options.angle_bound_rad;
        step *= 0.5) {
     for (size_t k = 0; k < g.contacts.size(); ++k) {
+      const double kept = fitted_grain->contacts[k].angle_rad;
       for (double sign : {-1.0, 1.0}) {
-        Grain trial = *fitted_grain;
-        const double a = trial.contacts[k].angle_rad + sign * step;
+        const double a = kept + sign * step;
         if (std::abs(a - g.contacts[k].angle_rad) > options.angle_bound_rad + 1e-12) continue;
-        trial.contacts[k].angle_rad = a;
-        auto model = std::make_unique<GrainModel>(*fine->m);
         model->SetContactAngle(static_cast<int>(k), a);
-        auto solver_k = std::make_unique<Solver>(*model, fine->trial_options, in.noise, in.noise);
-        Solution s2 = solver_k->Run(best->p, best->gain, best->offset);
+        Solution s2 = trial_solver.Run(best->p, best->gain, best->offset);
         if (s2.cost < best->cost) {
           s2.iterations += best->iterations;
           *best = std::move(s2);
-          *fitted_grain = trial;
-          fine->angle_model = std::move(model);
-          fine->angle_solver = std::move(solver_k);
-          fine->m = fine->angle_model.get();
-          fine->s = fine->angle_solver.get();
+          fitted_grain->contacts[k].angle_rad = a;
           moved = true;
           break;  // this contact moved: on to the next
         }
+        model->SetContactAngle(static_cast<int>(k), kept);
       }
     }
   }
   if (!moved) return;
+  fine->angle_model = std::move(model);
+  fine->m = fine->angle_model.get();
   fine->angle_solver = std::make_unique<Solver>(*fine->m, options, in.noise, in.noise);
   fine->s = fine->angle_solver.get();
   Solution refined = fine->s->Run(best->p, best->gain, best->offset);

@@ -82,6 +82,7 @@ fringe_test(synthetic_test
   imaging/synthetic/scene_test.cc
   imaging/synthetic/disk_stress_test.cc
   imaging/synthetic/effects_test.cc
+  imaging/synthetic/polarized_model_test.cc
   imaging/synthetic/renderer_test.cc
   imaging/synthetic/packing_test.cc
   imaging/synthetic/sequence_test.cc

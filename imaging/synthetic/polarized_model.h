@@ -15,19 +15,40 @@ namespace fringe {
 
 constexpr double kPolarizedPi = 3.14159265358979323846;
 
-// sin^2(pi n) without a libm call: reduce n to x in [-1/2, 1/2] (sin^2 has period 1), then the
-// Taylor series of sin(pi x) to degree 15, whose error is below (pi/2)^17/17! = 6e-11.
+// sin(pi x) and cos(pi x) for x in [-1/2, 1/2] without a libm call: their Taylor series to
+// degrees 15 and 16, whose errors are below (pi/2)^17/17! = 6e-11 and (pi/2)^18/18! = 5e-12.
+inline double SinPiReduced(double x) {
+  const double a = kPolarizedPi * x, a2 = a * a;
+  return a * (1.0 +
+              a2 * (-1.0 / 6 +
+                    a2 * (1.0 / 120 +
+                          a2 * (-1.0 / 5040 +
+                                a2 * (1.0 / 362880 + a2 * (-1.0 / 39916800 +
+                                                           a2 * (1.0 / 6227020800 +
+                                                                 a2 * (-1.0 / 1307674368000))))))));
+}
+inline double CosPiReduced(double x) {
+  const double a = kPolarizedPi * x, a2 = a * a;
+  return 1.0 +
+         a2 * (-1.0 / 2 +
+               a2 * (1.0 / 24 +
+                     a2 * (-1.0 / 720 +
+                           a2 * (1.0 / 40320 + a2 * (-1.0 / 3628800 +
+                                                     a2 * (1.0 / 479001600 +
+                                                           a2 * (-1.0 / 87178291200 +
+                                                                 a2 * (1.0 / 20922789888000))))))));
+}
+
+// sin^2(pi n): n reduced to x in [-1/2, 1/2] (sin^2 has period 1).
 inline double SinSquaredPi(double n) {
-  const double x = kPolarizedPi * (n - std::nearbyint(n));
-  const double x2 = x * x;
-  const double s =
-      x * (1.0 + x2 * (-1.0 / 6 +
-                       x2 * (1.0 / 120 + x2 * (-1.0 / 5040 +
-                                               x2 * (1.0 / 362880 +
-                                                     x2 * (-1.0 / 39916800 +
-                                                           x2 * (1.0 / 6227020800 +
-                                                                 x2 * (-1.0 / 1307674368000))))))));
+  const double s = SinPiReduced(n - std::nearbyint(n));
   return s * s;
+}
+
+// sin(2 pi n) = 2 sin(pi x) cos(pi x) with the same reduction (sin(2 pi n) has period 1 too).
+inline double SinTwoPi(double n) {
+  const double x = n - std::nearbyint(n);
+  return 2.0 * SinPiReduced(x) * CosPiReduced(x);
 }
 
 // Intensity as a function of the fringe order N at the reference wavelength.
@@ -52,10 +73,10 @@ struct PolarizedModel {
   double Derivative(double n) const {
     double d = 0.0;
     if (scales.size() == 1) {
-      d = kPolarizedPi * std::sin(2.0 * kPolarizedPi * n);
+      d = kPolarizedPi * SinTwoPi(n);
     } else {
       for (size_t k = 0; k < scales.size(); ++k)
-        d += weights[k] * kPolarizedPi * scales[k] * std::sin(2.0 * kPolarizedPi * n * scales[k]);
+        d += weights[k] * kPolarizedPi * scales[k] * SinTwoPi(n * scales[k]);
     }
     return i0 * (bright ? -d : d);
   }
