@@ -677,6 +677,7 @@ class Solver {
               ((gain <= kMinGain && g[q] > 0.0) || (gain >= kMaxGain && g[q] < 0.0));
           if (!normal_at_zero && !gain_at_bound) free.push_back(q);
         }
+        if (free.empty()) break;  // every parameter held at its bound: a KKT point
         const Eigen::MatrixXd jf = jtj(free, free);
         const Eigen::VectorXd gf = g(free);
         // Converged when a full Gauss-Newton step would lower the cost by less than

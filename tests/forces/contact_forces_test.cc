@@ -704,6 +704,40 @@ TEST(ContactForces, AGammaEncodedFrameIsFittedInLinearLight) {
   EXPECT_GT(e_linear, 5 * e);
 }
 
+// Parameters held at their bounds: a contact that carries nothing (its normal force held at 0
+// whenever the noise pulls it below) and a grain ten times dimmer than the frame's stated light
+// (the gain held at its floor of 0.2). The projected step holds them and moves the rest, so the
+// fit converges well inside the iteration cap; a step solved with them free and then clipped
+// gave the other parameters the wrong share and crawled to the cap.
+TEST(ContactForces, BoundsHoldTheirParametersAndTheFitConverges) {
+  std::vector<Contact> contacts = ThreeBalancedContacts(5);
+  Contact idle;
+  idle.angle_rad = 1.2;  // between contacts 0 and 1, carrying nothing
+  contacts.push_back(idle);
+  Scene s = OneGrain(40, contacts);
+  const ForceFitOptions o;
+  const GrainForceFit fit = FitGrainForces(RenderScene(s).polarized, s, 0, o);
+  const double top = std::max({contacts[0].normal_N, contacts[1].normal_N, contacts[2].normal_N});
+  EXPECT_LT(fit.contacts[3].normal_N, 0.01 * top);
+  double worst = 0.0;
+  for (size_t k = 0; k < 3; ++k)
+    worst = std::max(worst, Relative(fit.contacts[k].normal_N, contacts[k].normal_N));
+  // A dim grain: rendered at a tenth of the light the scene states.
+  Scene dim = s;
+  dim.polarized->light_level = 0.1;
+  const GrainForceFit dim_fit = FitGrainForces(RenderScene(dim).polarized, s, 0, o);
+  std::printf(
+      "bounds: idle contact %.2g N (top %.2f), worst loaded error %.4f, %d iterations; dim "
+      "grain gain %.2f, chi2 %.2f, %d iterations (cap %d a level)\n",
+      fit.contacts[3].normal_N, top, worst, fit.iterations, dim_fit.gain, dim_fit.chi2,
+      dim_fit.iterations, o.max_iterations);
+  EXPECT_LT(worst, 0.01);
+  EXPECT_LT(fit.iterations, o.max_iterations);
+  EXPECT_NEAR(dim_fit.gain, 0.2, 1e-9);  // at the floor
+  EXPECT_LT(dim_fit.iterations, o.max_iterations);
+  EXPECT_LT(dim_fit.chi2, 1.6);  // the best fit the floor allows: 1.31; the crawl stopped at 2.1
+}
+
 // A frame whose noise nobody states: estimated from the grains' own pixels away from their
 // contacts and rims (camera noise and the disks' texture), so a right fit reads chi^2 near 1.
 TEST(ContactForces, NoiseEstimatedFromTheGrainsGivesAnHonestChi2) {
