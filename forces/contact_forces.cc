@@ -895,6 +895,20 @@ CameraResponse CameraResponseFromString(const std::string& name) {
                       "camera response");
 }
 
+std::string ToString(AngleSearch search) {
+  switch (search) {
+    case AngleSearch::kFull:
+      return "full";
+    case AngleSearch::kCoarse:
+      return "coarse";
+  }
+  return "?";
+}
+
+AngleSearch AngleSearchFromString(const std::string& name) {
+  return EnumFromName(name, {AngleSearch::kFull, AngleSearch::kCoarse}, "angle search");
+}
+
 cv::Mat ToLinearLight(const cv::Mat& unit, CameraResponse response, double exponent) {
   if (unit.depth() != CV_32F || unit.channels() != 1)
     throw std::invalid_argument("ToLinearLight: the image must be one float channel");
@@ -959,6 +973,7 @@ nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& o) {
           {"coarse_radius_px", o.coarse_radius_px},
           {"warm_start", o.warm_start},
           {"angle_bound_rad", o.angle_bound_rad},
+          {"angle_search", ToString(o.angle_search)},
           {"contact_half_width_px", o.contact_half_width_px},
           {"camera_response", ToString(o.camera_response)},
           {"camera_exponent", o.camera_exponent}};
@@ -981,6 +996,8 @@ ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::s
   o.coarse_radius_px = r.Number("coarse_radius_px", o.coarse_radius_px, Bounds::Any());
   o.warm_start = r.Bool("warm_start", o.warm_start);
   o.angle_bound_rad = r.Number("angle_bound_rad", o.angle_bound_rad, Bounds::Any());
+  o.angle_search =
+      AngleSearchFromString(r.Choice("angle_search", ToString(o.angle_search), {"full", "coarse"}));
   o.contact_half_width_px =
       r.Number("contact_half_width_px", o.contact_half_width_px, Bounds::Any());
   o.camera_response = CameraResponseFromString(r.Choice(
@@ -1033,7 +1050,6 @@ struct FineModel {
   const Solver* s = nullptr;
   std::unique_ptr<GrainModel> full_model, angle_model;
   std::unique_ptr<Solver> full_solver, angle_solver;
-  ForceFitOptions trial_options;  // the angle trials' (their solvers refer to it)
 };
 
 // The equal-normal-force grid: each force's cost on the pixels it resolves and its light, and
@@ -1249,22 +1265,25 @@ Solution KeptSolution(const GrainFitInput& in,
   return best;
 }
 
-// Contact angles within the bound: coordinate descent at full resolution on one copy of the
-// model, each trial angle moved into it (only that contact's basis is recomputed) and refitted
-// from the kept forces, kept when the cost drops and moved back otherwise.
-void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grain* fitted_grain) {
-  const ForceFitOptions& options = in.options;
-  const Grain& g = in.grain;
-  if (!(options.angle_bound_rad > 0 && fine->m->params() > 0)) return;
-  // Each trial angle is judged after a few iterations from the kept forces (a moved angle needs
-  // few); the kept model is refined to convergence at the end.
-  fine->trial_options = options;
-  fine->trial_options.max_iterations = std::min(options.max_iterations, kAngleTrialIterations);
-  auto model = std::make_unique<GrainModel>(*fine->m);
-  const Solver trial_solver(*model, fine->trial_options, in.noise, in.noise);
+// Coordinate descent of the contact angles within options.angle_bound_rad of `g`'s, on `model`
+// (moved in place: only the moved contact's basis is recomputed), with steps from `first` down to
+// `last` x the bound, halving: each trial angle refitted from the kept forces for a few
+// iterations (kAngleTrialIterations: a moved angle needs few), kept when the cost drops and moved
+// back otherwise. True when an angle moved; `best` and `fitted_grain` then hold the new ones.
+bool DescendAngles(GrainModel* model,
+                   const ForceFitOptions& options,
+                   double noise,
+                   const Grain& g,
+                   double first,
+                   double last,
+                   Solution* best,
+                   Grain* fitted_grain) {
+  ForceFitOptions trial_options = options;
+  trial_options.max_iterations = std::min(options.max_iterations, kAngleTrialIterations);
+  const Solver trial_solver(*model, trial_options, noise, noise);
   bool moved = false;
-  for (double step = 0.5 * options.angle_bound_rad; step > 0.1 * options.angle_bound_rad;
-       step *= 0.5) {
+  for (double step = first * options.angle_bound_rad;
+       step >= last * options.angle_bound_rad * 0.999; step *= 0.5) {
     for (size_t k = 0; k < g.contacts.size(); ++k) {
       const double kept = fitted_grain->contacts[k].angle_rad;
       for (double sign : {-1.0, 1.0}) {
@@ -1283,7 +1302,45 @@ void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grai
       }
     }
   }
-  if (!moved) return;
+  return moved;
+}
+
+// The contact angles on the search's binned model, before the full-resolution refinement: a
+// trial there costs a bin^2-th of one at full resolution, and the near field of a contact moved by
+// a fraction of a binned pixel still changes the binned cost (the stress is evaluated at the
+// full-resolution sub-samples). When an angle moves, the full-resolution model is rebuilt at the
+// new angles. Steps 0.5, 0.25 and 0.125 x the bound.
+void CoarseAngles(const GrainFitInput& in,
+                  const GrainModel& m,
+                  FineModel* fine,
+                  std::vector<Solution>* solutions,
+                  Grain* fitted_grain) {
+  const ForceFitOptions& options = in.options;
+  if (!(options.angle_search == AngleSearch::kCoarse && in.bin > 1 && options.angle_bound_rad > 0 &&
+        m.params() > 0) ||
+      solutions->empty())
+    return;
+  std::sort(solutions->begin(), solutions->end(), ByCost);
+  GrainModel model(m);
+  if (!DescendAngles(&model, options, in.noise / in.bin, in.grain, 0.5, 0.125, &solutions->front(),
+                     fitted_grain))
+    return;
+  fine->full_model = std::make_unique<GrainModel>(in.unit, in.scene, *fitted_grain, options, 1);
+  fine->full_solver = std::make_unique<Solver>(*fine->full_model, options, in.noise, in.noise);
+  fine->m = fine->full_model.get();
+  fine->s = fine->full_solver.get();
+}
+
+// Contact angles within the bound at full resolution on one copy of the model (AngleSearch::kFull,
+// or kCoarse on a grain too small to be binned): steps 0.5 to 0.125 x the bound; the kept model
+// refined to convergence at the end.
+void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grain* fitted_grain) {
+  const ForceFitOptions& options = in.options;
+  if (!(options.angle_bound_rad > 0 && fine->m->params() > 0)) return;
+  if (options.angle_search == AngleSearch::kCoarse && in.bin > 1) return;  // done binned
+  auto model = std::make_unique<GrainModel>(*fine->m);
+  if (!DescendAngles(model.get(), options, in.noise, in.grain, 0.5, 0.125, best, fitted_grain))
+    return;
   fine->angle_model = std::move(model);
   fine->m = fine->angle_model.get();
   fine->angle_solver = std::make_unique<Solver>(*fine->m, options, in.noise, in.noise);
@@ -1517,8 +1574,9 @@ GrainForceFit FitGrainForces(const cv::Mat& polarized,
     fit.flags.push_back("poor_fit");
     return fit;
   }
-  Solution best = KeptSolution(in, fine, std::move(warm), warm_fits, &solutions);
   Grain fitted_grain = g;
+  if (!warm_fits) CoarseAngles(in, m, &fine, &solutions, &fitted_grain);
+  Solution best = KeptSolution(in, fine, std::move(warm), warm_fits, &solutions);
   RefineAngles(in, &fine, &best, &fitted_grain);
   const cv::Mat loaded = fine.m->Render(best.p, nullptr);  // the kept forces, noise-free
   FitFigures(in, fine, best, loaded, fitted_grain, &fit);

@@ -49,6 +49,16 @@ enum class CameraResponse {
 std::string ToString(CameraResponse response);
 CameraResponse CameraResponseFromString(const std::string& name);  // std::invalid_argument
 
+// Where the contact angles are refined (with angle_bound_rad > 0).
+enum class AngleSearch {
+  kFull,    // at full resolution after the search: steps of a half, a quarter and an eighth of
+            // the bound, each trial refitted on the whole grain (most accurate; 3-4x the fit)
+  kCoarse,  // on the search's binned copy before the full-resolution refinement, same steps
+            // (about 1.1x the fit); grains too small to be binned are refined at full resolution
+};
+std::string ToString(AngleSearch search);
+AngleSearch AngleSearchFromString(const std::string& name);  // std::invalid_argument
+
 // The image (one channel, [0, 1] float) in linear light under `response` (not kAuto).
 cv::Mat ToLinearLight(const cv::Mat& unit, CameraResponse response, double exponent);
 // kAuto resolved for `scene`: kPower with the exponent of its polarized image's gamma effect, or
@@ -75,9 +85,10 @@ struct ForceFitOptions {
   // are one more start. Either way their solution is kept over any other whose cost is within
   // ambiguity_tolerance of it, so forces keep their identities from step to step.
   bool warm_start = false;
-  // Contact angles: fixed (0), or each refined within +- this of the scene's (coordinate descent
-  // on the full-resolution fit, steps of a half, a quarter and an eighth of it), rad, [0, 0.3].
+  // Contact angles: fixed (0), or each refined within +- this of the scene's (coordinate descent,
+  // steps of a half, a quarter and an eighth of it, where angle_search says), rad, [0, 0.3].
   double angle_bound_rad = 0.0;
+  AngleSearch angle_search = AngleSearch::kFull;
   // Half-width of every contact's patch (Contact::half_width_px, Hertz pressure), px; < 0: each
   // contact's own from the scene (0 there: point loads). At most half the grain's radius.
   // [-1, 1000].
@@ -89,6 +100,7 @@ struct ForceFitOptions {
   void Check() const;
 };
 nlohmann::json ForceFitOptionsToJson(const ForceFitOptions& options);
+
 // Strict: unknown keys and wrong types throw std::runtime_error naming `source`.
 ForceFitOptions ForceFitOptionsFromJson(const nlohmann::json& json, const std::string& source);
 

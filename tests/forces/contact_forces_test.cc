@@ -609,6 +609,23 @@ TEST(ContactForces, ContactAnglesRefinedWithinABound) {
   // The refined scene carries the refined angles.
   const Scene out = WithFittedForces(guess, {b});
   EXPECT_DOUBLE_EQ(out.grains[0].contacts[0].angle_rad, b.contacts[0].angle_rad);
+  // On the binned search only (r 40 px: bins of 3 px), at a fraction of the cost: half the
+  // fixed angles' error, not the full refinement's fifth.
+  ForceFitOptions coarse = refined;
+  coarse.angle_search = AngleSearch::kCoarse;
+  const GrainForceFit c = FitGrainForces(image, guess, 0, coarse);
+  double worst_coarse = 0.0, worst_coarse_deg = 0.0;
+  for (size_t k = 0; k < 4; ++k) {
+    worst_coarse = std::max(worst_coarse, Relative(c.contacts[k].normal_N, truth[k].normal_N));
+    worst_coarse_deg = std::max(worst_coarse_deg,
+                                std::abs(c.contacts[k].angle_rad - truth[k].angle_rad) * 180 / kPi);
+  }
+  std::printf(
+      "  on the binned search: worst normal error %.4f, chi2 %.2f, worst angle %.2f degrees\n",
+      worst_coarse, c.chi2, worst_coarse_deg);
+  EXPECT_LT(worst_coarse, 0.6 * worst_fixed);
+  EXPECT_LT(worst_coarse_deg, 1.0);
+  EXPECT_LT(c.chi2, a.chi2);
 }
 
 TEST(ContactForces, OneContactIsFlagged) {
@@ -869,6 +886,7 @@ TEST(ForceFitOptions, BoundsAndStrictJson) {
   EXPECT_THROW(ForceFitOptionsFromJson(nlohmann::json{{"speed", 1}}, "c.json"), std::runtime_error);
   for (const auto& [bad, words] : std::vector<std::pair<nlohmann::json, std::string>>{
            {{{"camera_response", "gamma"}}, "camera_response"},
+           {{{"angle_search", "fine"}}, "angle_search"},
            {{{"camera_exponent", 0}}, "ForceFitOptions.camera_exponent = 0: must be in (0, 10]"},
            {{{"contact_half_width_px", -2}},
             "ForceFitOptions.contact_half_width_px = -2: must be in [-1, 1000]"}}) {
@@ -884,8 +902,10 @@ TEST(ForceFitOptions, BoundsAndStrictJson) {
   EXPECT_EQ(back.tangential, o.tangential);
   o.camera_response = CameraResponse::kSrgb;
   o.contact_half_width_px = 3.5;
+  o.angle_search = AngleSearch::kCoarse;
   const ForceFitOptions again = ForceFitOptionsFromJson(ForceFitOptionsToJson(o), "x");
   EXPECT_EQ(again.camera_response, CameraResponse::kSrgb);
+  EXPECT_EQ(again.angle_search, AngleSearch::kCoarse);
   EXPECT_EQ(again.contact_half_width_px, 3.5);
 }
 
