@@ -49,6 +49,18 @@ constexpr double kNonCircularRimRms = 0.04;
 // 0.74-0.81 at phi 0.75-0.86; a size class missed by the radius estimate, 0.37-0.50. A sparse
 // rim-only frame (phi below 0.6 in view) is flagged too.
 constexpr double kPoorRimCoverage = 0.6;
+// Fill mode: at most this share of the grain-sized regions may be dimmer than the threshold
+// and left unfound (DimGrainShare). Light falling four-fold across a dark-field frame leaves the
+// dim side's grains below Otsu's level: background to the binary, so explained and purity stay
+// at 0.79-0.85 / 0.88-0.93 while half the grains are missed (dim share 0.34-0.41); good frames
+// give 0-0.014.
+constexpr double kPoorDimGrains = 0.1;
+// DimGrainShare: the map outside the found disks must split into two classes this far apart
+// (in units of the grain contrast) to hold dim grains at all. Measured: the dim sides of the
+// four-fold falloff frames 0.50-0.57; the PeGS frame's textured background 0.23 (its disks in
+// that texture would count 11 "dim grains" of 29); rendered packings and pepe 0.05-0.12 (the
+// crowded frames' rest splits at 0.9-1.25, blurred edges and cut grains, but holds no dim disk).
+constexpr double kMinDimContrast = 0.35;
 // Rim mode: a rim must be found on this share of its rays in view. At phi 0.86 a grain's contacts
 // hide its outer boundary on about 45 % of them (a neighbour's rim lies against it), and bright
 // fringes at the rim on more: heavily loaded grains give 0.35-0.5.
@@ -514,6 +526,58 @@ bool IsCut(const DetectedGrain& g, const cv::Rect2d& region) {
 }
 
 // ---- Fill mode -------------------------------------------------------------------------------
+// Share of the grains (found or not) that are dim: disks of the class radii on the map outside
+// the found disks, binarised at Otsu's level of that rest, whose interior stays below the fill
+// threshold `level`. Light falling across the frame leaves whole grains under the threshold;
+// the binary calls them background, so explained and purity cannot see the holes they leave,
+// but the rest of the map then splits into gaps and dim grains, which disks explain. On a good
+// frame the rest is background alone: no second class, or no disks in it.
+double DimGrainShare(const cv::Mat& fn,
+                     const cv::Mat& inside_region,
+                     const std::vector<double>& radii,
+                     int scale,
+                     double level,
+                     const DetectOptions& options,
+                     const std::vector<DetectedGrain>& grains) {
+  if (grains.empty()) return 0.0;
+  cv::Mat rest =
+      inside_region.empty() ? cv::Mat(fn.size(), CV_8U, cv::Scalar(255)) : inside_region.clone();
+  // The found disks and their blurred edges (a few px) are not part of the rest.
+  for (const DetectedGrain& g : grains) {
+    cv::circle(
+        rest,
+        cv::Point(static_cast<int>(std::lround(g.x_px)), static_cast<int>(std::lround(g.y_px))),
+        static_cast<int>(std::ceil(g.radius_px + std::max(2.0, 0.1 * g.radius_px))), cv::Scalar(0),
+        cv::FILLED);
+  }
+  // A regular subsample of about 1e6 pixels, as Otsu takes of the whole map.
+  const int step = std::max(1, static_cast<int>(std::sqrt(fn.total() / 1e6)));
+  std::vector<float> values;
+  for (int y = 0; y < fn.rows; y += step) {
+    const float* p = fn.ptr<float>(y);
+    const uchar* m = rest.ptr<uchar>(y);
+    for (int x = 0; x < fn.cols; x += step) {
+      if (m[x]) values.push_back(p[x]);
+    }
+  }
+  if (values.size() < 16) return 0.0;
+  const OtsuSplit split =
+      detection::Otsu(cv::Mat(1, static_cast<int>(values.size()), CV_32F, values.data()));
+  if (!(split.high_mean - split.low_mean > kMinDimContrast) || !(split.threshold < level))
+    return 0.0;
+  const cv::Mat dim = (fn > split.threshold) & rest;
+  const std::vector<detection::ScoreMap> scores =
+      detection::DiskScores(dim, inside_region, radii, scale, options.ring_width, 0.5);
+  int dim_grains = 0;
+  for (const Candidate& c :
+       detection::PickPeaks(scores, radii, options.min_score, options.max_overlap)) {
+    // Dim: the interior lies below the fill threshold (a brighter region the binary holds and
+    // the disks missed counts against `explained` instead).
+    if (InsideLevel(fn, c.x, c.y, 0.5 * radii[c.size_class]) < level) ++dim_grains;
+  }
+  return static_cast<double>(dim_grains) / (dim_grains + static_cast<double>(grains.size()));
+}
+
 DetectionResult DetectFill(const cv::Mat& white,
                            const DetectOptions& options,
                            const cv::Rect2d& region,
@@ -652,6 +716,8 @@ DetectionResult DetectFill(const cv::Mat& white,
   for (const DetectedGrain& g : result.grains) circles.push_back({g.x_px, g.y_px, g.radius_px});
   detection::ExplainedAndPurity(binary, inside_region, circles, &result.quality.explained,
                                 &result.quality.purity);
+  result.quality.dim_grains =
+      DimGrainShare(fn, inside_region, radii, s, otsu_level, options, result.grains);
   std::vector<double> support;
   for (const DetectedGrain& g : result.grains) {
     if (g.edge_points > 0) support.push_back(g.edge_points / (options.edge_rays * g.visible_rim));
@@ -927,6 +993,11 @@ void FlagQuality(DetectionResult* r) {
         why.push_back(FormatValue(std::round(q.purity * 100) / 100) +
                       " of the disks' pixels are foreground (bound " + FormatValue(kPoorPurity) +
                       ")");
+      if (q.dim_grains > kPoorDimGrains)
+        why.push_back(FormatValue(std::round(q.dim_grains * 100) / 100) +
+                      " of the grain-sized regions are dimmer than the threshold and not found "
+                      "(bound " +
+                      FormatValue(kPoorDimGrains) + ")");
     }
     // In fill mode rays that meet a neighbour are skipped by design (a dense packing leaves
     // fewer than half of them), so rim support speaks only for the rim mode.
@@ -969,6 +1040,7 @@ nlohmann::json DetectionQualityToJson(const DetectionQuality& q) {
           {"coverage", q.coverage},
           {"radius_spread", q.radius_spread},
           {"noncircular", q.noncircular},
+          {"dim_grains", q.dim_grains},
           {"flags", q.flags},
           {"bounds",
            {{"explained", kPoorExplained},
@@ -976,7 +1048,8 @@ nlohmann::json DetectionQualityToJson(const DetectionQuality& q) {
             {"rim_support", kPoorRimSupport},
             {"coverage", kPoorRimCoverage},
             {"radius_spread", kPoorRadiusSpread},
-            {"noncircular", kPoorNonCircular}}}};
+            {"noncircular", kPoorNonCircular},
+            {"dim_grains", kPoorDimGrains}}}};
 }
 
 std::string ToString(ForegroundMode mode) {

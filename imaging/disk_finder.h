@@ -105,6 +105,9 @@ struct DetectionQuality {
   // Share of the edge-fitted grains whose fit leaves an rms above 2 % of their radius: regions
   // between grains taken for grains are not circles, [0, 1].
   double noncircular = 0.0;
+  // fill: share of the grain-sized regions (found or not) that are dimmer than the threshold
+  // and not found: light falling across the frame leaves whole grains below it, [0, 1].
+  double dim_grains = 0.0;
   std::vector<std::string> flags;  // "poor_detection", "no_grains"
   bool Poor() const;
 };

@@ -243,7 +243,14 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(DarkCase{"bright wall and dark surround", 30, 30, 480, 360, 0.15, 0.1, false,
                                0.5, true, false},
                       DarkCase{"radius 120 px, given, wall", 120, 120, 720, 540, 0.15, 0.1, false,
-                               0.4, true, true}),
+                               0.4, true, true},
+                      // Light falling four-fold: the dim side's interiors lie below
+                      // the fill threshold, and the fill's disks explain the rest of its
+                      // foreground; the self-check must see the dim grains left over.
+                      DarkCase{"glow 0.1, light falling four-fold", 30, 30, 480, 360, 0.15, 0.1,
+                               false, 0.25, false, false},
+                      DarkCase{"glow 0.1, light falling four-fold, radii given", 30, 30, 480, 360,
+                               0.15, 0.1, false, 0.25, false, true}),
     [](const ::testing::TestParamInfo<DarkCase>& i) {
       std::string s = i.param.name;
       for (char& ch : s) {
