@@ -531,7 +531,9 @@ bool IsCut(const DetectedGrain& g, const cv::Rect2d& region) {
 // threshold `level`. Light falling across the frame leaves whole grains under the threshold;
 // the binary calls them background, so explained and purity cannot see the holes they leave,
 // but the rest of the map then splits into gaps and dim grains, which disks explain. On a good
-// frame the rest is background alone: no second class, or no disks in it.
+// frame the rest is background alone: no second class, or no disks in it. The check runs on the
+// map averaged over the fill's coarse `scale` (a dim grain needs finding, not placing): on the
+// 18 MP rig frame at full resolution it cost 0.2-0.4 s, a third of the detection.
 double DimGrainShare(const cv::Mat& fn,
                      const cv::Mat& inside_region,
                      const std::vector<double>& radii,
@@ -540,23 +542,35 @@ double DimGrainShare(const cv::Mat& fn,
                      const DetectOptions& options,
                      const std::vector<DetectedGrain>& grains) {
   if (grains.empty()) return 0.0;
-  cv::Mat rest =
-      inside_region.empty() ? cv::Mat(fn.size(), CV_8U, cv::Scalar(255)) : inside_region.clone();
+  const int f = std::max(1, scale);
+  cv::Mat map, inside;
+  if (f > 1) {
+    cv::resize(fn, map, cv::Size(std::max(1, fn.cols / f), std::max(1, fn.rows / f)), 0, 0,
+               cv::INTER_AREA);
+    if (!inside_region.empty())
+      cv::resize(inside_region, inside, map.size(), 0, 0, cv::INTER_NEAREST);
+  } else {
+    map = fn;
+    inside = inside_region;
+  }
+  const double fx = static_cast<double>(map.cols) / fn.cols,
+               fy = static_cast<double>(map.rows) / fn.rows;
+  cv::Mat rest = inside.empty() ? cv::Mat(map.size(), CV_8U, cv::Scalar(255)) : inside.clone();
   // The found disks and their blurred edges (a few px) are not part of the rest.
   for (const DetectedGrain& g : grains) {
-    cv::circle(
-        rest,
-        cv::Point(static_cast<int>(std::lround(g.x_px)), static_cast<int>(std::lround(g.y_px))),
-        static_cast<int>(std::ceil(g.radius_px + std::max(2.0, 0.1 * g.radius_px))), cv::Scalar(0),
-        cv::FILLED);
+    cv::circle(rest,
+               cv::Point(static_cast<int>(std::lround((g.x_px + 0.5) * fx - 0.5)),
+                         static_cast<int>(std::lround((g.y_px + 0.5) * fy - 0.5))),
+               static_cast<int>(std::ceil((g.radius_px + std::max(2.0, 0.1 * g.radius_px)) * fx)),
+               cv::Scalar(0), cv::FILLED);
   }
   // A regular subsample of about 1e6 pixels, as Otsu takes of the whole map.
-  const int step = std::max(1, static_cast<int>(std::sqrt(fn.total() / 1e6)));
+  const int step = std::max(1, static_cast<int>(std::sqrt(map.total() / 1e6)));
   std::vector<float> values;
-  for (int y = 0; y < fn.rows; y += step) {
-    const float* p = fn.ptr<float>(y);
+  for (int y = 0; y < map.rows; y += step) {
+    const float* p = map.ptr<float>(y);
     const uchar* m = rest.ptr<uchar>(y);
-    for (int x = 0; x < fn.cols; x += step) {
+    for (int x = 0; x < map.cols; x += step) {
       if (m[x]) values.push_back(p[x]);
     }
   }
@@ -565,15 +579,20 @@ double DimGrainShare(const cv::Mat& fn,
       detection::Otsu(cv::Mat(1, static_cast<int>(values.size()), CV_32F, values.data()));
   if (!(split.high_mean - split.low_mean > kMinDimContrast) || !(split.threshold < level))
     return 0.0;
-  const cv::Mat dim = (fn > split.threshold) & rest;
+  const cv::Mat dim = (map > split.threshold) & rest;
+  std::vector<double> small_radii;
+  for (double r : radii) small_radii.push_back(r * fx);
+  // Scored coarser still, while the smallest disk keeps a radius of 4 score pixels.
+  int score_scale = 1;
+  while (score_scale < 8 && small_radii.front() / (2 * score_scale) >= 4.0) score_scale *= 2;
   const std::vector<detection::ScoreMap> scores =
-      detection::DiskScores(dim, inside_region, radii, scale, options.ring_width, 0.5);
+      detection::DiskScores(dim, inside, small_radii, score_scale, options.ring_width, 0.5);
   int dim_grains = 0;
   for (const Candidate& c :
-       detection::PickPeaks(scores, radii, options.min_score, options.max_overlap)) {
+       detection::PickPeaks(scores, small_radii, options.min_score, options.max_overlap)) {
     // Dim: the interior lies below the fill threshold (a brighter region the binary holds and
     // the disks missed counts against `explained` instead).
-    if (InsideLevel(fn, c.x, c.y, 0.5 * radii[c.size_class]) < level) ++dim_grains;
+    if (InsideLevel(map, c.x, c.y, 0.5 * small_radii[c.size_class]) < level) ++dim_grains;
   }
   return static_cast<double>(dim_grains) / (dim_grains + static_cast<double>(grains.size()));
 }
