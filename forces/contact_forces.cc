@@ -1266,24 +1266,22 @@ Solution KeptSolution(const GrainFitInput& in,
 }
 
 // Coordinate descent of the contact angles within options.angle_bound_rad of `g`'s, on `model`
-// (moved in place: only the moved contact's basis is recomputed), with steps from `first` down to
-// `last` x the bound, halving: each trial angle refitted from the kept forces for a few
+// (moved in place: only the moved contact's basis is recomputed), with steps of a half, a quarter
+// and an eighth of the bound: each trial angle refitted from the kept forces for a few
 // iterations (kAngleTrialIterations: a moved angle needs few), kept when the cost drops and moved
 // back otherwise. True when an angle moved; `best` and `fitted_grain` then hold the new ones.
 bool DescendAngles(GrainModel* model,
                    const ForceFitOptions& options,
                    double noise,
                    const Grain& g,
-                   double first,
-                   double last,
                    Solution* best,
                    Grain* fitted_grain) {
   ForceFitOptions trial_options = options;
   trial_options.max_iterations = std::min(options.max_iterations, kAngleTrialIterations);
   const Solver trial_solver(*model, trial_options, noise, noise);
   bool moved = false;
-  for (double step = first * options.angle_bound_rad;
-       step >= last * options.angle_bound_rad * 0.999; step *= 0.5) {
+  for (double step = 0.5 * options.angle_bound_rad; step > 0.1 * options.angle_bound_rad;
+       step *= 0.5) {
     for (size_t k = 0; k < g.contacts.size(); ++k) {
       const double kept = fitted_grain->contacts[k].angle_rad;
       for (double sign : {-1.0, 1.0}) {
@@ -1309,7 +1307,8 @@ bool DescendAngles(GrainModel* model,
 // trial there costs a bin^2-th of one at full resolution, and the near field of a contact moved by
 // a fraction of a binned pixel still changes the binned cost (the stress is evaluated at the
 // full-resolution sub-samples). When an angle moves, the full-resolution model is rebuilt at the
-// new angles. Steps 0.5, 0.25 and 0.125 x the bound.
+// new angles. The search's other solutions keep the old angles, so the ambiguity test (FitFlags)
+// then sets them against a best whose cost has fallen by the move: it flags fewer grains.
 void CoarseAngles(const GrainFitInput& in,
                   const GrainModel& m,
                   FineModel* fine,
@@ -1322,7 +1321,7 @@ void CoarseAngles(const GrainFitInput& in,
     return;
   std::sort(solutions->begin(), solutions->end(), ByCost);
   GrainModel model(m);
-  if (!DescendAngles(&model, options, in.noise / in.bin, in.grain, 0.5, 0.125, &solutions->front(),
+  if (!DescendAngles(&model, options, in.noise / in.bin, in.grain, &solutions->front(),
                      fitted_grain))
     return;
   fine->full_model = std::make_unique<GrainModel>(in.unit, in.scene, *fitted_grain, options, 1);
@@ -1339,8 +1338,7 @@ void RefineAngles(const GrainFitInput& in, FineModel* fine, Solution* best, Grai
   if (!(options.angle_bound_rad > 0 && fine->m->params() > 0)) return;
   if (options.angle_search == AngleSearch::kCoarse && in.bin > 1) return;  // done binned
   auto model = std::make_unique<GrainModel>(*fine->m);
-  if (!DescendAngles(model.get(), options, in.noise, in.grain, 0.5, 0.125, best, fitted_grain))
-    return;
+  if (!DescendAngles(model.get(), options, in.noise, in.grain, best, fitted_grain)) return;
   fine->angle_model = std::move(model);
   fine->m = fine->angle_model.get();
   fine->angle_solver = std::make_unique<Solver>(*fine->m, options, in.noise, in.noise);

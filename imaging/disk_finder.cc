@@ -533,7 +533,7 @@ bool IsCut(const DetectedGrain& g, const cv::Rect2d& region) {
 // but the rest of the map then splits into gaps and dim grains, which disks explain. On a good
 // frame the rest is background alone: no second class, or no disks in it. The check runs on the
 // map averaged over the fill's coarse `scale` (a dim grain needs finding, not placing): on the
-// 18 MP rig frame at full resolution it cost 0.2-0.4 s, a third of the detection.
+// 18 MP crowded frame at full resolution it cost 0.18-0.58 s, a third of the detection.
 double DimGrainShare(const cv::Mat& fn,
                      const cv::Mat& inside_region,
                      const std::vector<double>& radii,
